@@ -1,0 +1,4 @@
+//! Analysis shared by every engine: sampling boxes along the heap line, the
+//! segregation index (Eqs. 94–95), the angle of repose, fine-fraction profiles.
+
+pub mod segregation;

@@ -1,0 +1,50 @@
+//! Command-line interface: one file per subcommand, each with its clap `Args` and a
+//! `run` function returning [`crate::error::Result`].
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+pub mod scene;
+pub mod slm;
+
+/// heapseg: do my DEM results hold, and would another code give the same answer?
+#[derive(Debug, Parser)]
+#[command(name = "heapseg", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check, show and list scene files.
+    #[command(subcommand)]
+    Scene(scene::SceneCmd),
+    /// Screening layer model (SLM): solve, parameter studies, benchmark.
+    Slm(slm::SlmArgs),
+}
+
+/// Parse the command line and run it; map errors to exit codes.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Scene(cmd) => scene::run(cmd),
+        Command::Slm(args) => slm::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            let mut source = std::error::Error::source(&e);
+            while let Some(s) = source {
+                eprintln!("  caused by: {s}");
+                source = s.source();
+            }
+            if e.is_input() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

@@ -1,0 +1,106 @@
+//! `heapseg scene`: check, show and list scenes.
+
+use crate::error::{Error, Result};
+use crate::scene;
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub enum SceneCmd {
+    /// Validate scene files (or built-in scene names); print a summary of each.
+    Check {
+        /// Scene files or built-in scene names.
+        #[arg(required = true)]
+        files: Vec<String>,
+        /// Override a key before validation, e.g. `--set pairs.glass/glass.rolling_friction=0.3`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Print a built-in scene (or a file, with overrides applied) as TOML.
+    Show {
+        /// Built-in scene name (see `heapseg scene list`) or a file.
+        name: String,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// List the built-in scenes.
+    List,
+}
+
+pub fn run(cmd: SceneCmd) -> Result<()> {
+    match cmd {
+        SceneCmd::Check { files, set } => {
+            let ov = scene::parse_overrides(&set)?;
+            let mut failed = Vec::new();
+            for f in &files {
+                match scene::load_any(f, &ov) {
+                    Ok(s) => println!("{f}: ok — {}", summary(&s)),
+                    Err(e) => {
+                        eprintln!("{e}");
+                        failed.push((f.clone(), e));
+                    }
+                }
+            }
+            match failed.len() {
+                0 => Ok(()),
+                1 => Err(failed.pop().expect("one").1),
+                n => Err(Error::Input(format!(
+                    "{n} of {} scenes are invalid: {}",
+                    files.len(),
+                    failed
+                        .iter()
+                        .map(|(f, _)| f.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))),
+            }
+        }
+        SceneCmd::Show { name, set } => {
+            let ov = scene::parse_overrides(&set)?;
+            if ov.is_empty() && !std::path::Path::new(&name).exists() {
+                if let Some(text) = scene::preset(&name) {
+                    // Validate, then print the file as written (with its comments).
+                    scene::load_str(text, &format!("preset {name}"), &[])?;
+                    print!("{text}");
+                    return Ok(());
+                }
+            }
+            let s = scene::load_any(&name, &ov)?;
+            print!("{}", s.to_toml());
+            Ok(())
+        }
+        SceneCmd::List => {
+            for (name, text) in scene::PRESETS {
+                let desc = scene::load_str(text, name, &[])
+                    .map(|s| s.description)
+                    .unwrap_or_else(|e| format!("INVALID: {e}"));
+                println!("{name:28} {desc}");
+            }
+            Ok(())
+        }
+    }
+}
+
+/// One line describing a valid scene.
+pub fn summary(s: &scene::Scene) -> String {
+    let dt = s.time_step().unwrap_or(f64::NAN);
+    let (tr, _) = s.rayleigh_time().unwrap_or((f64::NAN, ""));
+    let mut parts = vec![
+        format!("{}D", s.dimension),
+        format!("{} species", s.species.len()),
+        format!("{} walls", s.walls.len()),
+        format!("dt = {dt:.3e} s ({:.2} of Rayleigh {tr:.3e} s)", dt / tr),
+        format!("{} s", s.run.duration),
+    ];
+    if let Some(f) = &s.feed {
+        if let Some(r) = f.number_rates(s) {
+            parts.push(format!(
+                "feed {:.0} coarse/s + {:.0} fine/s",
+                r.coarse, r.fine
+            ));
+        }
+    }
+    if !s.particles.is_empty() {
+        parts.push(format!("{} initial particles", s.particles.len()));
+    }
+    parts.join(", ")
+}

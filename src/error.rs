@@ -1,0 +1,68 @@
+//! Typed errors for the library. The CLI maps [`Error::is_input`] to exit code 2
+//! (bad input: a scene, a parameter file, a dump) and everything else to exit code 1
+//! (a failure while running).
+
+use std::path::PathBuf;
+
+/// Every error heapseg's library returns.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A scene (or parameter file) that failed validation: one message per problem,
+    /// each naming the key path, the value and what would be valid.
+    #[error("{file}: {} problem(s):\n  - {}", .problems.len(), .problems.join("\n  - "))]
+    Invalid { file: String, problems: Vec<String> },
+
+    /// A file that could not be parsed (TOML, CSV, dump): names the file and line.
+    #[error("{file}:{line}: {message}")]
+    Parse {
+        file: String,
+        line: usize,
+        message: String,
+    },
+
+    /// Any other bad input (unknown preset, bad command-line value).
+    #[error("{0}")]
+    Input(String),
+
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A simulation or solver failed while running (instability, solver stall).
+    #[error("{0}")]
+    Run(String),
+
+    /// An external program (LIGGGHTS, YADE, VTK's python) failed; `log_tail` holds the
+    /// last lines of its output.
+    #[error("{program} failed: {message}{}", if .log_tail.is_empty() { String::new() } else { format!("\n--- last lines of its log ---\n{}", .log_tail) })]
+    External {
+        program: String,
+        message: String,
+        log_tail: String,
+    },
+}
+
+impl Error {
+    /// True for errors caused by the user's input (exit code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            Error::Invalid { .. } | Error::Parse { .. } | Error::Input(_)
+        )
+    }
+
+    /// Wrap an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}
+
+/// Result with heapseg's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
