@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+pub mod run;
 pub mod scene;
 pub mod slm;
 
@@ -20,6 +21,8 @@ pub enum Command {
     /// Check, show and list scene files.
     #[command(subcommand)]
     Scene(scene::SceneCmd),
+    /// Run a scene on one engine (native DEM, LIGGGHTS, YADE).
+    Run(run::RunArgs),
     /// Screening layer model (SLM): solve, parameter studies, benchmark.
     Slm(slm::SlmArgs),
 }
@@ -29,6 +32,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Scene(cmd) => scene::run(cmd),
+        Command::Run(args) => run::run(args),
         Command::Slm(args) => slm::run(args),
     };
     match result {

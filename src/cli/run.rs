@@ -1,0 +1,77 @@
+//! `heapseg run SCENE --engine native|liggghts|yade --out DIR`.
+
+use crate::engines::{self, RunOptions};
+use crate::error::{Error, Result};
+use crate::scene;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scene file or built-in scene name.
+    pub scene: String,
+    /// Which code runs the scene.
+    #[arg(long, default_value = "native", value_parser = clap::builder::PossibleValuesParser::new(engines::ENGINE_NAMES))]
+    pub engine: String,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override scene keys, e.g. `--set run.seed=7`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Threads (native: rayon; yade: -j).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// MPI ranks for LIGGGHTS (`mpirun -np N`).
+    #[arg(long)]
+    pub np: Option<usize>,
+    /// Skip the VTK files.
+    #[arg(long)]
+    pub no_vtk: bool,
+}
+
+pub fn run(args: RunArgs) -> Result<()> {
+    let ov = scene::parse_overrides(&args.set)?;
+    let scene = scene::load_any(&args.scene, &ov)?;
+    if args.threads == Some(0) || args.np == Some(0) {
+        return Err(Error::Input("--threads and --np must be at least 1".into()));
+    }
+    let opts = RunOptions {
+        out: args.out.clone(),
+        threads: args.threads,
+        ranks: args.np,
+        progress: std::io::stderr().is_terminal(),
+        vtk: !args.no_vtk,
+    };
+    let result = run_engine(&args.engine, &scene, &opts)?;
+    engines::write_outputs(&args.out, &result)?;
+    let m = &result.metrics;
+    println!(
+        "{}: {} on {}: {} particles, {} steps, {:.4} s simulated in {:.2} s wall ({:.3e} particle-steps/s); stop: {}; wrote {}",
+        scene.name,
+        m.engine,
+        m.engine_version,
+        m.particles,
+        m.steps,
+        m.sim_time_s,
+        m.wall_time_s,
+        m.particle_steps_per_s,
+        m.stop_reason,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Run `scene` on the named engine.
+pub fn run_engine(
+    engine: &str,
+    scene: &scene::Scene,
+    opts: &RunOptions,
+) -> Result<engines::RunResult> {
+    match engine {
+        other => Err(Error::Input(format!(
+            "--engine {other}: not available in this build (valid: {})",
+            engines::ENGINE_NAMES.join(", ")
+        ))),
+    }
+}
