@@ -1,0 +1,106 @@
+//! `heapseg slm`: solve the screening layer model, run the report's studies, or
+//! benchmark speed against accuracy.
+//!
+//! ```text
+//! heapseg slm PARAMS.toml [--out DIR]
+//! heapseg slm --preset table4|table5|table6|table7 [--dimension 2|3] [--out DIR]
+//! heapseg slm study [--out DIR]
+//! heapseg slm bench [--out DIR] [--quick]
+//! ```
+
+use crate::error::{Error, Result};
+use crate::slm::{self, Dimension, SlmParams, presets};
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+
+/// Screening layer model (Section 2.2 of the report): 2D and 3D heaps.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SlmArgs {
+    #[command(subcommand)]
+    pub command: Option<SlmCommand>,
+    /// Parameter file (TOML, SI units; see `heapseg::slm::params`).
+    #[arg(value_name = "PARAMS.toml")]
+    pub params: Option<PathBuf>,
+    /// Use one of the report's tables instead of a file.
+    #[arg(long, value_parser = ["table4", "table5", "table6", "table7"])]
+    pub preset: Option<String>,
+    /// Dimension for a preset: 2 (planar) or 3 (conical); default the table's own.
+    #[arg(long)]
+    pub dimension: Option<u8>,
+    /// Output directory.
+    #[arg(long, default_value = "slm-out")]
+    pub out: PathBuf,
+}
+
+/// Subcommands of `heapseg slm`.
+#[derive(Debug, Subcommand)]
+pub enum SlmCommand {
+    /// Regenerate the report's studies, Figs. 16–29 (a CSV and an SVG each).
+    Study {
+        /// Output directory.
+        #[arg(long, default_value = "slm-study")]
+        out: PathBuf,
+    },
+    /// Grid size × tolerance against error (vs a 4× refined reference) and time.
+    Bench {
+        /// Output directory.
+        #[arg(long, default_value = "slm-bench")]
+        out: PathBuf,
+        /// Fewer grid sizes and tolerances (for a quick look).
+        #[arg(long)]
+        quick: bool,
+    },
+}
+
+/// Resolve the parameters from a file or a preset.
+pub fn params_from_args(args: &SlmArgs) -> Result<SlmParams> {
+    let dimension = match args.dimension {
+        None => None,
+        Some(n) => Some(
+            Dimension::from_number(n as i64)
+                .ok_or_else(|| Error::Input(format!("--dimension {n}: must be 2 or 3")))?,
+        ),
+    };
+    match (&args.params, &args.preset) {
+        (Some(_), Some(_)) => Err(Error::Input(
+            "give either a parameter file or --preset, not both".into(),
+        )),
+        (None, None) => Err(Error::Input(
+            "give a parameter file (PARAMS.toml) or --preset table4|table5|table6|table7".into(),
+        )),
+        (Some(path), None) => {
+            if dimension.is_some() {
+                return Err(Error::Input(
+                    "--dimension applies to --preset; set `dimension = 2|3` in the parameter file"
+                        .into(),
+                ));
+            }
+            SlmParams::from_file(path)
+        }
+        (None, Some(name)) => presets::preset(name, dimension),
+    }
+}
+
+/// Run `heapseg slm`.
+pub fn run(args: SlmArgs) -> Result<()> {
+    match args.command {
+        Some(SlmCommand::Study { out }) => {
+            let report = slm::study::run_all(&out)?;
+            println!("{report}");
+            Ok(())
+        }
+        Some(SlmCommand::Bench { out, quick }) => {
+            let table = slm::bench::run(&out, quick)?;
+            println!("{table}");
+            Ok(())
+        }
+        None => {
+            let params = params_from_args(&args)?;
+            let sol = slm::solve(&params)?;
+            let summary = slm::study::write_run(&args.out, &sol)?;
+            println!("{summary}");
+            Ok(())
+        }
+    }
+}

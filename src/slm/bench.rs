@@ -1,0 +1,180 @@
+//! `heapseg slm bench`: the speed/accuracy trade of the SLM.
+//!
+//! Table 6 (2D) and Table 7 (3D) are solved on grids of N cells at several BDF
+//! tolerances. The error of each run is measured against a reference solved on 4 N_max
+//! cells at the tightest tolerance: the reference's fines per unit area (Eq. 83's
+//! numerator) is averaged over each cell of the coarse grid (the grids are nested, so
+//! this is exact restriction) and the error is the relative L1 norm of the difference,
+//! plus the error of the segregation index. Times are wall times of the solve alone;
+//! the table also gives each time as a ratio to the fastest run, the number to compare
+//! across machines. Nothing here asserts a time.
+
+use super::params::{Dimension, SlmParams};
+use super::{Solution, metrics, presets, solve_with};
+use crate::error::Result;
+use crate::output::plot::{Axes, Series, line_plot};
+use crate::output::{ensure_dir, write_atomic};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One row of the benchmark.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub case: String,
+    pub cells: usize,
+    pub rtol: f64,
+    pub atol: f64,
+    pub profile_error: f64,
+    pub index_error: f64,
+    pub wall_time_s: f64,
+    pub time_ratio: f64,
+    pub steps: usize,
+    pub rhs_evaluations: usize,
+    pub jacobian_evaluations: usize,
+}
+
+/// Relative L1 error of the fines profile of `coarse` against `reference` (nested
+/// grids, reference cells per coarse cell = ratio).
+pub fn profile_error(coarse: &Solution, reference: &Solution) -> f64 {
+    let (c, r) = (coarse.last(), reference.last());
+    let ratio = r.x.len() / c.x.len();
+    let mut num = 0.0;
+    let mut den = 0.0;
+    for i in 0..c.x.len() {
+        let avg: f64 = r.fines[i * ratio..(i + 1) * ratio].iter().sum::<f64>() / ratio as f64;
+        num += (c.fines[i] - avg).abs();
+        den += avg.abs();
+    }
+    if den > 0.0 { num / den } else { num }
+}
+
+fn index_of(s: &Solution) -> f64 {
+    metrics(&s.model, s.last())
+        .segregation_index
+        .unwrap_or(f64::NAN)
+}
+
+/// Run the benchmark for one case; `grids` ascending, `tols` descending.
+pub fn bench_case(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -> Result<Vec<Row>> {
+    let n_ref = 4 * grids.iter().copied().max().unwrap_or(60);
+    let tight = tols.iter().copied().fold(f64::INFINITY, f64::min);
+    let reference = solve_with(p, n_ref, tight * 0.1, tight * 1e-3)?;
+    let ref_index = index_of(&reference);
+    let mut rows = Vec::new();
+    for &n in grids {
+        for &rtol in tols {
+            let atol = rtol * 1e-2;
+            let s = solve_with(p, n, rtol, atol)?;
+            rows.push(Row {
+                case: name.to_string(),
+                cells: n,
+                rtol,
+                atol,
+                profile_error: profile_error(&s, &reference),
+                index_error: (index_of(&s) - ref_index).abs(),
+                wall_time_s: s.stats.wall_time_s,
+                time_ratio: 0.0,
+                steps: s.stats.steps,
+                rhs_evaluations: s.stats.rhs_evaluations,
+                jacobian_evaluations: s.stats.jacobian_evaluations,
+            });
+        }
+    }
+    let fastest = rows
+        .iter()
+        .map(|r| r.wall_time_s)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-9);
+    for r in &mut rows {
+        r.time_ratio = r.wall_time_s / fastest;
+    }
+    Ok(rows)
+}
+
+/// Run the benchmark and write bench.csv, bench.md and bench.svg into `dir`;
+/// returns the Markdown table.
+pub fn run(dir: &Path, quick: bool) -> Result<String> {
+    ensure_dir(dir)?;
+    let (grids, tols): (Vec<usize>, Vec<f64>) = if quick {
+        (vec![30, 60, 120], vec![1e-3, 1e-5])
+    } else {
+        (vec![30, 60, 120, 240, 480], vec![1e-3, 1e-4, 1e-5, 1e-6])
+    };
+    let mut rows = Vec::new();
+    for (name, p) in [
+        ("table6-2D", presets::table6()),
+        ("table7-3D", presets::table7(Dimension::Three)),
+    ] {
+        rows.extend(bench_case(name, &p, &grids, &tols)?);
+    }
+    let mut csv = String::from(
+        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,rhs_evaluations,jacobian_evaluations\n",
+    );
+    let mut md = format!(
+        "# SLM speed vs accuracy\n\nError vs a reference on 4 x {} cells at rtol = {:e}. Time ratio: wall time over the fastest run of the case.\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | RHS | Jac |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        grids.last().copied().unwrap_or(0),
+        tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
+    );
+    for r in &rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
+            r.case,
+            r.cells,
+            r.rtol,
+            r.atol,
+            r.profile_error,
+            r.index_error,
+            r.wall_time_s,
+            r.time_ratio,
+            r.steps,
+            r.rhs_evaluations,
+            r.jacobian_evaluations
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} | {} |",
+            r.case,
+            r.cells,
+            r.rtol,
+            r.profile_error,
+            r.index_error,
+            r.wall_time_s * 1e3,
+            r.time_ratio,
+            r.steps,
+            r.rhs_evaluations,
+            r.jacobian_evaluations
+        );
+    }
+    write_atomic(dir.join("bench.csv"), csv.as_bytes())?;
+    write_atomic(dir.join("bench.md"), md.as_bytes())?;
+    let mut series = Vec::new();
+    for case in ["table6-2D", "table7-3D"] {
+        for &t in &tols {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.case == case && r.rtol == t)
+                .map(|r| {
+                    (
+                        (r.wall_time_s * 1e3).log10(),
+                        r.profile_error.max(1e-16).log10(),
+                    )
+                })
+                .collect();
+            series.push(Series::line_points(format!("{case}, rtol {t:e}"), pts));
+        }
+    }
+    line_plot(
+        dir.join("bench.svg"),
+        &Axes {
+            title: "SLM: error vs wall time (points: 30 ... 480 cells)".into(),
+            x_label: "log10 wall time [ms]".into(),
+            y_label: "log10 relative L1 error of the fines profile".into(),
+            x_range: None,
+            y_range: None,
+        },
+        &series,
+    )?;
+    Ok(md)
+}

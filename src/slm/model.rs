@@ -1,0 +1,354 @@
+//! The semi-discrete screening layer model: state layout, right-hand side, Jacobian
+//! action and mass matrix of the method-of-lines DAE.
+//!
+//! # Equations
+//!
+//! Four sub-layers with bulk thicknesses h_r (remained, coarse), h_rs (segregating,
+//! the feed mixture at M_i), h_s (separated fines, moving at R v_r) and h_sp (packed
+//! fines, static). In flux form, with a(x) the flow area per unit thickness
+//! (see [`super::grid`]: a = w in 2D, a = 2π x cos φ in 3D):
+//!
+//! ```text
+//! ∂h_r/∂t  = −(1/a) ∂(a h_r v_r)/∂x    + q (1 − M_i)/(M_i (1 − ε_r))     Eq. 77 / 84
+//! ∂h_rs/∂t = −(1/a) ∂(a h_rs v_r)/∂x   − q /(M_i (1 − ε_rs))             Eq. 78 / 85
+//! ∂h_s/∂t  = −(1/a) ∂(a h_s R v_r)/∂x  + (q − p)/(1 − ε_s)               Eq. 79 / 86
+//! ∂h_sp/∂t =                             p /(1 − ε_sp)                    Eq. 80 / 87
+//! ∂[a (h_t − (1 − R) h_s) v_r]/∂x = a S,                                 Eq. 60 / 89
+//! S = q/M_i [(1 − M_i)/(1 − ε_r) − 1/(1 − ε_rs)] + (q − p)/(1 − ε_s)
+//! ```
+//!
+//! with q = Q cos φ · σ(h_rs/h_t) and p = P cos φ · σ(h_s/h_t) (switching, below).
+//! Boundary conditions Eq. 81 at x = x_0: h_rs = h_t, h_r = h_s = h_sp = 0, and the
+//! inlet velocity from the feed, Eq. 72 (2D: F_V = v h_t w (1 − ε_rs)) or Eq. 88 (3D:
+//! F_V = 2π x_0 cos φ v h_t (1 − ε_rs)). Initial conditions Eq. 82: every sub-layer empty.
+//! Mixing ratio along the heap line Eq. 83 (with ε_sp for the packed sub-layer, below).
+//!
+//! # Decisions on the report's typos and gaps
+//!
+//! - **Eq. 80 vs Eq. 50/87 (ε_s vs ε_sp).** Eq. 50 and Eq. 87 divide the packing source
+//!   by (1 − ε_sp), Eq. 80 by (1 − ε_s). The packed sub-layer has its own voidage, so we
+//!   use ε_sp (parameter `voidage_packed`, defaulting to ε_s: Tables 4–7 give no ε_sp and
+//!   Eq. 83 weights h_sp with (1 − ε_s), so with the default both readings coincide).
+//!   Eq. 83 then weights h_sp with (1 − ε_sp). This is the only choice under which the
+//!   solids volume of fines is conserved for ε_sp ≠ ε_s: the separated layer loses
+//!   p solids volume per area and time, the packed one must gain p; the conservation
+//!   test runs with ε_sp ≠ ε_s to pin this.
+//! - **Eq. 49/79 (ε_s).** Both print (Q − P) cos φ/(1 − ε_s) for the separated layer,
+//!   which is consistent; the velocity equation's last term uses the same ε_s.
+//! - **Eq. 57 typo.** The second term reads ∂(h_r v_rs)/∂x; it is ∂(h_rs v_rs)/∂x (Eq. 58).
+//! - **Eq. 89 (3D velocity).** Printed without the "+" between the two source terms and
+//!   with 1/(1 − ε_s) where Eq. 85 has 1/(1 − ε_rs). Summing Eqs. 84–86 with
+//!   h_r + h_rs + h_s = h_t constant (exactly as Eqs. 56–60 do in 2D) gives
+//!   ∂[(h_t − (1 − R) h_s) v_r x]/∂x = x {Q cos φ/M_i [(1 − M_i)/(1 − ε_r) − 1/(1 − ε_rs)]
+//!   + (Q − P) cos φ/(1 − ε_s)}: the sign is "+" and the voidage is ε_rs, as used here.
+//!   The conservation test (3D, ε_rs ≠ ε_s) pins it: with ε_s in place of ε_rs the total
+//!   flowing thickness would drift off h_t.
+//! - **Eq. 82 vs Eq. 51.** Eq. 82 starts from an empty heap line while Eq. 51 assumes
+//!   h_r + h_rs + h_s = h_t. We track all four thicknesses (h_r is *not* eliminated as
+//!   h_t − h_rs − h_s) and close the velocity with Eq. 60/89. Then the deficit
+//!   δ = h_r + h_rs + h_s − h_t obeys ∂δ/∂t = −(1/a) ∂(a δ v_r)/∂x exactly (also
+//!   discretely): behind the advancing front δ = 0 (Eq. 51 holds), ahead of it all
+//!   layers are empty (Eq. 82 holds), and the front moves with v_r.
+//! - **3D inner radius.** Eq. 88 is singular at x = 0; the heap line starts at the
+//!   edge of the feed, x_0 = D/(2 cos φ) with D the feeder opening (Tables 5 and 7).
+//! - **Angle for the 2D tables.** Tables 4 and 6 give no angle of repose; the presets
+//!   use φ = 30°, the value of Tables 5 and 7.
+//!
+//! # Exhaustion (switching function)
+//!
+//! Where the segregating layer has no fines left (h_rs → 0) screening must stop, and
+//! where the separated layer is empty (h_s → 0) nothing can pack. Both rates are
+//! multiplied by σ(η) = η / sqrt(η² + η_e²), η the thickness in units of h_t and η_e the
+//! `exhaustion_thickness` (default 10⁻³). σ is smooth (the BDF needs a smooth right-hand
+//! side: no `max`, no branch), σ(0) = 0, σ ≈ 1 once η ≫ η_e, and it is odd, so near zero
+//! the sink is *linear*, dh/dt ≈ −k h/η_e: h = 0 is an attracting fixed point that an
+//! implicit step cannot cross, and a round-off undershoot is pushed back rather than
+//! driven further down. The same σ multiplies every term in which a rate appears (all
+//! sub-layers and the velocity equation), so fines and coarse stay exactly conserved.
+//! Ahead of the advancing front h_rs = 0, so the same switch keeps the empty heap line
+//! empty. The price is a stiff decay rate k/η_e; BDF handles it.
+//!
+//! # Discretisation
+//!
+//! Finite volumes, first-order upwind (v_r > 0 everywhere, so the upwind side is
+//! always the cell upstream; there is no data-dependent branch). The velocity enters
+//! through the bulk flow at each face, G_{i+½} = a (h_t − (1 − R) h_s,i) v_{i+½}, as an
+//! algebraic unknown: Eq. 60/89 becomes the local constraint
+//! G_{i+½} − G_{i−½} = A_i S_i. Each layer's flow through the face is then
+//! G h_k,i/(h_t − (1 − R) h_s,i) (times R for the separated layer), which sums to G when
+//! Eq. 51 holds. This keeps the Jacobian block-bidiagonal (an ODE formulation with v_r
+//! from a running quadrature would couple every cell to all upstream cells) and makes
+//! the system an index-1 DAE for the BDF with a singular mass matrix. Two more
+//! differential unknowns integrate the solids outflow of fines and coarse at x = L, so
+//! the conservation balance is exact to the Newton tolerance rather than to a
+//! quadrature of the outflow.
+//!
+//! A TVD (MUSCL) flux was not used: the solution has contact fronts where a limiter's
+//! switching makes the right-hand side non-smooth for the Newton iteration, and the
+//! first-order scheme converges at order one on the smooth profiles we measure (see the
+//! grid-convergence test and `heapseg slm bench`).
+//!
+//! # Scaling
+//!
+//! Unknowns are η = h/h_t, g = G/G_in with G_in = F_V/(1 − ε_rs) the bulk feed, and the
+//! outflow Φ in seconds of feed (solids outflow / F_V); `atol` applies to these.
+
+use super::grid::Grid;
+use super::params::SlmParams;
+
+/// Unknowns per cell: η_r, η_rs, η_s, η_sp, g_{i+½}.
+pub const PER_CELL: usize = 5;
+
+/// Switching function σ(η) = η / sqrt(η² + e²).
+#[inline]
+pub fn switch(eta: f64, e: f64) -> f64 {
+    eta / (eta * eta + e * e).sqrt()
+}
+
+/// dσ/dη = e² / (η² + e²)^{3/2}.
+#[inline]
+pub fn switch_derivative(eta: f64, e: f64) -> f64 {
+    let s = eta * eta + e * e;
+    e * e / (s * s.sqrt())
+}
+
+/// The semi-discrete model: grid, constants, and the DAE's functions.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub params: SlmParams,
+    pub grid: Grid,
+    /// h_t, m.
+    pub ht: f64,
+    /// G_in = F_V/(1 − ε_rs), m³/s bulk.
+    pub gin: f64,
+    /// Q used (m/s), after Eq. 76 if a correlation was given.
+    pub q: f64,
+    /// c_i = G_in/(h_t A_i), 1/s.
+    c: Vec<f64>,
+    r: f64,
+    mi: f64,
+    e: f64,
+    /// Source coefficients in η per second.
+    k_r: f64,
+    k_rs: f64,
+    k_s: f64,
+    k_ps: f64,
+    k_sp: f64,
+    /// Solid fractions.
+    s_r: f64,
+    s_rs: f64,
+    s_s: f64,
+    s_sp: f64,
+}
+
+/// Fluxes per cell: φ_r, φ_rs, φ_s (flow per unit G).
+#[inline]
+fn phis(r: f64, er: f64, ers: f64, es: f64) -> (f64, f64, f64, f64) {
+    let d = 1.0 - (1.0 - r) * es;
+    (er / d, ers / d, r * es / d, d)
+}
+
+impl Model {
+    /// Build the model for validated parameters on `cells` cells.
+    pub fn new(params: &SlmParams, cells: usize) -> Self {
+        let p = params;
+        let grid = Grid::new(p, cells);
+        let ht = p.layer_thickness;
+        let gin = p.feed_rate / (1.0 - p.voidage_segregating);
+        let q = p.penetration_rate();
+        let qc = q * p.cos_phi();
+        let pc = p.packing_rate * p.cos_phi();
+        let mi = p.mixing_ratio;
+        let c = grid.cell_area.iter().map(|a| gin / (ht * a)).collect();
+        Self {
+            params: p.clone(),
+            ht,
+            gin,
+            q,
+            c,
+            r: p.velocity_ratio,
+            mi,
+            e: p.numerics.exhaustion_thickness,
+            k_r: qc * (1.0 - mi) / (mi * (1.0 - p.voidage_remained) * ht),
+            k_rs: qc / (mi * (1.0 - p.voidage_segregating) * ht),
+            k_s: qc / ((1.0 - p.voidage_separated) * ht),
+            k_ps: pc / ((1.0 - p.voidage_separated) * ht),
+            k_sp: pc / ((1.0 - p.voidage_packed) * ht),
+            s_r: 1.0 - p.voidage_remained,
+            s_rs: 1.0 - p.voidage_segregating,
+            s_s: 1.0 - p.voidage_separated,
+            s_sp: 1.0 - p.voidage_packed,
+            grid,
+        }
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.grid.len()
+    }
+
+    /// Total number of unknowns (5 per cell + 2 outflow integrals).
+    pub fn n_unknowns(&self) -> usize {
+        PER_CELL * self.cells() + 2
+    }
+
+    /// Index of the outflow integral of fines (coarse is the next one).
+    pub fn outflow_index(&self) -> usize {
+        PER_CELL * self.cells()
+    }
+
+    /// Consistent initial state (Eq. 82: empty heap line; then S = 0, so G = G_in).
+    pub fn initial_state(&self, y: &mut [f64]) {
+        y.fill(0.0);
+        for i in 0..self.cells() {
+            y[PER_CELL * i + 4] = 1.0;
+        }
+    }
+
+    /// Mass matrix diagonal: 1 for differential unknowns, 0 for the face flows.
+    pub fn mass_diagonal(&self, i: usize) -> f64 {
+        if i < self.outflow_index() && i % PER_CELL == 4 {
+            0.0
+        } else {
+            1.0
+        }
+    }
+
+    /// Right-hand side F(y) of M y' = F(y).
+    pub fn rhs(&self, y: &[f64], f: &mut [f64]) {
+        let n = self.cells();
+        let (r, e) = (self.r, self.e);
+        // upstream face: inlet, Eq. 81
+        let (mut g_up, mut fr_up, mut frs_up, mut fs_up) = (1.0, 0.0, 1.0, 0.0);
+        for i in 0..n {
+            let b = PER_CELL * i;
+            let (er, ers, es, g) = (y[b], y[b + 1], y[b + 2], y[b + 4]);
+            let (pr, prs, ps, _) = phis(r, er, ers, es);
+            let (fr, frs, fs) = (g * pr, g * prs, g * ps);
+            let sq = switch(ers, e);
+            let sp = switch(es, e);
+            let ci = self.c[i];
+            f[b] = -ci * (fr - fr_up) + self.k_r * sq;
+            f[b + 1] = -ci * (frs - frs_up) - self.k_rs * sq;
+            f[b + 2] = -ci * (fs - fs_up) + self.k_s * sq - self.k_ps * sp;
+            f[b + 3] = self.k_sp * sp;
+            let s = (self.k_r - self.k_rs + self.k_s) * sq - self.k_ps * sp;
+            f[b + 4] = g - g_up - s / ci;
+            (g_up, fr_up, frs_up, fs_up) = (g, fr, frs, fs);
+        }
+        let o = self.outflow_index();
+        let inv = 1.0 - self.params.voidage_segregating;
+        f[o] = (frs_up * self.s_rs * self.mi + fs_up * self.s_s) / inv;
+        f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
+    }
+
+    /// Jacobian action J(y) v. Every term is evaluated unconditionally so that NaN
+    /// probing (diffsol's sparsity detection) sees the full pattern.
+    pub fn jac_mul(&self, y: &[f64], v: &[f64], out: &mut [f64]) {
+        let n = self.cells();
+        let (r, e) = (self.r, self.e);
+        let (mut dfr_up, mut dfrs_up, mut dfs_up, mut dg_up) = (0.0, 0.0, 0.0, 0.0);
+        let (mut fr_up, mut frs_up, mut fs_up, mut g_up) = (0.0, 1.0, 0.0, 1.0);
+        for i in 0..n {
+            let b = PER_CELL * i;
+            let (er, ers, es, g) = (y[b], y[b + 1], y[b + 2], y[b + 4]);
+            let (vr, vrs, vs, vg) = (v[b], v[b + 1], v[b + 2], v[b + 4]);
+            let (pr, prs, ps, d) = phis(r, er, ers, es);
+            let d2 = d * d;
+            let dpr = vr / d + er * (1.0 - r) * vs / d2;
+            let dprs = vrs / d + ers * (1.0 - r) * vs / d2;
+            let dps = r * vs / d2;
+            let dfr = vg * pr + g * dpr;
+            let dfrs = vg * prs + g * dprs;
+            let dfs = vg * ps + g * dps;
+            let dsq = switch_derivative(ers, e) * vrs;
+            let dsp = switch_derivative(es, e) * vs;
+            let ci = self.c[i];
+            out[b] = -ci * (dfr - dfr_up) + self.k_r * dsq;
+            out[b + 1] = -ci * (dfrs - dfrs_up) - self.k_rs * dsq;
+            out[b + 2] = -ci * (dfs - dfs_up) + self.k_s * dsq - self.k_ps * dsp;
+            out[b + 3] = self.k_sp * dsp;
+            let ds = (self.k_r - self.k_rs + self.k_s) * dsq - self.k_ps * dsp;
+            out[b + 4] = vg - dg_up - ds / ci;
+            (dfr_up, dfrs_up, dfs_up, dg_up) = (dfr, dfrs, dfs, vg);
+            (fr_up, frs_up, fs_up, g_up) = (g * pr, g * prs, g * ps, g);
+        }
+        let _ = (fr_up, frs_up, fs_up, g_up);
+        let o = self.outflow_index();
+        let inv = 1.0 - self.params.voidage_segregating;
+        out[o] = (dfrs_up * self.s_rs * self.mi + dfs_up * self.s_s) / inv;
+        out[o + 1] = (dfr_up * self.s_r + dfrs_up * self.s_rs * (1.0 - self.mi)) / inv;
+    }
+
+    /// Per-cell physical fields of a state vector.
+    pub fn fields(&self, t: f64, y: &[f64]) -> Fields {
+        let n = self.cells();
+        let ht = self.ht;
+        let mut f = Fields {
+            t,
+            x: self.grid.centres.clone(),
+            h_r: Vec::with_capacity(n),
+            h_rs: Vec::with_capacity(n),
+            h_s: Vec::with_capacity(n),
+            h_sp: Vec::with_capacity(n),
+            v_r: Vec::with_capacity(n),
+            fines: Vec::with_capacity(n),
+            solids: Vec::with_capacity(n),
+            mixing_ratio: Vec::with_capacity(n),
+            outflow_fines: self.params.feed_rate * y[self.outflow_index()],
+            outflow_coarse: self.params.feed_rate * y[self.outflow_index() + 1],
+        };
+        let r = self.r;
+        let mut v_up = self.params.inlet_velocity();
+        for i in 0..n {
+            let b = PER_CELL * i;
+            let (er, ers, es, esp, g) = (y[b], y[b + 1], y[b + 2], y[b + 3], y[b + 4]);
+            let d = 1.0 - (1.0 - r) * es;
+            let v_face = g * self.gin / (self.grid.face_area[i + 1] * ht * d);
+            f.h_r.push(er * ht);
+            f.h_rs.push(ers * ht);
+            f.h_s.push(es * ht);
+            f.h_sp.push(esp * ht);
+            f.v_r.push(0.5 * (v_up + v_face));
+            v_up = v_face;
+            // Eq. 83 (solids volume per unit area), with ε_sp for the packed layer.
+            let fines = ht * (ers * self.s_rs * self.mi + es * self.s_s + esp * self.s_sp);
+            let solids = ht * (er * self.s_r + ers * self.s_rs + es * self.s_s + esp * self.s_sp);
+            f.fines.push(fines);
+            f.solids.push(solids);
+            f.mixing_ratio.push(if solids > EMPTY * ht {
+                Some((fines / solids).clamp(0.0, 1.0))
+            } else {
+                None
+            });
+        }
+        f
+    }
+}
+
+/// Solids thickness (fraction of h_t) below which a column counts as empty and its
+/// mixing ratio is undefined (the front has not reached it yet).
+pub const EMPTY: f64 = 1e-6;
+
+/// Physical fields at one time, SI units.
+#[derive(Debug, Clone)]
+pub struct Fields {
+    pub t: f64,
+    pub x: Vec<f64>,
+    pub h_r: Vec<f64>,
+    pub h_rs: Vec<f64>,
+    pub h_s: Vec<f64>,
+    pub h_sp: Vec<f64>,
+    /// v_r at the cell centre (mean of the two faces), m/s.
+    pub v_r: Vec<f64>,
+    /// Solids volume of fines per unit area in the column (flowing + packed), m.
+    pub fines: Vec<f64>,
+    /// Solids volume per unit area in the column, m.
+    pub solids: Vec<f64>,
+    /// Eq. 83; `None` where the column is still empty.
+    pub mixing_ratio: Vec<Option<f64>>,
+    /// Solids volume of fines that left the heap end so far, m³.
+    pub outflow_fines: f64,
+    /// Solids volume of coarse that left the heap end so far, m³.
+    pub outflow_coarse: f64,
+}

@@ -1,0 +1,177 @@
+//! Time integration of the method-of-lines DAE with diffsol's BDF (variable order 1–5,
+//! variable step, Newton with a sparse LU of faer), and the solver statistics.
+
+use super::model::{Fields, Model};
+use super::params::SlmParams;
+use crate::error::{Error, Result};
+use diffsol::{
+    FaerSparseLU, FaerSparseMat, OdeBuilder, OdeEquations, OdeSolverMethod, OdeSolverStopReason,
+    Op, Vector,
+};
+use serde::Serialize;
+use std::cell::Cell;
+use std::time::Instant;
+
+/// Counters of one solve.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SolverStats {
+    /// Accepted BDF steps.
+    pub steps: usize,
+    /// Right-hand side evaluations (including the Newton iterations).
+    pub rhs_evaluations: usize,
+    /// Jacobian matrix evaluations (each by coloured Jacobian-vector products).
+    pub jacobian_evaluations: usize,
+    /// Jacobian-vector products used for those evaluations.
+    pub jacobian_vector_products: usize,
+    /// LU factorisations of the Newton matrix.
+    pub lu_factorisations: usize,
+    /// Newton iterations.
+    pub newton_iterations: usize,
+    /// Rejected steps (error test failures).
+    pub error_test_failures: usize,
+    /// Newton convergence failures.
+    pub newton_failures: usize,
+    /// Unknowns of the DAE.
+    pub unknowns: usize,
+    /// Wall time of the solve, s.
+    pub wall_time_s: f64,
+}
+
+/// Result of a solve: the fields at every output time, and statistics.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    pub model: Model,
+    /// One entry per output time (ascending; the last is the end time).
+    pub snapshots: Vec<Fields>,
+    pub stats: SolverStats,
+}
+
+impl Solution {
+    /// Fields at the end time.
+    pub fn last(&self) -> &Fields {
+        self.snapshots.last().expect("at least one output time")
+    }
+}
+
+fn run_err(e: impl std::fmt::Display) -> Error {
+    Error::Run(format!("SLM solver: {e}"))
+}
+
+/// Solve `params` on its own grid and tolerances, reporting the output times
+/// (plus the end time if it is not among them).
+pub fn solve(params: &SlmParams) -> Result<Solution> {
+    solve_with(
+        params,
+        params.numerics.cells,
+        params.numerics.rtol,
+        params.numerics.atol,
+    )
+}
+
+/// Solve with an explicit grid size and tolerances.
+pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Result<Solution> {
+    let mut times = params.numerics.output_times.clone();
+    let end = params.numerics.end_time;
+    if times.last().is_none_or(|&t| t < end) {
+        times.push(end);
+    }
+    let model = Model::new(params, cells);
+    if !model.q.is_finite() || model.q < 0.0 {
+        return Err(Error::Input(format!(
+            "penetration rate Q = {} m/s from Eq. 76 is not a finite non-negative number",
+            model.q
+        )));
+    }
+    let n = model.n_unknowns();
+    let start = Instant::now();
+    let rhs_calls = Cell::new(0usize);
+    let m = &model;
+    let problem = OdeBuilder::<FaerSparseMat<f64>>::new()
+        .rtol(rtol)
+        .atol([atol])
+        .h0(1e-4 * end.min(1.0))
+        .rhs_implicit(
+            |x: &[f64], _p: &[f64], _t: f64, y: &mut [f64]| {
+                rhs_calls.set(rhs_calls.get() + 1);
+                m.rhs(x, y)
+            },
+            |x: &[f64], _p: &[f64], _t: f64, v: &[f64], y: &mut [f64]| m.jac_mul(x, v, y),
+        )
+        .mass(|v: &[f64], _p: &[f64], _t: f64, beta: f64, y: &mut [f64]| {
+            for i in 0..v.len() {
+                y[i] = m.mass_diagonal(i) * v[i] + beta * y[i];
+            }
+        })
+        .init(|_p: &[f64], _t: f64, y: &mut [f64]| m.initial_state(y), n)
+        .build();
+    let mut problem = problem.map_err(run_err)?;
+    problem.ode_options.max_number_timesteps = 500_000;
+    let mut snapshots = Vec::with_capacity(times.len());
+    let ode_stats;
+    {
+        let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(run_err)?;
+        for &t_out in &times {
+            solver.set_stop_time(t_out).map_err(run_err)?;
+            loop {
+                match solver.step() {
+                    Ok(OdeSolverStopReason::TstopReached) => break,
+                    Ok(_) => {}
+                    Err(e) => {
+                        return Err(Error::Run(format!(
+                            "SLM solver failed at t = {:.6} s (target {t_out} s, {} cells): {e}",
+                            solver.state().t,
+                            cells
+                        )));
+                    }
+                }
+            }
+            let y: Vec<f64> = solver.state().y.clone_as_vec();
+            check_state(&model, &y, t_out)?;
+            snapshots.push(model.fields(t_out, &y));
+        }
+        ode_stats = solver.get_statistics().clone();
+    }
+    let op_stats = problem.eqn.rhs().statistics();
+    let stats = SolverStats {
+        steps: ode_stats.number_of_steps,
+        rhs_evaluations: rhs_calls.get(),
+        jacobian_evaluations: op_stats.number_of_matrix_evals,
+        jacobian_vector_products: op_stats.number_of_jac_muls,
+        lu_factorisations: ode_stats.number_of_linear_solver_setups,
+        newton_iterations: ode_stats.number_of_nonlinear_solver_iterations,
+        error_test_failures: ode_stats.number_of_error_test_failures,
+        newton_failures: ode_stats.number_of_nonlinear_solver_fails,
+        unknowns: n,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    };
+    Ok(Solution {
+        model,
+        snapshots,
+        stats,
+    })
+}
+
+/// Thickness undershoot (fraction of h_t) tolerated as integration error.
+const UNDERSHOOT: f64 = 1e-6;
+
+/// Refuse NaN and negative thicknesses beyond round-off, then clip the round-off.
+fn check_state(model: &Model, y: &[f64], t: f64) -> Result<()> {
+    if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+        return Err(Error::Run(format!(
+            "SLM solver produced a non-finite value (unknown {i}) at t = {t} s"
+        )));
+    }
+    for i in 0..model.cells() {
+        for k in 0..4 {
+            let v = y[super::model::PER_CELL * i + k];
+            if v < -UNDERSHOOT {
+                return Err(Error::Run(format!(
+                    "SLM solver produced a negative thickness ({:.3e} h_t in sub-layer {} of cell {i}) at t = {t} s; tighten numerics.atol",
+                    v,
+                    ["h_r", "h_rs", "h_s", "h_sp"][k]
+                )));
+            }
+        }
+    }
+    Ok(())
+}
