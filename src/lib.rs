@@ -6,9 +6,11 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod dem;
 pub mod engines;
 pub mod error;
 pub mod frame;
+pub mod math;
 pub mod output;
 pub mod scene;
 pub mod slm;

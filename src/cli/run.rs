@@ -69,6 +69,7 @@ pub fn run_engine(
     opts: &RunOptions,
 ) -> Result<engines::RunResult> {
     match engine {
+        "native" => crate::dem::run(scene, opts),
         other => Err(Error::Input(format!(
             "--engine {other}: not available in this build (valid: {})",
             engines::ENGINE_NAMES.join(", ")

@@ -1,0 +1,225 @@
+//! Contact laws, in LIGGGHTS-like slots: normal ([`normal`], Hertz + EDEM dashpot),
+//! tangential ([`tangential`], Mindlin + Coulomb), rolling ([`rolling`], three models),
+//! and the typed per-contact state ([`history`]).
+//!
+//! Contact *parameters* ([`ContactParams`], one per pair of species and per (species,
+//! wall)) are kept apart from per-contact *state* ([`history::ContactState`]).
+//!
+//! # Kinematics (both sphere–sphere and sphere–wall)
+//! n is the unit normal from j to i, δ the overlap (Eq. 16), L_i, L_j the distances of
+//! the centres from the contact point: L = R − δ/2 between spheres (the middle of the
+//! overlap), L_i = R_i − δ (the wall surface) at a wall. The contact-point velocity of i
+//! relative to j (Eq. 25, written for n from j to i) is
+//!
+//!   V = v_i − v_j − (L_i ω_i + L_j ω_j) × n,
+//!
+//! V_n = (V·n) n (Eq. 24) and V_t = V − V_n (Eq. 32). The force on i is F_n n + F_t and
+//! −(F_n n + F_t) on j (Eq. 37); the torques (Eq. 38) are −L_i n × F_t on i and
+//! −L_j n × F_t on j, plus rolling resistance.
+
+pub mod history;
+pub mod normal;
+pub mod rolling;
+pub mod tangential;
+
+use crate::math::{Dim, Vector};
+use crate::scene::{Material, Pair, RollingModel};
+use history::ContactState;
+use normal::NormalLaw;
+use tangential::TangentialLaw;
+
+/// Everything a contact law needs that depends only on the two bodies' species/materials.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactParams {
+    /// R* (Eq. 18: R_i R_j / (R_i + R_j); R_i at a wall).
+    pub r_star: f64,
+    /// m* (Eq. 21; m_i at a wall).
+    pub m_star: f64,
+    /// Reduced moment of inertia (I_i at a wall), for the `cdt-relative` limiter.
+    pub i_star: f64,
+    /// E* (Eq. 19).
+    pub e_star: f64,
+    /// G* (Mindlin).
+    pub g_star: f64,
+    pub normal: NormalLaw,
+    /// `None` when μ = 0: no tangential force and no history.
+    pub tangential: Option<TangentialLaw>,
+    /// 8 G* √R* (k_t = kt_sqrt √δ; `epsd` uses k_r = k_t R*²).
+    pub kt_sqrt: f64,
+    /// The model that runs (none when μr = 0).
+    pub rolling: RollingModel,
+    pub mu_r: f64,
+    /// Input restitution and the β the dashpots use.
+    pub restitution: f64,
+    pub beta: f64,
+}
+
+impl ContactParams {
+    /// Parameters for bodies of radii/masses (r_j = ∞, m_j = ∞ for a wall: pass `None`).
+    pub fn new(
+        ri: f64,
+        mi: f64,
+        mat_i: &Material,
+        other: Option<(f64, f64)>,
+        mat_j: &Material,
+        pair: &Pair,
+        beta: f64,
+    ) -> Self {
+        let ii = 0.4 * mi * ri * ri;
+        let (r_star, m_star, i_star) = match other {
+            Some((rj, mj)) => {
+                let ij = 0.4 * mj * rj * rj;
+                (
+                    ri * rj / (ri + rj),
+                    mi * mj / (mi + mj),
+                    ii * ij / (ii + ij),
+                )
+            }
+            None => (ri, mi, ii),
+        };
+        let e_star = normal::effective_youngs(
+            mat_i.youngs(),
+            mat_i.poisson_ratio,
+            mat_j.youngs(),
+            mat_j.poisson_ratio,
+        );
+        let g_star = normal::effective_shear(
+            mat_i.shear(),
+            mat_i.poisson_ratio,
+            mat_j.shear(),
+            mat_j.poisson_ratio,
+        );
+        let tangential = (pair.friction > 0.0)
+            .then(|| TangentialLaw::new(g_star, r_star, m_star, beta, pair.friction));
+        Self {
+            r_star,
+            m_star,
+            i_star,
+            e_star,
+            g_star,
+            normal: NormalLaw::new(e_star, r_star, m_star, beta),
+            tangential,
+            kt_sqrt: 8.0 * g_star * r_star.sqrt(),
+            rolling: pair.effective_rolling(),
+            mu_r: pair.rolling_friction,
+            restitution: pair.restitution,
+            beta,
+        }
+    }
+}
+
+/// Kinematics of one contact at the end of a step.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactKin<D: Dim> {
+    /// Unit normal from j to i.
+    pub n: D::V,
+    /// Overlap δ > 0.
+    pub delta: f64,
+    pub li: f64,
+    pub lj: f64,
+    /// Contact-point relative velocity at the half step (drives the history).
+    pub v_mid: D::V,
+    /// The same with the predicted end-of-step velocities (drives the dashpots).
+    pub v_pred: D::V,
+    /// ω_i − ω_j at the half step (`epsd` only; zero otherwise).
+    pub w_rel_mid: D::A,
+    /// ω_i − ω_j predicted (`cdt-relative` only; zero otherwise).
+    pub w_rel_pred: D::A,
+}
+
+/// Force and torques of one contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactOut<D: Dim> {
+    /// Force on i (−f on j).
+    pub f: D::V,
+    /// Torque on i, on j.
+    pub ti: D::A,
+    pub tj: D::A,
+    /// `cdt` magnitudes μr |F_n| L for i and j (direction applied per particle).
+    pub cdt_i: f64,
+    pub cdt_j: f64,
+}
+
+impl<D: Dim> Default for ContactOut<D> {
+    fn default() -> Self {
+        Self {
+            f: D::V::zero(),
+            ti: D::A::zero(),
+            tj: D::A::zero(),
+            cdt_i: 0.0,
+            cdt_j: 0.0,
+        }
+    }
+}
+
+/// Evaluate one contact: Hertz normal, Mindlin tangential with Coulomb, rolling.
+#[inline]
+pub fn evaluate<D: Dim>(
+    p: &ContactParams,
+    k: &ContactKin<D>,
+    state: &mut ContactState<D>,
+    dt: f64,
+) -> ContactOut<D> {
+    let new_contact = !state.touching;
+    state.touching = true;
+    let sq = k.delta.sqrt();
+    let vn_pred = k.v_pred.dot(&k.n);
+    let (fn_el, fn_tot) = p.normal.force(k.delta, sq, vn_pred);
+    let mut out = ContactOut::<D> {
+        f: k.n * fn_tot,
+        ..Default::default()
+    };
+    if let Some(t) = &p.tangential {
+        let ft = t.force::<D>(
+            &mut state.disp,
+            new_contact,
+            k.n,
+            k.delta,
+            sq,
+            k.v_mid,
+            k.v_pred,
+            fn_tot,
+            dt,
+        );
+        out.f += ft;
+        out.ti = D::cross_vv(k.n * (-k.li), ft);
+        out.tj = D::cross_vv(k.n * (-k.lj), ft);
+    }
+    match p.rolling {
+        RollingModel::None => {}
+        RollingModel::Cdt => {
+            out.cdt_i = p.mu_r * fn_tot * k.li;
+            out.cdt_j = p.mu_r * fn_tot * k.lj;
+        }
+        RollingModel::CdtRelative => {
+            let tau = rolling::cdt_relative_torque::<D>(
+                p.mu_r,
+                fn_el,
+                p.r_star,
+                k.w_rel_pred,
+                k.n,
+                p.i_star,
+                dt,
+            );
+            out.ti += tau;
+            out.tj -= tau;
+        }
+        RollingModel::Epsd => {
+            let m = rolling::epsd_torque::<D>(
+                &mut state.roll,
+                new_contact,
+                p.mu_r,
+                fn_el,
+                p.r_star,
+                p.kt_sqrt,
+                sq,
+                k.w_rel_mid,
+                k.n,
+                dt,
+            );
+            out.ti += m;
+            out.tj -= m;
+        }
+    }
+    out
+}

@@ -1,0 +1,108 @@
+//! Rolling resistance: three small models, chosen per pair of materials. None of this
+//! runs for a pair with μr = 0 ([`crate::scene::Pair::effective_rolling`]).
+//!
+//! - [`RollingModel::Cdt`] — the report's Eq. 35 (EDEM's standard model):
+//!   τ_i = −μr |F_n| L_i ω̂_i with the particle's *own* angular velocity and L_i the distance
+//!   from its centre to the contact point; F_n is the total normal force. The pair pass only
+//!   produces the magnitudes μr |F_n| L_i and μr |F_n| L_j; the direction −ω̂ and the limiter
+//!   are applied per particle when the torques are gathered ([`cdt_torque`]).
+//! - [`RollingModel::CdtRelative`] — as LIGGGHTS 3.8 `rolling_friction cdt` computes it:
+//!   τ_i = −μr k_n δ^{3/2} R* ω̂_r with ω_r = ω_i − ω_j, the torsion (normal) part removed
+//!   afterwards, τ_j = −τ_i. At a wall ω_j = 0 and R* = R_i.
+//! - [`RollingModel::Epsd`] — an elastic–plastic spring (LIGGGHTS `epsd2`, YADE Mindlin
+//!   `includeMoment`): the torque is incremented by −k_r Δθ_r with Δθ_r the rolling part of
+//!   (ω_i − ω_j) Δt (half-step ω), k_r = k_t R*² (k_t = 8 G* √(R* δ) as in Eq. 29, even when
+//!   μ = 0), kept in the tangent plane, and capped at μr k_n δ^{3/2} R*; no rolling dashpot.
+//!
+//! # The CDT limiter
+//! Explicit CDT applies a torque of fixed size against ω̂. On a particle that has (nearly)
+//! stopped rotating, a torque of full size reverses ω within one step, and ω then flips
+//! sign every step: a resting sphere jitters forever. Rolling friction, like Coulomb
+//! friction, can at most *stop* a rotation. So the magnitude is capped at the torque that
+//! brings the rotation to rest in one step:
+//!
+//! - `cdt`: at each particle the summed magnitude T = Σ μr |F_n| L_i is capped at
+//!   I_i |ω_i| / Δt, applied along −ω̂_i, with ω_i the predicted end-of-step angular
+//!   velocity (the same velocity the dashpots use);
+//! - `cdt-relative`: per contact, |τ| is capped at I* |ω_r| / Δt with the reduced inertia
+//!   I* = I_i I_j / (I_i + I_j) (I_i at a wall).
+//!
+//! A particle with ω = 0 gets no CDT torque at all (ω̂ is undefined), so a sphere at rest
+//! stays at rest. The `epsd` spring needs no limiter: it is elastic up to its cap.
+
+pub use crate::scene::RollingModel;
+
+use crate::math::{Dim, Vector};
+
+/// Per-particle CDT torque: the summed magnitude `t_sum` (Σ μr |F_n| L_i over the
+/// particle's contacts) applied against the predicted angular velocity `w_pred`, capped by
+/// the limiter at I |ω| / Δt (see the module docs).
+#[inline]
+pub fn cdt_torque<D: Dim>(t_sum: f64, w_pred: D::A, inertia: f64, dt: f64) -> D::A {
+    let w = w_pred.norm();
+    if t_sum <= 0.0 || w == 0.0 {
+        return D::A::zero();
+    }
+    let t = t_sum.min(inertia * w / dt);
+    w_pred * (-t / w)
+}
+
+/// `cdt-relative` torque on i (on j it is the negative): −μr F_el R* ω̂_r with the
+/// torsion part removed, capped at I* |ω_r| / Δt.
+#[inline]
+pub fn cdt_relative_torque<D: Dim>(
+    mu_r: f64,
+    fn_elastic: f64,
+    r_star: f64,
+    w_rel_pred: D::A,
+    n: D::V,
+    i_star: f64,
+    dt: f64,
+) -> D::A {
+    let w = w_rel_pred.norm();
+    if w == 0.0 {
+        return D::A::zero();
+    }
+    let t = (mu_r * fn_elastic * r_star).min(i_star * w / dt);
+    D::ang_tangential(w_rel_pred * (-t / w), n)
+}
+
+/// `epsd` torque on i (on j it is the negative). `hist` is the stored torque, updated in
+/// place; `w_rel_mid` the half-step relative angular velocity; `kt_sqrt` = 8 G* √R* so that
+/// k_r = kt_sqrt √δ R*²; `new_contact` resets the spring.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn epsd_torque<D: Dim>(
+    hist: &mut D::A,
+    new_contact: bool,
+    mu_r: f64,
+    fn_elastic: f64,
+    r_star: f64,
+    kt_sqrt: f64,
+    sqrt_delta: f64,
+    w_rel_mid: D::A,
+    n: D::V,
+    dt: f64,
+) -> D::A {
+    let kr = kt_sqrt * sqrt_delta * r_star * r_star;
+    let old = if new_contact {
+        D::A::zero()
+    } else {
+        // Keep the stored torque in the tangent plane, with its length.
+        let o2 = hist.norm_sq();
+        let mut h = D::ang_tangential(*hist, n);
+        let h2 = h.norm_sq();
+        if h2 > 0.0 && h2 != o2 {
+            h = h * (o2 / h2).sqrt();
+        }
+        h
+    };
+    let mut m = old - D::ang_tangential(w_rel_mid, n) * (kr * dt);
+    let cap = mu_r * fn_elastic * r_star;
+    let m2 = m.norm_sq();
+    if m2 > cap * cap && m2 > 0.0 {
+        m = m * (cap / m2.sqrt());
+    }
+    *hist = m;
+    m
+}

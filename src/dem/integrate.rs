@@ -1,0 +1,172 @@
+//! Time integration and the critical time steps.
+//!
+//! # Scheme: velocity Verlet with a velocity predictor for the dissipative forces
+//! Per step Δt:
+//!
+//! 1. v_{n+½} = v_n + ½Δt a_n, x_{n+1} = x_n + Δt v_{n+½} (same for ω with the torques);
+//! 2. forces at x_{n+1}. Springs depend on positions only, except the tangential history,
+//!    which is advanced with the half-step contact velocity (the velocity that actually
+//!    moved the particles, so δ_t is the midpoint-rule integral of V_t — second order).
+//!    The dashpots (and CDT's ω̂) need the end-of-step velocity, which is not known yet:
+//!    they use the prediction ṽ_{n+1} = v_{n+½} + ½Δt a_n, whose error is O(Δt²);
+//! 3. v_{n+1} = v_{n+½} + ½Δt a_{n+1}.
+//!
+//! Without dissipation this is the symplectic velocity Verlet; with it the local error of
+//! the velocity stays O(Δt³), so the scheme is second order overall
+//! (`tests/dem_convergence.rs` measures the order). LIGGGHTS, by contrast, evaluates the
+//! dashpots with v_{n+½}, which is first order in Δt.
+//!
+//! # Critical steps
+//! - Rayleigh: T_R = π R √(ρ/G) / (0.1631 ν + 0.8766) of the smallest species
+//!   ([`crate::scene::Scene::rayleigh_time`]).
+//! - Hertz: the stability limit 2/ω of velocity Verlet for the stiffest contact the scene
+//!   can produce — any pair of species and any species–wall pair — linearised at the
+//!   largest overlap of a head-on impact at the scene's largest speed v_max:
+//!   δ_max = (15 m* v² / (16 E* √R*))^{2/5}, k = dF/dδ = 2 E* √(R* δ_max), Δt_H = 2 √(m*/k).
+//!   v_max is the largest of the feed speed, initial particle speeds and wall speeds plus
+//!   the free-fall speed √(2 |g| H) over the domain's height H along g (at least 1 mm/s).
+//!
+//! A step above min(T_R, Δt_H) is refused unless `run.force_time_step` is set.
+
+use super::contact::normal::hertz_max_overlap;
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use serde::Serialize;
+
+/// The critical time steps of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CriticalSteps {
+    /// Rayleigh time of the smallest species, s.
+    pub rayleigh: f64,
+    pub rayleigh_species: String,
+    /// Verlet limit of the stiffest Hertz contact at v_max, s.
+    pub hertz: f64,
+    /// Which pair ("a/b" or "a/wall:N").
+    pub hertz_pair: String,
+    /// The speed estimate used, m/s.
+    pub v_max: f64,
+}
+
+impl CriticalSteps {
+    /// min(T_R, Δt_H).
+    pub fn critical(&self) -> f64 {
+        self.rayleigh.min(self.hertz)
+    }
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// The scene's largest speed estimate (see module docs).
+pub fn speed_estimate(scene: &Scene) -> f64 {
+    let g = norm(scene.gravity);
+    let h = if g > 0.0 {
+        (0..3)
+            .map(|k| (scene.gravity[k] / g).abs() * (scene.domain.max[k] - scene.domain.min[k]))
+            .sum::<f64>()
+    } else {
+        0.0
+    };
+    let fall = (2.0 * g * h).sqrt();
+    let mut v: f64 = 0.0;
+    if let Some(f) = &scene.feed {
+        v = v.max(norm(f.velocity));
+    }
+    for p in &scene.particles {
+        v = v.max(norm(p.velocity));
+    }
+    let wall = scene
+        .walls
+        .iter()
+        .map(|w| norm(w.velocity()))
+        .fold(0.0, f64::max);
+    (v + fall + wall).max(1e-3)
+}
+
+/// Rayleigh and Hertz critical steps.
+pub fn critical_steps(scene: &Scene) -> Result<CriticalSteps> {
+    let (rayleigh, rs) = scene
+        .rayleigh_time()
+        .ok_or_else(|| Error::Input("scene has no species with a valid material".into()))?;
+    let v = speed_estimate(scene);
+    let mut hertz = f64::INFINITY;
+    let mut which = String::new();
+    let mut consider = |m_star: f64, r_star: f64, e_star: f64, name: String| {
+        let d = hertz_max_overlap(m_star, r_star, e_star, v);
+        let k = 2.0 * e_star * (r_star * d).sqrt();
+        let t = 2.0 * (m_star / k).sqrt();
+        if t < hertz {
+            hertz = t;
+            which = name;
+        }
+    };
+    let mat = |name: &str| {
+        scene
+            .material(name)
+            .ok_or_else(|| Error::Input(format!("material \"{name}\" is not defined")))
+    };
+    for (a, sa) in scene.species.iter().enumerate() {
+        let ma = mat(&sa.material)?;
+        let mass_a = ma.density * sa.volume();
+        for sb in &scene.species[a..] {
+            let mb = mat(&sb.material)?;
+            let mass_b = mb.density * sb.volume();
+            let e = super::contact::normal::effective_youngs(
+                ma.youngs(),
+                ma.poisson_ratio,
+                mb.youngs(),
+                mb.poisson_ratio,
+            );
+            let (ra, rb) = (sa.radius(), sb.radius());
+            consider(
+                mass_a * mass_b / (mass_a + mass_b),
+                ra * rb / (ra + rb),
+                e,
+                format!("{}/{}", sa.name, sb.name),
+            );
+        }
+        for (w, wall) in scene.walls.iter().enumerate() {
+            let mw = mat(wall.material())?;
+            let e = super::contact::normal::effective_youngs(
+                ma.youngs(),
+                ma.poisson_ratio,
+                mw.youngs(),
+                mw.poisson_ratio,
+            );
+            consider(mass_a, sa.radius(), e, format!("{}/wall:{w}", sa.name));
+        }
+    }
+    Ok(CriticalSteps {
+        rayleigh,
+        rayleigh_species: rs.to_string(),
+        hertz,
+        hertz_pair: which,
+        v_max: v,
+    })
+}
+
+/// The scene's time step, refused when above the critical one (unless forced).
+pub fn checked_time_step(scene: &Scene) -> Result<(f64, CriticalSteps)> {
+    let crit = critical_steps(scene)?;
+    let dt = scene
+        .time_step()
+        .ok_or_else(|| Error::Input("run: needs time_step or time_step_fraction".into()))?;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(Error::Input(format!(
+            "run.time_step = {dt}: must be positive"
+        )));
+    }
+    if dt > crit.critical() && !scene.run.force_time_step {
+        return Err(Error::Input(format!(
+            "run.time_step = {dt:e} s is above the critical step {:e} s (Rayleigh time {:e} s of \"{}\"; Hertz limit {:e} s of the {} contact at {:.3} m/s); use a smaller step (0.1–0.3 of critical is typical) or set run.force_time_step = true",
+            crit.critical(),
+            crit.rayleigh,
+            crit.rayleigh_species,
+            crit.hertz,
+            crit.hertz_pair,
+            crit.v_max
+        )));
+    }
+    Ok((dt, crit))
+}

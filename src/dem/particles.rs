@@ -1,0 +1,159 @@
+//! Structure-of-arrays particle state.
+
+use super::contact::history::ContactState;
+use crate::math::{Dim, Vector};
+
+/// All particles, one array per quantity. Index order changes at every neighbour-list
+/// rebuild (sorted by cell for locality); `id` is the stable identity.
+#[derive(Debug, Clone, Default)]
+pub struct Particles<D: Dim> {
+    pub id: Vec<u64>,
+    pub species: Vec<u32>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    pub inertia: Vec<f64>,
+    pub inv_inertia: Vec<f64>,
+    pub pos: Vec<D::V>,
+    /// Full-step velocity between steps; the half-step velocity during the force pass.
+    pub vel: Vec<D::V>,
+    pub omega: Vec<D::A>,
+    /// Predicted end-of-step velocities (used by the dashpots and CDT).
+    pub vpred: Vec<D::V>,
+    pub wpred: Vec<D::A>,
+    pub force: Vec<D::V>,
+    pub torque: Vec<D::A>,
+    /// Position at the last neighbour-list build.
+    pub pos_at_build: Vec<D::V>,
+    /// Has had a contact (free-flying feed particles have not): used to find the heap.
+    pub touched: Vec<bool>,
+    /// Bit w: wall w may be within reach until the next rebuild.
+    pub wall_mask: Vec<u64>,
+    /// Per (particle, wall) contact state, `stride` per particle.
+    pub wall_state: Vec<ContactState<D>>,
+    /// Wall states per particle: the number of walls, at least 1 (so per-particle chunks
+    /// exist even without walls).
+    pub stride: usize,
+}
+
+/// A new particle.
+#[derive(Debug, Clone, Copy)]
+pub struct NewParticle<D: Dim> {
+    pub id: u64,
+    pub species: u32,
+    pub radius: f64,
+    pub mass: f64,
+    pub pos: D::V,
+    pub vel: D::V,
+    pub omega: D::A,
+}
+
+impl<D: Dim> Particles<D> {
+    pub fn new(n_walls: usize) -> Self {
+        let stride = n_walls.max(1);
+        Self {
+            id: Vec::new(),
+            species: Vec::new(),
+            radius: Vec::new(),
+            mass: Vec::new(),
+            inv_mass: Vec::new(),
+            inertia: Vec::new(),
+            inv_inertia: Vec::new(),
+            pos: Vec::new(),
+            vel: Vec::new(),
+            omega: Vec::new(),
+            vpred: Vec::new(),
+            wpred: Vec::new(),
+            force: Vec::new(),
+            torque: Vec::new(),
+            pos_at_build: Vec::new(),
+            touched: Vec::new(),
+            wall_mask: Vec::new(),
+            wall_state: Vec::new(),
+            stride,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    pub fn push(&mut self, p: NewParticle<D>) {
+        let inertia = D::inertia(p.mass, p.radius);
+        self.id.push(p.id);
+        self.species.push(p.species);
+        self.radius.push(p.radius);
+        self.mass.push(p.mass);
+        self.inv_mass.push(1.0 / p.mass);
+        self.inertia.push(inertia);
+        self.inv_inertia.push(1.0 / inertia);
+        self.pos.push(p.pos);
+        self.vel.push(p.vel);
+        self.omega.push(p.omega);
+        self.vpred.push(p.vel);
+        self.wpred.push(p.omega);
+        self.force.push(D::V::zero());
+        self.torque.push(D::A::zero());
+        self.pos_at_build.push(p.pos);
+        self.touched.push(false);
+        self.wall_mask.push(u64::MAX);
+        for _ in 0..self.stride {
+            self.wall_state.push(ContactState::default());
+        }
+    }
+
+    /// Reorder: new index k holds old particle `perm[k]` (and drops the others).
+    pub fn permute(&mut self, perm: &[u32]) {
+        fn take<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+            let out: Vec<T> = perm.iter().map(|&k| v[k as usize]).collect();
+            *v = out;
+        }
+        take(&mut self.id, perm);
+        take(&mut self.species, perm);
+        take(&mut self.radius, perm);
+        take(&mut self.mass, perm);
+        take(&mut self.inv_mass, perm);
+        take(&mut self.inertia, perm);
+        take(&mut self.inv_inertia, perm);
+        take(&mut self.pos, perm);
+        take(&mut self.vel, perm);
+        take(&mut self.omega, perm);
+        take(&mut self.vpred, perm);
+        take(&mut self.wpred, perm);
+        take(&mut self.force, perm);
+        take(&mut self.torque, perm);
+        take(&mut self.pos_at_build, perm);
+        take(&mut self.touched, perm);
+        take(&mut self.wall_mask, perm);
+        let nw = self.stride;
+        let mut ws = Vec::with_capacity(perm.len() * nw);
+        for &k in perm {
+            let k = k as usize;
+            ws.extend_from_slice(&self.wall_state[k * nw..(k + 1) * nw]);
+        }
+        self.wall_state = ws;
+    }
+
+    /// Bytes held per particle by these arrays (capacity, not length).
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        let v = size_of::<D::V>();
+        let a = size_of::<D::A>();
+        self.id.capacity() * 8
+            + self.species.capacity() * 4
+            + self.radius.capacity() * 8 * 5
+            + (self.pos.capacity()
+                + self.vel.capacity()
+                + self.vpred.capacity()
+                + self.force.capacity()
+                + self.pos_at_build.capacity())
+                * v
+            + (self.omega.capacity() + self.wpred.capacity() + self.torque.capacity()) * a
+            + self.touched.capacity()
+            + self.wall_mask.capacity() * 8
+            + self.wall_state.capacity() * size_of::<ContactState<D>>()
+    }
+}

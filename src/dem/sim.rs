@@ -1,0 +1,1048 @@
+//! The step pipeline: kick–drift, feed (with the tank), neighbour list, pair forces,
+//! gather (walls, gravity, CDT), kick, checks — each stage timed.
+//!
+//! # Instability checks
+//! A step stops the run with [`Error::Run`] naming the particle when
+//! - a position or velocity is not finite;
+//! - an overlap exceeds [`MAX_OVERLAP`] (30 %) of the smaller radius of the pair (of the
+//!   particle's radius at a wall) — far beyond any physical Hertz contact, it means the
+//!   step is too large or a particle has tunnelled through a wall;
+//! - (every [`CHECK_EVERY`] steps, scenes without moving walls) the mechanical energy
+//!   (kinetic + gravitational) exceeds by more than 5 % the energy the particles brought
+//!   in (initial and inserted, minus removed): contacts only dissipate, so energy growth
+//!   is numerical.
+//!
+//! The engine keeps the last [`Frame`] that passed the checks ([`Sim::last_good`]).
+
+use super::contact::history::ContactState;
+use super::contact::normal::effective_restitution;
+use super::contact::rolling::{RollingModel, cdt_torque};
+use super::contact::{self, ContactKin, ContactOut, ContactParams};
+use super::feed::{self, Insertion};
+use super::integrate::{CriticalSteps, checked_time_step};
+use super::neighbor::{self, Grid, PairList};
+use super::particles::{NewParticle, Particles};
+use super::walls::{WallDef, WallGeom};
+use crate::error::{Error, Result};
+use crate::frame::{Frame, Particle};
+use crate::math::{Dim, V3, Vector};
+use crate::scene::{Scene, Tank};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// Overlap limit as a fraction of the smaller radius.
+pub const MAX_OVERLAP: f64 = 0.3;
+/// Steps between energy checks.
+pub const CHECK_EVERY: u64 = 64;
+
+/// Wall-clock time per stage.
+#[derive(Debug, Clone, Default)]
+pub struct Timers {
+    pub integrate: Duration,
+    pub feed: Duration,
+    pub neighbor: Duration,
+    pub pairs: Duration,
+    pub gather: Duration,
+    pub checks: Duration,
+}
+
+impl Timers {
+    pub fn as_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "integrate_s": self.integrate.as_secs_f64(),
+            "feed_s": self.feed.as_secs_f64(),
+            "neighbor_s": self.neighbor.as_secs_f64(),
+            "pairs_s": self.pairs.as_secs_f64(),
+            "gather_s": self.gather.as_secs_f64(),
+            "checks_s": self.checks.as_secs_f64(),
+        })
+    }
+}
+
+/// A running simulation in dimension `D`.
+pub struct Sim<D: Dim> {
+    scene: Scene,
+    pub p: Particles<D>,
+    pairs: PairList<D>,
+    /// ContactParams per (species i, species j): index i * ns + j.
+    params: Vec<ContactParams>,
+    /// ContactParams per (species, wall): index s * nw + w.
+    wall_params: Vec<ContactParams>,
+    walls: Vec<WallDef>,
+    ns: usize,
+    gravity: D::V,
+    g3: V3,
+    /// Potential reference: U = m (g·c_low − g·x) ≥ 0 in the domain.
+    g_dot_low: f64,
+    dt: f64,
+    time: f64,
+    steps: u64,
+    particle_steps: u64,
+    skin: f64,
+    cell_min: f64,
+    plane_y: f64,
+    any_rolling: bool,
+    any_cdt: bool,
+    needs_w_mid: bool,
+    needs_w_pred: bool,
+    moving_walls: bool,
+    wall_disp_at_build: f64,
+    feed: Vec<Insertion>,
+    feed_next: usize,
+    feed_postponed: usize,
+    feed_dropped: usize,
+    insert_retries: u64,
+    insert_dropped: usize,
+    tank: Option<(Tank, f64)>,
+    tank_offset: f64,
+    next_id: u64,
+    removed: usize,
+    rebuilds: u64,
+    energy_in: f64,
+    last_good: Frame,
+    crit: CriticalSteps,
+    pub timers: Timers,
+}
+
+fn v3(a: [f64; 3]) -> V3 {
+    V3::new(a[0], a[1], a[2])
+}
+
+impl<D: Dim> Sim<D> {
+    /// Set up from a validated scene: parameters, walls, initial particles, the feed
+    /// schedule. Refuses a time step above the critical one (see [`super::integrate`]).
+    pub fn new(scene: &Scene) -> Result<Self> {
+        if usize::from(scene.dimension) != D::DIM {
+            return Err(Error::Input(format!(
+                "dimension = {}: this simulation was built for dimension {}",
+                scene.dimension,
+                D::DIM
+            )));
+        }
+        let (dt, crit) = checked_time_step(scene)?;
+        let ns = scene.species.len();
+        let nw = scene.walls.len();
+        if nw > 64 {
+            return Err(Error::Input(format!(
+                "walls: {nw} walls; the native engine supports at most 64"
+            )));
+        }
+        let mat = |name: &str| {
+            scene
+                .material(name)
+                .ok_or_else(|| Error::Input(format!("material \"{name}\" is not defined")))
+        };
+        let mut beta_cache: Vec<(f64, crate::scene::RestitutionMode, f64)> = Vec::new();
+        let mut beta_of = |e: f64, mode| {
+            if let Some(b) = beta_cache.iter().find(|c| c.0 == e && c.1 == mode) {
+                return b.2;
+            }
+            let b = contact::normal::beta_for(e, mode);
+            beta_cache.push((e, mode, b));
+            b
+        };
+        let mut params = Vec::with_capacity(ns * ns);
+        for si in &scene.species {
+            let mi_mat = mat(&si.material)?;
+            let mi = mi_mat.density * si.volume();
+            for sj in &scene.species {
+                let mj_mat = mat(&sj.material)?;
+                let mj = mj_mat.density * sj.volume();
+                let pair = scene.pair(&si.material, &sj.material).ok_or_else(|| {
+                    Error::Input(format!(
+                        "pairs: no entry for materials [\"{}\", \"{}\"]",
+                        si.material, sj.material
+                    ))
+                })?;
+                let beta = beta_of(pair.restitution, pair.restitution_mode);
+                params.push(ContactParams::new(
+                    si.radius(),
+                    mi,
+                    mi_mat,
+                    Some((sj.radius(), mj)),
+                    mj_mat,
+                    pair,
+                    beta,
+                ));
+            }
+        }
+        let mut wall_params = Vec::with_capacity(ns * nw);
+        let mut walls = Vec::with_capacity(nw);
+        for w in &scene.walls {
+            walls.push(WallDef {
+                geom: WallGeom::from_scene(w),
+                velocity: v3(w.velocity()),
+                material: scene.material_index(w.material()).unwrap_or(0),
+            });
+        }
+        for si in &scene.species {
+            let mi_mat = mat(&si.material)?;
+            let mi = mi_mat.density * si.volume();
+            for w in &scene.walls {
+                let mw = mat(w.material())?;
+                let pair = scene.pair(&si.material, w.material()).ok_or_else(|| {
+                    Error::Input(format!(
+                        "pairs: no entry for materials [\"{}\", \"{}\"]",
+                        si.material,
+                        w.material()
+                    ))
+                })?;
+                let beta = beta_of(pair.restitution, pair.restitution_mode);
+                wall_params.push(ContactParams::new(
+                    si.radius(),
+                    mi,
+                    mi_mat,
+                    None,
+                    mw,
+                    pair,
+                    beta,
+                ));
+            }
+        }
+        let all = params.iter().chain(wall_params.iter());
+        let models: Vec<RollingModel> = all.map(|c| c.rolling).collect();
+        let any_cdt = models.contains(&RollingModel::Cdt);
+        let needs_w_mid = models.contains(&RollingModel::Epsd);
+        let needs_w_pred = models.contains(&RollingModel::CdtRelative);
+        let any_rolling = any_cdt || needs_w_mid || needs_w_pred;
+        let d_min = scene
+            .species
+            .iter()
+            .map(|s| s.diameter)
+            .fold(f64::INFINITY, f64::min);
+        let d_max = scene.species.iter().map(|s| s.diameter).fold(0.0, f64::max);
+        let skin = scene.run.skin.unwrap_or(0.1) * d_min;
+        let g3 = v3(scene.gravity);
+        let corners = (0..8).map(|c| {
+            V3::new(
+                if c & 1 == 0 {
+                    scene.domain.min[0]
+                } else {
+                    scene.domain.max[0]
+                },
+                if c & 2 == 0 {
+                    scene.domain.min[1]
+                } else {
+                    scene.domain.max[1]
+                },
+                if c & 4 == 0 {
+                    scene.domain.min[2]
+                } else {
+                    scene.domain.max[2]
+                },
+            )
+        });
+        let g_dot_low = corners
+            .map(|c| g3.dot(&c))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let plan = feed::plan(scene)?;
+        let tank = scene.feed.as_ref().and_then(|f| {
+            f.tank.map(|t| {
+                let dc = scene
+                    .species_by_name(&f.coarse)
+                    .map(|s| s.diameter)
+                    .unwrap_or(d_max);
+                (t, dc)
+            })
+        });
+        let moving_walls = walls.iter().any(|w| w.moving());
+        let mut sim = Sim {
+            scene: scene.clone(),
+            p: Particles::new(nw),
+            pairs: PairList::default(),
+            params,
+            wall_params,
+            walls,
+            ns,
+            gravity: D::from3(scene.gravity),
+            g3,
+            g_dot_low,
+            dt,
+            time: 0.0,
+            steps: 0,
+            particle_steps: 0,
+            skin,
+            cell_min: d_max + skin,
+            plane_y: scene.plane_y(),
+            any_rolling,
+            any_cdt,
+            needs_w_mid,
+            needs_w_pred,
+            moving_walls,
+            wall_disp_at_build: 0.0,
+            feed: plan.insertions,
+            feed_next: 0,
+            feed_postponed: plan.postponed,
+            feed_dropped: plan.dropped,
+            insert_retries: 0,
+            insert_dropped: 0,
+            tank,
+            tank_offset: 0.0,
+            next_id: 0,
+            removed: 0,
+            rebuilds: 0,
+            energy_in: 0.0,
+            last_good: Frame::new(0.0),
+            crit,
+            timers: Timers::default(),
+        };
+        for ip in &scene.particles {
+            let s = scene
+                .species_index(&ip.species)
+                .ok_or_else(|| Error::Input(format!("particles: no species \"{}\"", ip.species)))?;
+            let np = sim.new_particle(s, ip.position, ip.velocity, ip.omega)?;
+            sim.energy_in += sim.energy_of(&np);
+            sim.p.push(np);
+        }
+        sim.rebuild();
+        sim.compute_forces()?;
+        sim.last_good = sim.frame();
+        Ok(sim)
+    }
+
+    fn new_particle(
+        &mut self,
+        s: usize,
+        pos: [f64; 3],
+        vel: [f64; 3],
+        omega: [f64; 3],
+    ) -> Result<NewParticle<D>> {
+        let sp = &self.scene.species[s];
+        let rho = self
+            .scene
+            .material(&sp.material)
+            .map(|m| m.density)
+            .ok_or_else(|| Error::Input(format!("species {}: unknown material", sp.name)))?;
+        let id = self.next_id;
+        self.next_id += 1;
+        Ok(NewParticle {
+            id,
+            species: s as u32,
+            radius: sp.radius(),
+            mass: rho * sp.volume(),
+            pos: D::from3(pos),
+            vel: D::from3(vel),
+            omega: D::ang_from3(omega),
+        })
+    }
+
+    fn energy_of(&self, p: &NewParticle<D>) -> f64 {
+        let x = v3(D::to3(p.pos, self.plane_y));
+        0.5 * p.mass * p.vel.norm_sq()
+            + 0.5 * D::inertia(p.mass, p.radius) * p.omega.norm_sq()
+            + p.mass * (self.g_dot_low - self.g3.dot(&x))
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    pub fn particle_steps(&self) -> u64 {
+        self.particle_steps
+    }
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    pub fn critical_steps(&self) -> &CriticalSteps {
+        &self.crit
+    }
+    pub fn removed(&self) -> usize {
+        self.removed
+    }
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+    pub fn tank_offset(&self) -> f64 {
+        self.tank_offset
+    }
+    /// The last frame that passed the instability checks.
+    pub fn last_good(&self) -> &Frame {
+        &self.last_good
+    }
+    /// Contact parameters of species `a` with species `b`.
+    pub fn contact_params(&self, a: usize, b: usize) -> &ContactParams {
+        &self.params[a * self.ns + b]
+    }
+    /// Contact parameters of species `a` with wall `w`.
+    pub fn wall_params(&self, a: usize, w: usize) -> &ContactParams {
+        &self.wall_params[a * self.walls.len() + w]
+    }
+    /// Feed statistics: (scheduled, inserted so far, postponed in the schedule, dropped in
+    /// the schedule, insertion retries for overlap, dropped at insertion).
+    pub fn feed_stats(&self) -> (usize, usize, usize, usize, u64, usize) {
+        (
+            self.feed.len(),
+            self.feed_next,
+            self.feed_postponed,
+            self.feed_dropped,
+            self.insert_retries,
+            self.insert_dropped,
+        )
+    }
+
+    /// Bytes of particle and pair state, per particle.
+    pub fn bytes_per_particle(&self) -> f64 {
+        (self.p.bytes() + self.pairs.bytes()) as f64 / self.p.len().max(1) as f64
+    }
+
+    /// Pairs in the neighbour list.
+    pub fn pair_count(&self) -> usize {
+        self.pairs.slots.len()
+    }
+
+    /// Kinetic energy (translational + rotational), J; summed in index order.
+    pub fn kinetic_energy(&self) -> f64 {
+        let p = &self.p;
+        let mut e = 0.0;
+        for i in 0..p.len() {
+            e += 0.5 * p.mass[i] * p.vel[i].norm_sq() + 0.5 * p.inertia[i] * p.omega[i].norm_sq();
+        }
+        e
+    }
+
+    /// Kinetic + gravitational energy (reference: the domain's lowest corner), J.
+    pub fn mechanical_energy(&self) -> f64 {
+        let p = &self.p;
+        let mut e = self.kinetic_energy();
+        for i in 0..p.len() {
+            let x = v3(D::to3(p.pos[i], self.plane_y));
+            e += p.mass[i] * (self.g_dot_low - self.g3.dot(&x));
+        }
+        e
+    }
+
+    /// One particle by id, in scene coordinates.
+    pub fn particle(&self, id: u64) -> Option<Particle> {
+        let i = self.p.id.iter().position(|&x| x == id)?;
+        Some(self.particle_at(i))
+    }
+
+    fn particle_at(&self, i: usize) -> Particle {
+        let p = &self.p;
+        Particle {
+            id: p.id[i],
+            species: p.species[i],
+            radius: p.radius[i],
+            position: D::to3(p.pos[i], self.plane_y),
+            velocity: D::to3(p.vel[i], 0.0),
+            omega: Some(D::ang_to3(p.omega[i])),
+        }
+    }
+
+    /// The current state as a Frame (sorted by id).
+    pub fn frame(&self) -> Frame {
+        let mut f = Frame::new(self.time);
+        f.particles = (0..self.p.len()).map(|i| self.particle_at(i)).collect();
+        f.sort_by_id();
+        f
+    }
+
+    /// Advance until `t` (whole steps; stops at the first step reaching t).
+    pub fn run_until(&mut self, t: f64) -> Result<()> {
+        while self.time + 0.5 * self.dt < t {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// One time step.
+    pub fn step(&mut self) -> Result<()> {
+        let dt = self.dt;
+        let t0 = Instant::now();
+        // 1. Kick–drift, prediction; largest displacement since the build.
+        let max_disp2 = {
+            let Particles {
+                pos,
+                vel,
+                omega,
+                vpred,
+                wpred,
+                force,
+                torque,
+                inv_mass,
+                inv_inertia,
+                pos_at_build,
+                ..
+            } = &mut self.p;
+            let h = 0.5 * dt;
+            pos.par_iter_mut()
+                .zip(vel.par_iter_mut())
+                .zip(vpred.par_iter_mut())
+                .zip(omega.par_iter_mut())
+                .zip(wpred.par_iter_mut())
+                .enumerate()
+                .map(|(i, ((((x, v), vp), w), wp))| {
+                    let a = force[i] * inv_mass[i];
+                    *v += a * h;
+                    *x += *v * dt;
+                    *vp = *v + a * h;
+                    let al = torque[i] * inv_inertia[i];
+                    *w += al * h;
+                    *wp = *w + al * h;
+                    (*x - pos_at_build[i]).norm_sq()
+                })
+                .reduce(|| 0.0, f64::max)
+        };
+        self.time = (self.steps + 1) as f64 * dt;
+        let t1 = Instant::now();
+        self.timers.integrate += t1 - t0;
+
+        // 2. Feed.
+        let inserted = self.insert_due()?;
+        let t2 = Instant::now();
+        self.timers.feed += t2 - t1;
+
+        // 3. Neighbour list.
+        let wall_disp = self.max_wall_speed() * self.time - self.wall_disp_at_build;
+        let md = max_disp2.sqrt();
+        if inserted || 2.0 * md > self.skin || md + wall_disp > 0.5 * self.skin {
+            self.rebuild();
+        }
+        self.timers.neighbor += t2.elapsed();
+
+        // 4. Forces.
+        self.compute_forces()?;
+
+        // 5. Kick.
+        let t4 = Instant::now();
+        let bad = {
+            let Particles {
+                pos,
+                vel,
+                omega,
+                force,
+                torque,
+                inv_mass,
+                inv_inertia,
+                ..
+            } = &mut self.p;
+            let h = 0.5 * dt;
+            vel.par_iter_mut()
+                .zip(omega.par_iter_mut())
+                .enumerate()
+                .map(|(i, (v, w))| {
+                    *v += force[i] * (inv_mass[i] * h);
+                    *w += torque[i] * (inv_inertia[i] * h);
+                    if v.is_finite() && w.is_finite() && pos[i].is_finite() {
+                        usize::MAX
+                    } else {
+                        i
+                    }
+                })
+                .reduce(|| usize::MAX, usize::min)
+        };
+        self.steps += 1;
+        self.particle_steps += self.p.len() as u64;
+        let t5 = Instant::now();
+        self.timers.integrate += t5 - t4;
+        if bad != usize::MAX {
+            return Err(Error::Run(format!(
+                "unstable at t = {:.6e} s (step {}): particle {} (species \"{}\") has a non-finite position or velocity; the time step {:e} s is probably too large (critical {:e} s)",
+                self.time,
+                self.steps,
+                self.p.id[bad],
+                self.species_name(bad),
+                self.dt,
+                self.crit.critical()
+            )));
+        }
+        if self.steps.is_multiple_of(CHECK_EVERY) {
+            self.check()?;
+        }
+        self.timers.checks += t5.elapsed();
+        Ok(())
+    }
+
+    fn species_name(&self, i: usize) -> &str {
+        &self.scene.species[self.p.species[i] as usize].name
+    }
+
+    fn max_wall_speed(&self) -> f64 {
+        self.walls
+            .iter()
+            .map(|w| w.velocity.norm())
+            .fold(0.0, f64::max)
+    }
+
+    /// The energy check; on success the current state becomes the last good frame.
+    pub fn check(&mut self) -> Result<()> {
+        if !self.moving_walls && !self.p.is_empty() {
+            let e = self.mechanical_energy();
+            if e > 1.05 * self.energy_in + 1e-15 {
+                let p = &self.p;
+                let mut worst = 0;
+                let mut wk = -1.0;
+                for i in 0..p.len() {
+                    let k = 0.5 * p.mass[i] * p.vel[i].norm_sq()
+                        + 0.5 * p.inertia[i] * p.omega[i].norm_sq();
+                    if k > wk {
+                        wk = k;
+                        worst = i;
+                    }
+                }
+                return Err(Error::Run(format!(
+                    "unstable at t = {:.6e} s (step {}): mechanical energy {:e} J exceeds the {:e} J the particles brought in; particle {} (species \"{}\") has the most kinetic energy ({:e} J); reduce the time step {:e} s (critical {:e} s)",
+                    self.time,
+                    self.steps,
+                    e,
+                    self.energy_in,
+                    p.id[worst],
+                    self.species_name(worst),
+                    wk,
+                    self.dt,
+                    self.crit.critical()
+                )));
+            }
+        }
+        self.last_good = self.frame();
+        Ok(())
+    }
+
+    /// Insert every scheduled particle that is due. Returns whether any was inserted.
+    fn insert_due(&mut self) -> Result<bool> {
+        let t = self.time;
+        if self.feed_next >= self.feed.len() || self.feed[self.feed_next].time > t + 1e-12 * t {
+            return Ok(false);
+        }
+        if let Some((tank, dc)) = self.tank {
+            self.update_tank(tank, dc);
+        }
+        let mut any = false;
+        let g = self.scene.gravity;
+        while self.feed_next < self.feed.len() && self.feed[self.feed_next].time <= t + 1e-12 * t {
+            let ins = self.feed[self.feed_next];
+            // Free flight from the scheduled time to now.
+            let s = t - ins.time;
+            let mut pos = [0.0; 3];
+            let mut vel = [0.0; 3];
+            for k in 0..3 {
+                pos[k] = ins.position[k] + ins.velocity[k] * s + 0.5 * g[k] * s * s;
+                vel[k] = ins.velocity[k] + g[k] * s;
+            }
+            pos[2] += self.tank_offset;
+            let r = self.scene.species[ins.species].radius();
+            let x = D::from3(pos);
+            let p = &self.p;
+            let blocked = (0..p.len()).any(|j| {
+                let c = r + p.radius[j];
+                (p.pos[j] - x).norm_sq() < c * c
+            });
+            if blocked {
+                // Retry at the next step; give up after 0.5 s.
+                self.insert_retries += 1;
+                if s > 0.5 {
+                    self.insert_dropped += 1;
+                    self.feed_next += 1;
+                    continue;
+                }
+                break;
+            }
+            let np = self.new_particle(ins.species, pos, vel, [0.0; 3])?;
+            self.energy_in += self.energy_of(&np);
+            self.p.push(np);
+            self.feed_next += 1;
+            any = true;
+        }
+        Ok(any)
+    }
+
+    /// Move the feed region up so its bottom stays clearance_min..clearance_max coarse
+    /// diameters above the heap top under it (the highest particle that has touched
+    /// anything, within the region's horizontal footprint).
+    fn update_tank(&mut self, tank: Tank, dc: f64) {
+        let Some(f) = &self.scene.feed else { return };
+        let reg = f.region;
+        let planar = D::DIM == 2;
+        let p = &self.p;
+        let mut top = f64::NEG_INFINITY;
+        for i in 0..p.len() {
+            if !p.touched[i] {
+                continue;
+            }
+            let x = D::to3(p.pos[i], self.plane_y);
+            let inside = x[0] >= reg.min[0]
+                && x[0] <= reg.max[0]
+                && (planar || (x[1] >= reg.min[1] && x[1] <= reg.max[1]));
+            if inside {
+                top = top.max(x[2] + p.radius[i]);
+            }
+        }
+        if top.is_finite() {
+            let bottom = reg.min[2] + self.tank_offset;
+            if bottom - top < tank.clearance_min * dc {
+                self.tank_offset = top + tank.clearance_max * dc - reg.min[2];
+            }
+        }
+    }
+
+    /// Rebuild: remove particles outside the domain, sort by cell, rebuild the pair
+    /// list carrying contact state over by particle ids, refresh the wall masks.
+    fn rebuild(&mut self) {
+        self.rebuilds += 1;
+        // Carry-over of pair state, keyed by (smaller id, larger id).
+        let mut carry: HashMap<(u64, u64), ContactState<D>> = HashMap::new();
+        for s in &self.pairs.slots {
+            if s.state.touching {
+                let (a, b) = (self.p.id[s.i as usize], self.p.id[s.j as usize]);
+                if a < b {
+                    carry.insert((a, b), s.state);
+                } else {
+                    carry.insert((b, a), s.state.flipped());
+                }
+            }
+        }
+        // Remove particles outside the domain.
+        let dom = self.scene.domain;
+        let keep: Vec<u32> = (0..self.p.len())
+            .filter(|&i| dom.contains(D::to3(self.p.pos[i], self.plane_y)))
+            .map(|i| i as u32)
+            .collect();
+        if keep.len() < self.p.len() {
+            let mut gone = vec![true; self.p.len()];
+            for &k in &keep {
+                gone[k as usize] = false;
+            }
+            for (i, g) in gone.iter().enumerate() {
+                if *g {
+                    let np = NewParticle::<D> {
+                        id: 0,
+                        species: 0,
+                        radius: self.p.radius[i],
+                        mass: self.p.mass[i],
+                        pos: self.p.pos[i],
+                        vel: self.p.vel[i],
+                        omega: self.p.omega[i],
+                    };
+                    self.energy_in -= self.energy_of(&np);
+                }
+            }
+            self.removed += self.p.len() - keep.len();
+            self.p.permute(&keep);
+        }
+        let grid = Grid::new::<D>(&self.p.pos, self.cell_min);
+        let perm = neighbor::sort_by_cell::<D>(&grid, &self.p.pos);
+        self.p.permute(&perm);
+        let ids = &self.p.id;
+        let keep_state = |i: usize, j: usize| {
+            let (a, b) = (ids[i], ids[j]);
+            if a < b {
+                carry.get(&(a, b)).copied().unwrap_or_default()
+            } else {
+                carry.get(&(b, a)).map(|s| s.flipped()).unwrap_or_default()
+            }
+        };
+        self.pairs =
+            neighbor::build_pairs::<D>(&grid, &self.p.pos, &self.p.radius, self.skin, keep_state);
+        // Wall masks.
+        let reach_extra = self.skin;
+        let walls = &self.walls;
+        let t = self.time;
+        let plane_y = self.plane_y;
+        let Particles {
+            pos,
+            radius,
+            wall_mask,
+            pos_at_build,
+            ..
+        } = &mut self.p;
+        wall_mask
+            .par_iter_mut()
+            .zip(pos_at_build.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (m, pb))| {
+                let x = v3(D::to3(pos[i], plane_y));
+                let mut bits = 0u64;
+                for (w, wall) in walls.iter().enumerate() {
+                    if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
+                        bits |= 1 << w;
+                    }
+                }
+                *m = bits;
+                *pb = pos[i];
+            });
+        self.wall_disp_at_build = self.max_wall_speed() * self.time;
+    }
+
+    /// Pair forces, then the per-particle gather (walls, gravity, CDT).
+    fn compute_forces(&mut self) -> Result<()> {
+        let t0 = Instant::now();
+        let dt = self.dt;
+        let ns = self.ns;
+        let (need_mid, need_pred) = (self.needs_w_mid, self.needs_w_pred);
+        let worst = {
+            let p = &self.p;
+            let params = &self.params;
+            self.pairs
+                .slots
+                .par_iter_mut()
+                .enumerate()
+                .map(|(k, s)| {
+                    let (i, j) = (s.i as usize, s.j as usize);
+                    let d = p.pos[i] - p.pos[j];
+                    let (ri, rj) = (p.radius[i], p.radius[j]);
+                    let dist2 = d.norm_sq();
+                    let sum = ri + rj;
+                    if dist2 >= sum * sum {
+                        if s.state.touching {
+                            s.state.reset();
+                        }
+                        s.out = ContactOut::default();
+                        return (0.0, usize::MAX);
+                    }
+                    let dist = dist2.sqrt();
+                    let delta = sum - dist;
+                    let n = d * (1.0 / dist);
+                    let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+                    let cp = &params[p.species[i] as usize * ns + p.species[j] as usize];
+                    let arm = p.omega[i] * li + p.omega[j] * lj;
+                    let arm_p = p.wpred[i] * li + p.wpred[j] * lj;
+                    let kin = ContactKin::<D> {
+                        n,
+                        delta,
+                        li,
+                        lj,
+                        v_mid: p.vel[i] - p.vel[j] - D::cross_av(arm, n),
+                        v_pred: p.vpred[i] - p.vpred[j] - D::cross_av(arm_p, n),
+                        w_rel_mid: if need_mid {
+                            p.omega[i] - p.omega[j]
+                        } else {
+                            D::A::zero()
+                        },
+                        w_rel_pred: if need_pred {
+                            p.wpred[i] - p.wpred[j]
+                        } else {
+                            D::A::zero()
+                        },
+                    };
+                    s.out = contact::evaluate(cp, &kin, &mut s.state, dt);
+                    (delta / ri.min(rj), k)
+                })
+                .reduce(
+                    || (0.0, usize::MAX),
+                    |a, b| {
+                        if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
+                            a
+                        } else {
+                            b
+                        }
+                    },
+                )
+        };
+        let t1 = Instant::now();
+        self.timers.pairs += t1 - t0;
+        if worst.0 > MAX_OVERLAP {
+            let s = self.pairs.slots[worst.1];
+            let (i, j) = (s.i as usize, s.j as usize);
+            return Err(Error::Run(format!(
+                "unstable at t = {:.6e} s (step {}): particles {} (species \"{}\") and {} (species \"{}\") overlap by {:.1} % of the smaller radius (limit {:.0} %); reduce the time step {:e} s (critical {:e} s)",
+                self.time,
+                self.steps + 1,
+                self.p.id[i],
+                self.species_name(i),
+                self.p.id[j],
+                self.species_name(j),
+                100.0 * worst.0,
+                100.0 * MAX_OVERLAP,
+                self.dt,
+                self.crit.critical()
+            )));
+        }
+        // Gather.
+        let worst_wall = {
+            let pairs = &self.pairs;
+            let walls = &self.walls;
+            let wall_params = &self.wall_params;
+            let nw = walls.len();
+            let stride = self.p.stride;
+            let gravity = self.gravity;
+            let time = self.time;
+            let plane_y = self.plane_y;
+            let any_cdt = self.any_cdt;
+            let any_rolling = self.any_rolling;
+            let Particles {
+                pos,
+                vel,
+                omega,
+                vpred,
+                wpred,
+                force,
+                torque,
+                mass,
+                inertia,
+                radius,
+                species,
+                touched,
+                wall_mask,
+                wall_state,
+                ..
+            } = &mut self.p;
+            force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .zip(touched.par_iter_mut())
+                .zip(wall_state.par_chunks_mut(stride))
+                .enumerate()
+                .map(|(i, (((f, tq), touch), ws))| {
+                    let mut fi = gravity * mass[i];
+                    let mut ti = D::A::zero();
+                    let mut cdt = 0.0;
+                    let mut contacts = false;
+                    for s in &pairs.slots
+                        [pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize]
+                    {
+                        fi += s.out.f;
+                        ti += s.out.ti;
+                        cdt += s.out.cdt_i;
+                        contacts |= s.state.touching;
+                    }
+                    for &k in &pairs.second
+                        [pairs.second_start[i] as usize..pairs.second_start[i + 1] as usize]
+                    {
+                        let s = &pairs.slots[k as usize];
+                        fi -= s.out.f;
+                        ti += s.out.tj;
+                        cdt += s.out.cdt_j;
+                        contacts |= s.state.touching;
+                    }
+                    let mut worst = 0.0f64;
+                    if nw > 0 && wall_mask[i] != 0 {
+                        let x = v3(D::to3(pos[i], plane_y));
+                        let r = radius[i];
+                        for (w, wall) in walls.iter().enumerate() {
+                            if wall_mask[i] & (1 << w) == 0 {
+                                continue;
+                            }
+                            let st = &mut ws[w];
+                            let hit = wall.contact_at(x, time, r).and_then(|(d, n3)| {
+                                let n = D::from3([n3.x, n3.y, n3.z]);
+                                let l = n.norm();
+                                (l > 1e-9).then(|| (d, n * (1.0 / l)))
+                            });
+                            let Some((d, n)) = hit else {
+                                if st.touching {
+                                    st.reset();
+                                }
+                                continue;
+                            };
+                            let delta = r - d;
+                            worst = worst.max(delta / r);
+                            let li = d.max(0.0);
+                            let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
+                            let cp = &wall_params[species[i] as usize * nw + w];
+                            let kin = ContactKin::<D> {
+                                n,
+                                delta,
+                                li,
+                                lj: 0.0,
+                                v_mid: vel[i] - vw - D::cross_av(omega[i] * li, n),
+                                v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, n),
+                                w_rel_mid: omega[i],
+                                w_rel_pred: wpred[i],
+                            };
+                            let out = contact::evaluate(cp, &kin, st, dt);
+                            fi += out.f;
+                            ti += out.ti;
+                            cdt += out.cdt_i;
+                            contacts = true;
+                        }
+                    }
+                    if any_rolling && any_cdt && cdt > 0.0 {
+                        ti += cdt_torque::<D>(cdt, wpred[i], inertia[i], dt);
+                    }
+                    *f = fi;
+                    *tq = ti;
+                    if contacts {
+                        *touch = true;
+                    }
+                    (worst, i)
+                })
+                .reduce(
+                    || (0.0, usize::MAX),
+                    |a, b| {
+                        if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
+                            a
+                        } else {
+                            b
+                        }
+                    },
+                )
+        };
+        self.timers.gather += t1.elapsed();
+        if worst_wall.0 > MAX_OVERLAP {
+            let i = worst_wall.1;
+            return Err(Error::Run(format!(
+                "unstable at t = {:.6e} s (step {}): particle {} (species \"{}\") overlaps a wall by {:.1} % of its radius (limit {:.0} %): it is passing through the wall; reduce the time step {:e} s (critical {:e} s)",
+                self.time,
+                self.steps + 1,
+                self.p.id[i],
+                self.species_name(i),
+                100.0 * worst_wall.0,
+                100.0 * MAX_OVERLAP,
+                self.dt,
+                self.crit.critical()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Metrics specific to the native engine (for `metrics.json` `extra`).
+    pub fn extra_metrics(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut m = serde_json::Map::new();
+        let (sched, ins, post, drop, retries, idrop) = self.feed_stats();
+        m.insert("dimension".into(), (D::DIM as u64).into());
+        m.insert("critical_time_step_s".into(), self.crit.critical().into());
+        m.insert("hertz_time_step_s".into(), self.crit.hertz.into());
+        m.insert("hertz_pair".into(), self.crit.hertz_pair.clone().into());
+        m.insert("speed_estimate_m_s".into(), self.crit.v_max.into());
+        m.insert("rebuilds".into(), self.rebuilds.into());
+        m.insert(
+            "pairs_in_list".into(),
+            (self.pairs.slots.len() as u64).into(),
+        );
+        m.insert(
+            "removed_outside_domain".into(),
+            (self.removed as u64).into(),
+        );
+        m.insert("feed_scheduled".into(), (sched as u64).into());
+        m.insert("feed_inserted".into(), (ins as u64).into());
+        m.insert("feed_postponed_in_schedule".into(), (post as u64).into());
+        m.insert("feed_dropped_in_schedule".into(), (drop as u64).into());
+        m.insert("feed_insert_retries".into(), retries.into());
+        m.insert("feed_dropped_at_insertion".into(), (idrop as u64).into());
+        m.insert("tank_offset_m".into(), self.tank_offset.into());
+        m.insert(
+            "bytes_per_particle".into(),
+            self.bytes_per_particle().into(),
+        );
+        m.insert("stage_times".into(), self.timers.as_json());
+        let mut pairs = serde_json::Map::new();
+        for (a, sa) in self.scene.species.iter().enumerate() {
+            for (b, sb) in self.scene.species.iter().enumerate().skip(a) {
+                let c = self.contact_params(a, b);
+                pairs.insert(
+                    format!("{}/{}", sa.name, sb.name),
+                    serde_json::json!({
+                        "restitution_input": c.restitution,
+                        "beta": c.beta,
+                        "restitution_effective": effective_restitution(c.beta),
+                        "rolling_model": c.rolling.as_str(),
+                    }),
+                );
+            }
+        }
+        m.insert("contact_pairs".into(), pairs.into());
+        m
+    }
+}
