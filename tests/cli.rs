@@ -1,0 +1,112 @@
+//! The command line: exit codes (0 ok, 2 bad input, 1 failure), messages with their
+//! cause, `scene check` of every reference scene, `scene show` printing a scene that
+//! checks again, and `--help` on every subcommand.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+fn heapseg() -> Command {
+    Command::cargo_bin("heapseg").unwrap()
+}
+
+#[test]
+fn scene_check_accepts_all_reference_scenes() {
+    let files: Vec<String> = std::fs::read_dir("reference/scenes")
+        .unwrap()
+        .map(|e| e.unwrap().path().display().to_string())
+        .filter(|p| p.ends_with(".toml"))
+        .collect();
+    assert!(files.len() >= 10, "{files:?}");
+    heapseg()
+        .args(["scene", "check"])
+        .args(&files)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("ok").count(files.len()));
+}
+
+#[test]
+fn bad_scene_exits_2_with_the_key_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = heapseg::scene::preset("segregation-slot-case2-ci")
+        .unwrap()
+        .replace("mixing_ratio = 0.1", "mixing_ratio = 1.2");
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    heapseg()
+        .args(["scene", "check"])
+        .arg(&path)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(
+            "feed.mixing_ratio = 1.2: must be in (0, 1)",
+        ))
+        .stderr(predicate::str::contains("bad.toml"));
+}
+
+#[test]
+fn missing_file_and_unknown_preset_exit_2() {
+    heapseg()
+        .args(["scene", "check", "no-such-scene"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("not a built-in scene"))
+        .stderr(predicate::str::contains("repose-slot"));
+}
+
+#[test]
+fn scene_show_prints_a_scene_that_checks_again() {
+    let out = heapseg()
+        .args([
+            "scene",
+            "show",
+            "repose-slot-ci",
+            "--set",
+            "pairs.glass/glass.rolling_friction=0.4",
+        ])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let text = String::from_utf8(out).unwrap();
+    let s = heapseg::scene::load_str(&text, "shown", &[]).unwrap();
+    assert_eq!(s.pair("glass", "glass").unwrap().rolling_friction, 0.4);
+}
+
+#[test]
+fn scene_show_preset_keeps_its_comments() {
+    heapseg()
+        .args(["scene", "show", "repose-slot"])
+        .assert()
+        .success()
+        .stdout(predicate::str::starts_with("# repose-slot"));
+}
+
+#[test]
+fn bad_override_exits_2() {
+    heapseg()
+        .args(["scene", "check", "repose-slot-ci", "--set", "run.seed"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("expected KEY=VALUE"));
+}
+
+#[test]
+fn help_on_every_subcommand() {
+    heapseg().arg("--help").assert().success();
+    for sub in [
+        &["scene"][..],
+        &["scene", "check"],
+        &["scene", "show"],
+        &["run"],
+        &["slm"],
+    ] {
+        heapseg()
+            .args(sub)
+            .arg("--help")
+            .assert()
+            .success()
+            .stdout(predicate::str::contains("Usage"));
+    }
+}
