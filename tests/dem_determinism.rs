@@ -1,0 +1,136 @@
+//! Determinism: the same scene and seed give bit-identical results with 1 and 2 threads.
+//!
+//! Physics/engineering: pair forces are computed once per Verlet-list entry into their own
+//! slot and gathered per particle in a fixed order (no racy scatter), the list is built in
+//! fixed chunks, reductions are order-independent (max) or sequential (energies). So a
+//! 2000-particle pour (binary feed into a box, with friction and CDT rolling resistance)
+//! must end in exactly the same state — every bit of every position, velocity and ω — and
+//! the same kinetic-energy history, whatever the thread count.
+
+use heapseg::engines::RunOptions;
+use heapseg::scene::load_str;
+
+const POUR: &str = r#"
+name = "pour"
+dimension = 3
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.03, 0.03, 0.06]
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e6
+poisson_ratio = 0.25
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.1
+rolling_model = "cdt"
+[[species]]
+name = "coarse"
+diameter = 0.002
+material = "glass"
+[[species]]
+name = "fine"
+diameter = 0.0012
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [1.0, 0.0, 0.0]
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.03, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.03, 0.0]
+normal = [0.0, -1.0, 0.0]
+material = "glass"
+[feed]
+region = { min = [0.002, 0.002, 0.035], max = [0.028, 0.028, 0.05] }
+coarse = "coarse"
+fine = "fine"
+rates = { coarse = 6000.0, fine = 4000.0 }
+velocity = [0.0, 0.0, -0.5]
+stop = 0.2
+[run]
+time_step_fraction = 0.2
+duration = 0.26
+seed = 7
+output_interval = 0.13
+"#;
+
+#[test]
+fn one_and_two_threads_are_bit_identical() {
+    let scene = load_str(POUR, "pour", &[]).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: usize| {
+        let mut o = RunOptions::new(dir.path().join(format!("t{threads}")));
+        o.threads = Some(threads);
+        o.vtk = false;
+        heapseg::dem::run(&scene, &o).unwrap()
+    };
+    let a = run(1);
+    let b = run(2);
+    assert_eq!(
+        a.final_frame.len(),
+        2000,
+        "all 2000 fed particles are in the box"
+    );
+    assert_eq!(a.final_frame.len(), b.final_frame.len());
+    let bits = |x: f64| x.to_bits();
+    for (p, q) in a.final_frame.particles.iter().zip(&b.final_frame.particles) {
+        assert_eq!(p.id, q.id);
+        for k in 0..3 {
+            assert_eq!(
+                bits(p.position[k]),
+                bits(q.position[k]),
+                "particle {} x",
+                p.id
+            );
+            assert_eq!(
+                bits(p.velocity[k]),
+                bits(q.velocity[k]),
+                "particle {} v",
+                p.id
+            );
+            assert_eq!(
+                bits(p.omega.unwrap()[k]),
+                bits(q.omega.unwrap()[k]),
+                "particle {} ω",
+                p.id
+            );
+        }
+    }
+    assert_eq!(a.metrics.kinetic_energy, b.metrics.kinetic_energy);
+    assert_eq!(a.metrics.steps, b.metrics.steps);
+    // The pour actually moved: something is still settling or resting on the floor.
+    let zmax = a
+        .final_frame
+        .particles
+        .iter()
+        .map(|p| p.position[2])
+        .fold(0.0, f64::max);
+    assert!(zmax < 0.035, "pile top {zmax}");
+    println!(
+        "{} particles, {} steps, {:.3e} particle-steps/s (1 thread), {:.3e} (2 threads)",
+        a.metrics.particles,
+        a.metrics.steps,
+        a.metrics.particle_steps_per_s,
+        b.metrics.particle_steps_per_s
+    );
+}
