@@ -1,0 +1,203 @@
+//! Running an external program (LIGGGHTS, YADE, …) the same way for every bridge: in a
+//! working directory, its stdout and stderr captured line by line into a log file and
+//! handed to a callback (for progress), with an optional timeout, and a clear
+//! [`Error::External`] with the tail of the log when the program is missing, fails,
+//! crashes or runs too long.
+
+use crate::error::{Error, Result};
+use crate::output::AtomicFile;
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// Lines of log shown in error messages.
+pub const TAIL_LINES: usize = 30;
+
+/// An external program to run.
+#[derive(Debug, Clone)]
+pub struct External {
+    /// Program name (looked up on PATH) or path.
+    pub program: String,
+    pub args: Vec<String>,
+    /// Working directory (must exist).
+    pub cwd: PathBuf,
+    /// Where the combined stdout + stderr is written (committed when the program ends,
+    /// also on failure).
+    pub log: PathBuf,
+    /// Kill the program after this long.
+    pub timeout: Option<Duration>,
+    /// Extra environment variables.
+    pub env: Vec<(String, String)>,
+    /// What to tell the user when the program is not installed.
+    pub install_hint: String,
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// Combined stdout + stderr, in arrival order.
+    pub output: String,
+    pub wall_time: Duration,
+}
+
+impl External {
+    pub fn new(
+        program: impl Into<String>,
+        cwd: impl Into<PathBuf>,
+        log: impl Into<PathBuf>,
+    ) -> Self {
+        Self {
+            program: program.into(),
+            args: Vec::new(),
+            cwd: cwd.into(),
+            log: log.into(),
+            timeout: None,
+            env: Vec::new(),
+            install_hint: String::new(),
+        }
+    }
+
+    /// The command line, for messages.
+    pub fn command_line(&self) -> String {
+        std::iter::once(self.program.as_str())
+            .chain(self.args.iter().map(String::as_str))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    /// Run to completion, calling `on_line` for every output line. A non-zero exit, a
+    /// signal or the timeout is an [`Error::External`] with the log tail.
+    pub fn run(&self, on_line: &mut dyn FnMut(&str)) -> Result<Finished> {
+        let start = Instant::now();
+        let mut cmd = Command::new(&self.program);
+        cmd.args(&self.args)
+            .current_dir(&self.cwd)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        for (k, v) in &self.env {
+            cmd.env(k, v);
+        }
+        let mut child = cmd.spawn().map_err(|e| {
+            let message = if e.kind() == std::io::ErrorKind::NotFound {
+                format!(
+                    "`{}` not found (is it installed and on PATH?){}",
+                    self.program,
+                    if self.install_hint.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; {}", self.install_hint)
+                    }
+                )
+            } else {
+                format!("cannot start `{}`: {e}", self.command_line())
+            };
+            Error::External {
+                program: self.program.clone(),
+                message,
+                log_tail: String::new(),
+            }
+        })?;
+        let (tx, rx) = mpsc::channel::<String>();
+        let mut readers = Vec::new();
+        if let Some(out) = child.stdout.take() {
+            let tx = tx.clone();
+            readers.push(std::thread::spawn(move || {
+                for line in BufReader::new(out).lines().map_while(|l| l.ok()) {
+                    if tx.send(line).is_err() {
+                        break;
+                    }
+                }
+            }));
+        }
+        if let Some(err) = child.stderr.take() {
+            let tx = tx.clone();
+            readers.push(std::thread::spawn(move || {
+                for line in BufReader::new(err).lines().map_while(|l| l.ok()) {
+                    if tx.send(line).is_err() {
+                        break;
+                    }
+                }
+            }));
+        }
+        drop(tx);
+        let mut log = AtomicFile::create(&self.log)?;
+        let mut output = String::new();
+        let mut timed_out = false;
+        loop {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(line) => {
+                    let _ = writeln!(log, "{line}");
+                    output.push_str(&line);
+                    output.push('\n');
+                    on_line(&line);
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+            }
+            if let Some(t) = self.timeout
+                && start.elapsed() > t
+                && !timed_out
+            {
+                timed_out = true;
+                let _ = child.kill();
+            }
+        }
+        for r in readers {
+            let _ = r.join();
+        }
+        let status = child.wait().map_err(|e| Error::External {
+            program: self.program.clone(),
+            message: format!("cannot wait for `{}`: {e}", self.command_line()),
+            log_tail: crate::engines::tail_lines(&output, TAIL_LINES),
+        })?;
+        log.commit()?;
+        let wall_time = start.elapsed();
+        let fail = |message: String| Error::External {
+            program: self.program.clone(),
+            message: format!(
+                "{message} (command: {}; log: {})",
+                self.command_line(),
+                self.log.display()
+            ),
+            log_tail: crate::engines::tail_lines(&output, TAIL_LINES),
+        };
+        if timed_out {
+            return Err(fail(format!(
+                "killed after the timeout of {:.0} s",
+                self.timeout.map(|t| t.as_secs_f64()).unwrap_or(0.0)
+            )));
+        }
+        if !status.success() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::process::ExitStatusExt;
+                if let Some(sig) = status.signal() {
+                    return Err(fail(format!("crashed (killed by signal {sig})")));
+                }
+            }
+            return Err(fail(format!(
+                "exited with status {}",
+                status
+                    .code()
+                    .map(|c| c.to_string())
+                    .unwrap_or_else(|| "?".into())
+            )));
+        }
+        Ok(Finished { output, wall_time })
+    }
+}
+
+/// Find `program` on PATH (or accept it as a path); `None` when absent.
+pub fn which(program: &str) -> Option<PathBuf> {
+    let p = std::path::Path::new(program);
+    if p.components().count() > 1 {
+        return p.is_file().then(|| p.to_path_buf());
+    }
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(program))
+        .find(|c| c.is_file())
+}
