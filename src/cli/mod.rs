@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+pub mod export;
 pub mod run;
 pub mod scene;
 pub mod slm;
@@ -23,6 +24,8 @@ pub enum Command {
     Scene(scene::SceneCmd),
     /// Run a scene on one engine (native DEM, LIGGGHTS, YADE).
     Run(run::RunArgs),
+    /// Write the input deck of an external code (LIGGGHTS) for a scene.
+    Export(export::ExportArgs),
     /// Screening layer model (SLM): solve, parameter studies, benchmark.
     Slm(slm::SlmArgs),
 }
@@ -33,6 +36,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Scene(cmd) => scene::run(cmd),
         Command::Run(args) => run::run(args),
+        Command::Export(args) => export::run(args),
         Command::Slm(args) => slm::run(args),
     };
     match result {

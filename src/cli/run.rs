@@ -70,6 +70,7 @@ pub fn run_engine(
 ) -> Result<engines::RunResult> {
     match engine {
         "native" => crate::dem::run(scene, opts),
+        "liggghts" => crate::engines::liggghts::run(scene, opts),
         other => Err(Error::Input(format!(
             "--engine {other}: not available in this build (valid: {})",
             engines::ENGINE_NAMES.join(", ")

@@ -3,6 +3,9 @@
 //! [`write_outputs`], so `DIR/final.csv` and `DIR/metrics.json` look the same whatever
 //! code produced them.
 
+pub mod external;
+pub mod liggghts;
+
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::scene::Scene;
