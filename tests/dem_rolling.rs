@@ -1,0 +1,154 @@
+//! Rolling resistance: each model's deceleration, the CDT limiter, the epsd spring.
+//!
+//! Physics: a sphere rolling without slip on a plane (friction μ = 0.5) under a rolling
+//! torque of constant size τ decelerates at a = τ L / (I + m L²) (L = R − δ: centre to
+//! contact point), with τ = μr F_n L for `cdt` (Eq. 35, own ω, arm L) and τ = μr F_n R*
+//! (R* = R at a wall) for `cdt-relative` and for `epsd` once its spring has saturated; F_n
+//! = m g. Once stopped, it must stay at rest: explicit CDT would flip ω by ±Δt τ/I every
+//! step; the limiter caps the torque at what stops the rotation in one step, so the
+//! residual ω must be far below that flip amplitude. A sphere at rest stays exactly at
+//! rest. Under a small load, with μ = 0 (no tangential spring), an `epsd` contact is a
+//! torsional spring of k_r = k_t R² (k_t = 8 G* √(R δ)): a spinning sphere oscillates with
+//! ω(t) = ω₀ cos(√(k_r/I) t).
+
+mod dem_common;
+use dem_common::*;
+use heapseg::dem::Sim;
+use heapseg::math::D3;
+
+const DIA: f64 = 0.002;
+const G: f64 = 9.81;
+
+fn setup(model: &'static str, mu: f64, mu_r: f64, v0: f64, w0: f64, dt: f64) -> Sim<D3> {
+    let r = 0.5 * DIA;
+    let m = mass(&SOFT, DIA);
+    let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
+    let delta0 = (m * G / kn).powf(2.0 / 3.0);
+    let pair = PairSpec {
+        e: 0.5,
+        mode: "edem",
+        mu,
+        mu_r,
+        model,
+    };
+    let sc = scene(
+        3,
+        &SOFT,
+        &pair,
+        &[("a", DIA)],
+        &[plane([0.0; 3], [0.0, 0.0, 1.0])],
+        &[particle(
+            "a",
+            [0.0, 0.0, r - delta0],
+            [v0, 0.0, 0.0],
+            [0.0, w0, 0.0],
+        )],
+        [0.0, 0.0, -G],
+        dt,
+        1.0,
+        "",
+    );
+    Sim::<D3>::new(&sc).unwrap()
+}
+
+#[test]
+fn rolling_deceleration_per_model_and_rest_after_stopping() {
+    let r = 0.5 * DIA;
+    let m = mass(&SOFT, DIA);
+    let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
+    let l = r - (m * G / kn).powf(2.0 / 3.0);
+    let inertia = 0.4 * m * r * r;
+    let (mu_r, v0, dt) = (0.1, 0.1, 1e-6);
+    for model in ["cdt", "cdt-relative", "epsd"] {
+        let mut sim = setup(model, 0.5, mu_r, v0, v0 / l, dt);
+        sim.run_until(0.02).unwrap();
+        let (t1, v1) = (sim.time(), sim.frame().particles[0].velocity[0]);
+        sim.run_until(0.08).unwrap();
+        let (t2, v2) = (sim.time(), sim.frame().particles[0].velocity[0]);
+        let a = (v2 - v1) / (t2 - t1);
+        let arm = if model == "cdt" { l } else { r };
+        let tau = mu_r * m * G * arm;
+        let expect = -tau * l / (inertia + m * l * l);
+        println!(
+            "{model}: a = {a:.6} m/s² (expected {expect:.6}; -5/7 μr g = {:.6})",
+            -5.0 / 7.0 * mu_r * G
+        );
+        assert!((a / expect - 1.0).abs() < 0.005, "{model}: {a} vs {expect}");
+        // It stops at v0/|a| ≈ 0.14 s; from 0.3 s on it must stay at rest.
+        sim.run_until(0.3).unwrap();
+        let flip = dt * tau / inertia;
+        let mut w_max: f64 = 0.0;
+        let mut v_max: f64 = 0.0;
+        while sim.time() < 0.35 {
+            sim.step().unwrap();
+            let p = sim.frame().particles[0];
+            w_max = w_max.max(p.omega.unwrap()[1].abs());
+            v_max = v_max.max(p.velocity[0].abs());
+        }
+        println!(
+            "{model}: at rest: max |ω| = {w_max:.3e} rad/s (explicit CDT flip amplitude {flip:.3e}), max |v| = {v_max:.3e} m/s"
+        );
+        assert!(
+            w_max < 0.01 * flip,
+            "{model}: ω jitters: {w_max} (flip {flip})"
+        );
+        assert!(v_max < 1e-5 * v0, "{model}: v = {v_max}");
+    }
+}
+
+#[test]
+fn sphere_at_rest_stays_at_rest() {
+    for model in ["cdt", "cdt-relative", "epsd"] {
+        let mut sim = setup(model, 0.5, 0.3, 0.0, 0.0, 1e-6);
+        sim.run_until(0.05).unwrap();
+        let p = sim.frame().particles[0];
+        assert_eq!(p.omega.unwrap(), [0.0; 3], "{model}");
+        assert_eq!(p.velocity[0], 0.0, "{model}");
+        assert_eq!(p.velocity[1], 0.0, "{model}");
+        assert!(p.velocity[2].abs() < 1e-9, "{model}: {}", p.velocity[2]);
+    }
+}
+
+#[test]
+fn epsd_is_a_rolling_spring_under_small_load() {
+    let r = 0.5 * DIA;
+    let m = mass(&SOFT, DIA);
+    let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
+    let delta0 = (m * G / kn).powf(2.0 / 3.0);
+    let g = SOFT.youngs / (2.0 * (1.0 + SOFT.poisson));
+    let g_star = 1.0 / (2.0 * (2.0 - SOFT.poisson) / g);
+    let kt = 8.0 * g_star * (r * delta0).sqrt();
+    let kr = kt * r * r;
+    let inertia = 0.4 * m * r * r;
+    let omega = (kr / inertia).sqrt();
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let w0 = 0.5;
+    // The cap μr F_n R must not be reached: k_r θ_max = w0 √(k_r I) < μr m g R.
+    assert!(w0 * (kr * inertia).sqrt() < 0.5 * m * G * r);
+    let dt = period / 4000.0;
+    let mut sim = setup("epsd", 0.0, 1.0, 0.0, w0, dt);
+    let mut crossings = Vec::new();
+    let mut prev = (sim.time(), w0);
+    let mut w_abs_max: f64 = 0.0;
+    while crossings.len() < 21 {
+        sim.step().unwrap();
+        let w = sim.frame().particles[0].omega.unwrap()[1];
+        w_abs_max = w_abs_max.max(w.abs());
+        if (w > 0.0) != (prev.1 > 0.0) {
+            let s = prev.1 / (prev.1 - w);
+            crossings.push(prev.0 + s * (sim.time() - prev.0));
+        }
+        prev = (sim.time(), w);
+        assert!(sim.time() < 30.0 * period, "no oscillation");
+    }
+    let measured = (crossings[20] - crossings[0]) / 10.0;
+    println!(
+        "epsd: k_r = {kr:.4e} N m, period {measured:.6e} s (expected {period:.6e} s), max |ω| {w_abs_max:.4}"
+    );
+    assert!(
+        (measured / period - 1.0).abs() < 0.005,
+        "{measured} vs {period}"
+    );
+    // Elastic: no loss of amplitude.
+    assert!((w_abs_max / w0 - 1.0).abs() < 0.01);
+}
