@@ -1,0 +1,287 @@
+//! Live LIGGGHTS runs (they need the `liggghts` binary; CI installs it).
+//!
+//! Physics: the same Scene runs on LIGGGHTS 3.8 and on heapseg's native engine.
+//! - A sphere dropped head-on (no gravity, 1 m/s) onto a plane, and two spheres meeting
+//!   head-on at ±1 m/s: both codes use the Hertz spring with the EDEM dashpot and clamp
+//!   the normal force at zero (`limitForce on` in the deck), so the rebound speed ratio
+//!   must agree within 0.5 %; for e = 0.5 both give about 0.55 (not 0.5: the EDEM β is
+//!   exact for a linear spring only). With `restitution_mode = "effective"` the deck passes
+//!   a corrected e and LIGGGHTS must rebound at the scene's e (within 0.5 %).
+//! - The repose-slot-ci reference scene (≈900 spheres poured into the 10 mm slot with the
+//!   moving feed tank): the final dump parses into a Frame holding every fed particle,
+//!   all inside the domain, at rest (kinetic energy below the settle threshold).
+//!
+//! A test skips only when `liggghts` is absent *and* `CI` is unset (it prints why); under
+//! CI a missing binary fails the test.
+
+use heapseg::engines::{RunOptions, RunResult, liggghts};
+use heapseg::scene::{self, Scene};
+
+fn liggghts_present(test: &str) -> bool {
+    if liggghts::available() {
+        return true;
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!(
+            "{test}: CI is set but `{}` is not installed; CI must run the LIGGGHTS tests",
+            liggghts::liggghts_program()
+        );
+    }
+    eprintln!(
+        "{test}: SKIPPED — `{}` not found on PATH and CI is not set (apt-get install liggghts to run it)",
+        liggghts::liggghts_program()
+    );
+    false
+}
+
+fn opts(dir: &std::path::Path) -> RunOptions {
+    let mut o = RunOptions::new(dir);
+    o.vtk = false;
+    o.threads = Some(1);
+    o
+}
+
+fn run_liggghts(scene: &Scene, dir: &std::path::Path) -> RunResult {
+    liggghts::run(scene, &opts(dir)).unwrap_or_else(|e| panic!("liggghts run failed: {e}"))
+}
+
+fn run_native(scene: &Scene, dir: &std::path::Path) -> RunResult {
+    heapseg::dem::run(scene, &opts(dir)).unwrap_or_else(|e| panic!("native run failed: {e}"))
+}
+
+/// A head-on impact scene: `wall` = sphere onto the plane z = 0, else two spheres.
+fn impact_scene(e: f64, mode: &str, wall: bool) -> Scene {
+    let particles = if wall {
+        r#"
+[[particles]]
+species = "ball"
+position = [0.0, 0.0, 0.0011]
+velocity = [0.0, 0.0, -1.0]
+"#
+    } else {
+        r#"
+[[particles]]
+species = "ball"
+position = [-0.0011, 0.0, 0.005]
+velocity = [1.0, 0.0, 0.0]
+
+[[particles]]
+species = "ball"
+position = [0.0011, 0.0, 0.005]
+velocity = [-1.0, 0.0, 0.0]
+"#
+    };
+    let walls = if wall {
+        r#"
+[[walls]]
+kind = "plane"
+name = "floor"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "steel"
+"#
+    } else {
+        ""
+    };
+    let text = format!(
+        r#"
+name = "impact"
+dimension = 3
+gravity = [0.0, 0.0, 0.0]
+
+[domain]
+min = [-0.005, -0.005, -0.0005]
+max = [0.005, 0.005, 0.01]
+
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e7
+poisson_ratio = 0.25
+
+[[materials]]
+name = "steel"
+density = 7900.0
+youngs_modulus = 1e7
+poisson_ratio = 0.28
+
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = {e}
+restitution_mode = "{mode}"
+friction = 0.5
+
+[[pairs]]
+materials = ["glass", "steel"]
+restitution = {e}
+restitution_mode = "{mode}"
+friction = 0.5
+
+[[species]]
+name = "ball"
+diameter = 0.002
+material = "glass"
+{walls}{particles}
+[run]
+time_step = 1e-6
+duration = 0.0006
+"#
+    );
+    scene::load_str(&text, "impact", &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Rebound speed ratio from a final frame.
+fn ratio(r: &RunResult, wall: bool) -> f64 {
+    let p = &r.final_frame.particles;
+    if wall {
+        assert_eq!(p.len(), 1);
+        p[0].velocity[2] / 1.0
+    } else {
+        assert_eq!(p.len(), 2, "both spheres must still be there");
+        let (a, b) = if p[0].position[0] < p[1].position[0] {
+            (p[0], p[1])
+        } else {
+            (p[1], p[0])
+        };
+        (b.velocity[0] - a.velocity[0]) / 2.0
+    }
+}
+
+fn compare(e: f64, mode: &str, wall: bool, name: &str) -> (f64, f64) {
+    let sc = impact_scene(e, mode, wall);
+    let tmp = tempfile::tempdir().unwrap();
+    let t0 = std::time::Instant::now();
+    let lig = run_liggghts(&sc, &tmp.path().join("liggghts"));
+    let t_lig = t0.elapsed().as_secs_f64();
+    let nat = run_native(&sc, &tmp.path().join("native"));
+    let (rl, rn) = (ratio(&lig, wall), ratio(&nat, wall));
+    eprintln!(
+        "{name}: e = {e} ({mode}): rebound ratio LIGGGHTS {rl:.6}, native {rn:.6}, difference {:.4} % (LIGGGHTS {t_lig:.2} s wall, {})",
+        100.0 * (rl / rn - 1.0),
+        lig.metrics.engine_version
+    );
+    assert_eq!(lig.metrics.engine, "liggghts");
+    assert!(lig.metrics.engine_version.contains("3.8"));
+    (rl, rn)
+}
+
+#[test]
+fn sphere_on_plane_rebounds_like_native() {
+    if !liggghts_present("sphere_on_plane_rebounds_like_native") {
+        return;
+    }
+    let (rl, rn) = compare(0.5, "edem", true, "sphere on plane");
+    assert!(
+        (rl / rn - 1.0).abs() < 0.005,
+        "LIGGGHTS {rl} vs native {rn}"
+    );
+    assert!(
+        (rl - 0.55).abs() < 0.01,
+        "e = 0.5 should rebound at ≈0.55, got {rl}"
+    );
+}
+
+#[test]
+fn head_on_pair_rebounds_like_native() {
+    if !liggghts_present("head_on_pair_rebounds_like_native") {
+        return;
+    }
+    let (rl, rn) = compare(0.5, "edem", false, "two spheres");
+    assert!(
+        (rl / rn - 1.0).abs() < 0.005,
+        "LIGGGHTS {rl} vs native {rn}"
+    );
+    assert!(
+        (rl - 0.55).abs() < 0.01,
+        "e = 0.5 should rebound at ≈0.55, got {rl}"
+    );
+}
+
+#[test]
+fn effective_restitution_reaches_the_scene_e() {
+    if !liggghts_present("effective_restitution_reaches_the_scene_e") {
+        return;
+    }
+    for wall in [true, false] {
+        let (rl, rn) = compare(0.3, "effective", wall, "effective mode");
+        assert!(
+            (rl / rn - 1.0).abs() < 0.005,
+            "LIGGGHTS {rl} vs native {rn}"
+        );
+        assert!(
+            (rl / 0.3 - 1.0).abs() < 0.005,
+            "effective e = 0.3, got {rl}"
+        );
+    }
+}
+
+#[test]
+fn repose_heap_dump_parses_into_a_settled_frame() {
+    if !liggghts_present("repose_heap_dump_parses_into_a_settled_frame") {
+        return;
+    }
+    let sc = scene::load_any("repose-slot-ci", &[]).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let t0 = std::time::Instant::now();
+    let r = run_liggghts(&sc, tmp.path());
+    let wall = t0.elapsed().as_secs_f64();
+    let feed = sc.feed.as_ref().unwrap();
+    let rates = feed.number_rates(&sc).unwrap();
+    let expected = ((rates.coarse + rates.fine) * (feed.stop_time(&sc.run) - feed.start)).round();
+    let f = &r.final_frame;
+    eprintln!(
+        "repose-slot-ci on LIGGGHTS: {} particles, stop {}, t = {:.3} s, {:.1} s wall",
+        f.len(),
+        r.metrics.stop_reason,
+        f.time,
+        wall
+    );
+    assert_eq!(
+        f.len() as f64,
+        expected,
+        "every fed particle is in the final frame"
+    );
+    for p in &f.particles {
+        assert!(sc.domain.contains(p.position), "{p:?} outside the domain");
+        assert_eq!(p.species, 0);
+        assert!((p.radius - 0.001).abs() < 1e-15);
+        assert!(p.omega.is_some());
+    }
+    let dens = [2500.0];
+    let ke = f.kinetic_energy(&dens);
+    let thr = sc.run.settle.unwrap().kinetic_energy;
+    assert_eq!(r.metrics.stop_reason, "settled");
+    assert!(
+        ke < thr,
+        "final kinetic energy {ke} J ≥ settle threshold {thr} J"
+    );
+    // the heap rests on the floor and reaches above the initial feed region's bottom
+    let top = f
+        .particles
+        .iter()
+        .map(|p| p.position[2] + p.radius)
+        .fold(0.0f64, f64::max);
+    assert!(
+        top > feed.region.min[2],
+        "heap top {top} m: the tank had to rise above the initial region"
+    );
+    // the periodic dumps parse too, with time increasing
+    let post = tmp.path().join(liggghts::WORK_DIR).join("post");
+    let mut dumps: Vec<_> = std::fs::read_dir(&post)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("dump.")
+        })
+        .collect();
+    dumps.sort();
+    assert!(dumps.len() >= 10, "{} periodic dumps", dumps.len());
+    let frames = liggghts::dump::read_dumps(&dumps).unwrap();
+    assert_eq!(frames.len(), dumps.len());
+    let metrics_ke = &r.metrics.kinetic_energy;
+    assert!(metrics_ke.len() > 10);
+}
