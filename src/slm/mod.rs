@@ -21,10 +21,14 @@
 //!   the heap line lie (fines per unit area integrated along x). Fines that percolate
 //!   early travel in the slow separated sub-layer and stay near the centre: a narrow
 //!   zone is strong segregation, a zone as long as the flowing front is none.
+//! - `screening_length`: distance from x_0 at which the segregating sub-layer has
+//!   given up 99 % of its thickness (h_rs < 0.01 h_t) behind the flow front: where the
+//!   mixture has been screened into separated and remained sub-layers (Fig. 26).
 //! - `packed_fines_centroid`: mean distance from x_0 of the packed fines (null without
 //!   packing), the measure of "where the fines deposit" (Fig. 21).
 
 pub mod bench;
+pub mod equations;
 pub mod grid;
 pub mod model;
 pub mod params;
@@ -55,6 +59,7 @@ pub struct Metrics {
     pub peak_position_m: Option<f64>,
     pub segregation_zone_width_m: Option<f64>,
     pub packed_fines_centroid_m: Option<f64>,
+    pub screening_length_m: Option<f64>,
     pub balance: Balance,
 }
 
@@ -143,11 +148,11 @@ pub fn metrics(model: &model::Model, f: &Fields) -> Metrics {
         let mut acc = 0.0;
         let target = 0.9 * total;
         let mut width = model.grid.faces[f.x.len()] - x0;
-        for i in 0..f.x.len() {
-            let add = f.fines[i] * dx[i];
+        for ((fi, d), face) in f.fines.iter().zip(&dx).zip(&model.grid.faces) {
+            let add = fi * d;
             if acc + add >= target {
                 let frac = if add > 0.0 { (target - acc) / add } else { 0.0 };
-                width = model.grid.faces[i] + frac * dx[i] - x0;
+                width = face + frac * d - x0;
                 break;
             }
             acc += add;
@@ -175,6 +180,30 @@ pub fn metrics(model: &model::Model, f: &Fields) -> Metrics {
         peak_position_m: peak.map(|p| p.1 - x0),
         segregation_zone_width_m: zone,
         packed_fines_centroid_m: centroid,
+        screening_length_m: screening_length(model, f),
         balance: balance(model, f),
     }
+}
+
+/// Distance from x_0 where h_rs first falls below 1 % of h_t inside the flowing
+/// region (`None` if the segregating sub-layer is not exhausted on the covered part).
+pub fn screening_length(model: &model::Model, f: &Fields) -> Option<f64> {
+    let x0 = model.grid.faces[0];
+    let ht = model.ht;
+    for i in 0..f.x.len() {
+        let flowing = f.h_r[i] + f.h_rs[i] + f.h_s[i];
+        if flowing < 0.5 * ht {
+            return None;
+        }
+        if f.h_rs[i] < 0.01 * ht {
+            if i == 0 {
+                return Some(0.0);
+            }
+            // linear interpolation between the cell centres
+            let (a, b) = (f.h_rs[i - 1], f.h_rs[i]);
+            let frac = (a - 0.01 * ht) / (a - b);
+            return Some(f.x[i - 1] + frac * (f.x[i] - f.x[i - 1]) - x0);
+        }
+    }
+    None
 }

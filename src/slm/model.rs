@@ -39,8 +39,9 @@
 //! - **Eq. 89 (3D velocity).** Printed without the "+" between the two source terms and
 //!   with 1/(1 − ε_s) where Eq. 85 has 1/(1 − ε_rs). Summing Eqs. 84–86 with
 //!   h_r + h_rs + h_s = h_t constant (exactly as Eqs. 56–60 do in 2D) gives
-//!   ∂[(h_t − (1 − R) h_s) v_r x]/∂x = x {Q cos φ/M_i [(1 − M_i)/(1 − ε_r) − 1/(1 − ε_rs)]
-//!   + (Q − P) cos φ/(1 − ε_s)}: the sign is "+" and the voidage is ε_rs, as used here.
+//!   ∂[(h_t − (1 − R) h_s) v_r x]/∂x = x {Q cos φ/M_i [(1 − M_i)/(1 − ε_r) −
+//!   1/(1 − ε_rs)] plus (Q − P) cos φ/(1 − ε_s)}: the sign is "+" and the voidage is
+//!   ε_rs, as used here.
 //!   The conservation test (3D, ε_rs ≠ ε_s) pins it: with ε_s in place of ε_rs the total
 //!   flowing thickness would drift off h_t.
 //! - **Eq. 82 vs Eq. 51.** Eq. 82 starts from an empty heap line while Eq. 51 assumes
@@ -278,6 +279,53 @@ impl Model {
         let inv = 1.0 - self.params.voidage_segregating;
         out[o] = (dfrs_up * self.s_rs * self.mi + dfs_up * self.s_s) / inv;
         out[o + 1] = (dfr_up * self.s_r + dfrs_up * self.s_rs * (1.0 - self.mi)) / inv;
+    }
+
+    /// Structural non-zeros (row, column) of the Jacobian of [`Model::rhs`], sorted
+    /// and unique: the upwind stencil (own cell and the cell upstream), the local
+    /// sources, the face-flow constraint, and the two outflow rows.
+    pub fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
+        let n = self.cells();
+        let mut nz = Vec::with_capacity(16 * n + 8);
+        for i in 0..n {
+            let b = PER_CELL * i;
+            let own: [(usize, &[usize]); 5] = [
+                (b, &[b, b + 1, b + 2, b + 4]),
+                (b + 1, &[b + 1, b + 2, b + 4]),
+                (b + 2, &[b + 1, b + 2, b + 4]),
+                (b + 3, &[b + 2]),
+                (b + 4, &[b + 1, b + 2, b + 4]),
+            ];
+            for (row, cols) in own {
+                for &c in cols {
+                    nz.push((row, c));
+                }
+            }
+            if i > 0 {
+                let u = b - PER_CELL;
+                for (row, cols) in [
+                    (b, [u, u + 2, u + 4].as_slice()),
+                    (b + 1, &[u + 1, u + 2, u + 4]),
+                    (b + 2, &[u + 2, u + 4]),
+                    (b + 4, &[u + 4]),
+                ] {
+                    for &c in cols {
+                        nz.push((row, c));
+                    }
+                }
+            }
+        }
+        let o = self.outflow_index();
+        let l = PER_CELL * (n - 1);
+        for c in [l + 1, l + 2, l + 4] {
+            nz.push((o, c));
+        }
+        for c in [l, l + 1, l + 2, l + 4] {
+            nz.push((o + 1, c));
+        }
+        nz.sort_unstable_by_key(|&(r, c)| (c, r));
+        nz.dedup();
+        nz
     }
 
     /// Per-cell physical fields of a state vector.

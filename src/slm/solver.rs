@@ -1,15 +1,14 @@
 //! Time integration of the method-of-lines DAE with diffsol's BDF (variable order 1–5,
 //! variable step, Newton with a sparse LU of faer), and the solver statistics.
 
+use super::equations::SlmEquations;
 use super::model::{Fields, Model};
 use super::params::SlmParams;
 use crate::error::{Error, Result};
 use diffsol::{
-    FaerSparseLU, FaerSparseMat, OdeBuilder, OdeEquations, OdeSolverMethod, OdeSolverStopReason,
-    Op, Vector,
+    FaerSparseLU, FaerSparseMat, OdeBuilder, OdeSolverMethod, OdeSolverStopReason, Vector,
 };
 use serde::Serialize;
-use std::cell::Cell;
 use std::time::Instant;
 
 /// Counters of one solve.
@@ -84,27 +83,13 @@ pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Res
     }
     let n = model.n_unknowns();
     let start = Instant::now();
-    let rhs_calls = Cell::new(0usize);
-    let m = &model;
-    let problem = OdeBuilder::<FaerSparseMat<f64>>::new()
+    let eqn = SlmEquations::new(&model).map_err(run_err)?;
+    let mut problem = OdeBuilder::<FaerSparseMat<f64>>::new()
         .rtol(rtol)
         .atol([atol])
         .h0(1e-4 * end.min(1.0))
-        .rhs_implicit(
-            |x: &[f64], _p: &[f64], _t: f64, y: &mut [f64]| {
-                rhs_calls.set(rhs_calls.get() + 1);
-                m.rhs(x, y)
-            },
-            |x: &[f64], _p: &[f64], _t: f64, v: &[f64], y: &mut [f64]| m.jac_mul(x, v, y),
-        )
-        .mass(|v: &[f64], _p: &[f64], _t: f64, beta: f64, y: &mut [f64]| {
-            for i in 0..v.len() {
-                y[i] = m.mass_diagonal(i) * v[i] + beta * y[i];
-            }
-        })
-        .init(|_p: &[f64], _t: f64, y: &mut [f64]| m.initial_state(y), n)
-        .build();
-    let mut problem = problem.map_err(run_err)?;
+        .build_from_eqn(eqn)
+        .map_err(run_err)?;
     problem.ode_options.max_number_timesteps = 500_000;
     let mut snapshots = Vec::with_capacity(times.len());
     let ode_stats;
@@ -131,12 +116,11 @@ pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Res
         }
         ode_stats = solver.get_statistics().clone();
     }
-    let op_stats = problem.eqn.rhs().statistics();
     let stats = SolverStats {
         steps: ode_stats.number_of_steps,
-        rhs_evaluations: rhs_calls.get(),
-        jacobian_evaluations: op_stats.number_of_matrix_evals,
-        jacobian_vector_products: op_stats.number_of_jac_muls,
+        rhs_evaluations: problem.eqn.rhs_calls.get(),
+        jacobian_evaluations: problem.eqn.jac_evals.get(),
+        jacobian_vector_products: problem.eqn.jac_muls.get(),
         lu_factorisations: ode_stats.number_of_linear_solver_setups,
         newton_iterations: ode_stats.number_of_nonlinear_solver_iterations,
         error_test_failures: ode_stats.number_of_error_test_failures,

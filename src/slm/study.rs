@@ -27,6 +27,10 @@ use std::path::Path;
 
 /// Time at which the Table 6 sweeps (Figs. 20–25) are compared, s.
 pub const SWEEP_TIME_2D: f64 = 1.5;
+/// Time of the heap-length sweep (Fig. 25), s: late enough for the fines to cover
+/// even the longest heap line (50 cm), since "more chances to separate along a longer
+/// path" compares heaps that are covered.
+pub const LENGTH_TIME: f64 = 10.0;
 /// Time at which the Table 7 comparisons (Figs. 27–28) are made, s.
 pub const SWEEP_TIME_3D: f64 = 3.0;
 
@@ -357,11 +361,13 @@ pub fn figures() -> Vec<Figure> {
     });
     figs.push(Figure {
         id: "fig25",
-        title: format!("Fig. 25: effect of heap line length L (Table 6, t = {t2} s)"),
+        title: format!(
+            "Fig. 25: effect of heap line length L (Table 6, t = {LENGTH_TIME} s, heap covered)"
+        ),
         kind: Kind::Mixing,
         cases: sweep(
             &t6,
-            t2,
+            LENGTH_TIME,
             &[20.0, 30.0, 40.0, 50.0],
             |v| format!("L = {v} cm"),
             |p, v| p.heap_length = v * CM,
