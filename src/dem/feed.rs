@@ -22,9 +22,10 @@
 //! with the same gravity, so while in free flight they move rigidly together and the
 //! earlier particle's position at time t is p + v(t − t₀) + ½ g (t − t₀)² exactly. Earlier
 //! particles that have left the region (grown by one largest diameter) are no longer
-//! checked. After 200 rejected candidates the insertion is postponed by a quarter of its
-//! diameter's travel time at the feed speed (at least 0.05 m/s) and tried again; one
-//! postponed beyond `stop` is dropped. [`plan`] reports how many were postponed and
+//! checked. After [`MAX_TRIES`] (2000) rejected candidates the insertion is postponed by a quarter of its
+//! diameter's travel time at the feed speed (at least 0.05 m/s) and tried again — also
+//! past `stop`, so that the feed delivers exactly its composition; only one postponed
+//! beyond the end of the run is dropped. [`plan`] reports how many were postponed and
 //! dropped.
 
 use crate::error::{Error, Result};
@@ -34,6 +35,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+
+/// Random candidates tried before an insertion is postponed.
+pub const MAX_TRIES: usize = 2000;
 
 /// One particle to insert.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -111,6 +115,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
     };
     let start = feed.start;
     let stop = feed.stop_time(&scene.run);
+    let end = scene.run.duration;
     let planar = scene.dimension == 2;
     let plane_y = scene.plane_y();
     let mut vel = feed.velocity;
@@ -177,7 +182,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
             .map(|&(t0, p, rr)| (at(t0, p, t), rr))
             .collect();
         let mut placed = None;
-        for _ in 0..200 {
+        for _ in 0..MAX_TRIES {
             let mut c = [0.0; 3];
             for k in 0..3 {
                 let (lo, hi) = (reg.min[k] + r, reg.max[k] - r);
@@ -213,7 +218,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
             }
             None => {
                 let t2 = t + 0.25 * sp.diameter / speed;
-                if t2 >= stop {
+                if t2 >= end {
                     dropped += 1;
                     if item.postponed {
                         postponed += 1;
