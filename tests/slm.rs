@@ -252,6 +252,29 @@ fn jacobian_matches_finite_differences_and_pattern() {
     }
 }
 
+// Numerics: the block-bidiagonal LU used inside the BDF's Newton iteration solves
+// the same linear systems as faer's general sparse LU: both runs agree to the
+// integration tolerance (they differ only by round-off steering the step control).
+#[test]
+fn block_solver_agrees_with_faer_sparse_lu() {
+    use heapseg::slm::LinearSolverKind;
+    for d in [Dimension::Two, Dimension::Three] {
+        let p = at(presets::table7(d), 3.0, 80);
+        let a =
+            slm::solve_with_solver(&p, 80, 1e-7, 1e-9, LinearSolverKind::BlockBidiagonal).unwrap();
+        let b = slm::solve_with_solver(&p, 80, 1e-7, 1e-9, LinearSolverKind::FaerSparseLu).unwrap();
+        let worst = a
+            .last()
+            .fines
+            .iter()
+            .zip(&b.last().fines)
+            .map(|(x, y)| (x - y).abs() / a.model.ht)
+            .fold(0.0, f64::max);
+        println!("{d:?}: max fines difference {worst:.2e} h_t");
+        assert!(worst < 1e-5, "{d:?}: solvers differ by {worst:e}");
+    }
+}
+
 // Physics: Eq. 76 is Eqs. 63, 64 and 70 rewritten with A = αδ, B = sqrt(2(1-β)/(3δ))
 // and K = F_V/(1-ε): both must give the same Q for any micro-parameters, including
 // Q = 0 when the equivalent opening is smaller than the fines.

@@ -10,7 +10,7 @@
 //! across machines. Nothing here asserts a time.
 
 use super::params::{Dimension, SlmParams};
-use super::{Solution, metrics, presets, solve_with};
+use super::{LinearSolverKind, Solution, metrics, presets, solve_with, solve_with_solver};
 use crate::error::Result;
 use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::{ensure_dir, write_atomic};
@@ -145,6 +145,34 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
             r.steps,
             r.rhs_evaluations,
             r.jacobian_evaluations
+        );
+    }
+    // linear solver inside Newton: block-bidiagonal LU vs faer's sparse LU
+    let _ = writeln!(
+        md,
+        "\n## Linear solver in the Newton iteration (same BDF, table6-2D, rtol 1e-4)\n\n| cells | block-bidiagonal [ms] | faer sparse LU [ms] | ratio |\n|---|---|---|---|"
+    );
+    let t6 = presets::table6();
+    for &n in grids.iter().rev().take(2).rev() {
+        let mut best = [f64::INFINITY; 2];
+        for _ in 0..2 {
+            for (k, kind) in [
+                LinearSolverKind::BlockBidiagonal,
+                LinearSolverKind::FaerSparseLu,
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let s = solve_with_solver(&t6, n, 1e-4, 1e-6, kind)?;
+                best[k] = best[k].min(s.stats.wall_time_s);
+            }
+        }
+        let _ = writeln!(
+            md,
+            "| {n} | {:.2} | {:.2} | {:.2} |",
+            best[0] * 1e3,
+            best[1] * 1e3,
+            best[1] / best[0]
         );
     }
     write_atomic(dir.join("bench.csv"), csv.as_bytes())?;

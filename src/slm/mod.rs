@@ -30,6 +30,7 @@
 pub mod bench;
 pub mod equations;
 pub mod grid;
+pub mod linear;
 pub mod model;
 pub mod params;
 pub mod penetration;
@@ -38,7 +39,7 @@ pub mod solver;
 pub mod study;
 
 pub use params::{Dimension, SlmParams};
-pub use solver::{Solution, SolverStats, solve, solve_with};
+pub use solver::{LinearSolverKind, Solution, SolverStats, solve, solve_with, solve_with_solver};
 
 use crate::analysis::segregation::segregation_index;
 use model::Fields;

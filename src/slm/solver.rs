@@ -2,11 +2,13 @@
 //! variable step, Newton with a sparse LU of faer), and the solver statistics.
 
 use super::equations::SlmEquations;
+use super::linear::BlockBidiagonalLu;
 use super::model::{Fields, Model};
 use super::params::SlmParams;
 use crate::error::{Error, Result};
 use diffsol::{
-    FaerSparseLU, FaerSparseMat, OdeBuilder, OdeSolverMethod, OdeSolverStopReason, Vector,
+    FaerSparseLU, FaerSparseMat, LinearSolver, OdeBuilder, OdeSolverMethod, OdeSolverStopReason,
+    Vector,
 };
 use serde::Serialize;
 use std::time::Instant;
@@ -67,8 +69,42 @@ pub fn solve(params: &SlmParams) -> Result<Solution> {
     )
 }
 
+/// Linear solver inside the BDF's Newton iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum LinearSolverKind {
+    /// [`super::linear::BlockBidiagonalLu`]: exact for the upwind scheme, O(n).
+    BlockBidiagonal,
+    /// faer's general sparse LU (diffsol's `FaerSparseLU`), for cross-checks.
+    FaerSparseLu,
+}
+
 /// Solve with an explicit grid size and tolerances.
 pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Result<Solution> {
+    solve_with_solver(params, cells, rtol, atol, LinearSolverKind::BlockBidiagonal)
+}
+
+/// Solve with an explicit grid size, tolerances and linear solver.
+pub fn solve_with_solver(
+    params: &SlmParams,
+    cells: usize,
+    rtol: f64,
+    atol: f64,
+    linear: LinearSolverKind,
+) -> Result<Solution> {
+    match linear {
+        LinearSolverKind::BlockBidiagonal => {
+            integrate::<BlockBidiagonalLu>(params, cells, rtol, atol)
+        }
+        LinearSolverKind::FaerSparseLu => integrate::<FaerSparseLU<f64>>(params, cells, rtol, atol),
+    }
+}
+
+fn integrate<LS: LinearSolver<FaerSparseMat<f64>>>(
+    params: &SlmParams,
+    cells: usize,
+    rtol: f64,
+    atol: f64,
+) -> Result<Solution> {
     let mut times = params.numerics.output_times.clone();
     let end = params.numerics.end_time;
     if times.last().is_none_or(|&t| t < end) {
@@ -94,7 +130,7 @@ pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Res
     let mut snapshots = Vec::with_capacity(times.len());
     let ode_stats;
     {
-        let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(run_err)?;
+        let mut solver = problem.bdf::<LS>().map_err(run_err)?;
         for &t_out in &times {
             solver.set_stop_time(t_out).map_err(run_err)?;
             loop {

@@ -25,6 +25,14 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Grid of the study solves. `heapseg slm bench` measures, against a 4× refined
+/// reference, a relative L1 error of the fines profile of about 1 % (2D, Table 6) and
+/// 2 % (3D, Table 7) at 160 cells, halving with each doubling; the BDF tolerance
+/// hardly matters at this grid (error changes < 0.1 % between rtol 1e-3 and 1e-6).
+pub const STUDY_CELLS: usize = 160;
+/// BDF relative tolerance of the study solves (absolute: 1 % of it).
+pub const STUDY_RTOL: f64 = 1e-3;
+
 /// Time at which the Table 6 sweeps (Figs. 20–25) are compared, s.
 pub const SWEEP_TIME_2D: f64 = 1.5;
 /// Time of the heap-length sweep (Fig. 25), s: late enough for the fines to cover
@@ -481,7 +489,7 @@ pub fn solve_figures(figs: &[Figure]) -> Result<Vec<Vec<Solution>>> {
                 .params
                 .clone()
                 .validated(&format!("{} / {}", figs[*i].id, c.label))?;
-            super::solve(&p).map(|s| (*i, s))
+            super::solve_with(&p, STUDY_CELLS, STUDY_RTOL, 1e-2 * STUDY_RTOL).map(|s| (*i, s))
         })
         .collect();
     let mut out: Vec<Vec<Solution>> = figs.iter().map(|_| Vec::new()).collect();
