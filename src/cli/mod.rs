@@ -4,9 +4,12 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+pub mod analyze;
+pub mod calibrate;
 pub mod export;
 pub mod run;
 pub mod scene;
+pub mod segregation;
 pub mod slm;
 
 /// heapseg: do my DEM results hold, and would another code give the same answer?
@@ -26,6 +29,13 @@ pub enum Command {
     Run(run::RunArgs),
     /// Write the input deck of an external code (LIGGGHTS) for a scene.
     Export(export::ExportArgs),
+    /// Analyse a frame from any engine: angle of repose, sampling boxes, segregation index.
+    Analyze(analyze::AnalyzeArgs),
+    /// Calibrate the DEM against the report (angle of repose vs rolling friction, Table 3).
+    #[command(subcommand)]
+    Calibrate(calibrate::CalibrateCmd),
+    /// The report's DEM segregation runs (Table 1): profiles and segregation index.
+    Segregation(segregation::SegregationArgs),
     /// Screening layer model (SLM): solve, parameter studies, benchmark.
     Slm(slm::SlmArgs),
 }
@@ -37,6 +47,9 @@ pub fn main() -> ExitCode {
         Command::Scene(cmd) => scene::run(cmd),
         Command::Run(args) => run::run(args),
         Command::Export(args) => export::run(args),
+        Command::Analyze(args) => analyze::run(args),
+        Command::Calibrate(cmd) => calibrate::run(cmd),
+        Command::Segregation(args) => segregation::run(args),
         Command::Slm(args) => slm::run(args),
     };
     match result {

@@ -1,0 +1,275 @@
+//! `heapseg calibrate repose`: the angle of repose against the coefficient of rolling
+//! friction on the native DEM (the report's Table 3), and the inverse question users
+//! ask: which μr gives my measured angle?
+
+use crate::analysis::ensemble::{self, SeedRun};
+use crate::error::{Error, Result};
+use crate::output::plot::{Axes, Series, line_plot};
+use crate::output::{ensure_dir, write_atomic};
+use crate::scene::{self, Scene};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// Table 3 of the report: (μr, angle of repose in degrees).
+pub const TABLE3: [(f64, f64); 5] = [
+    (0.1, 26.5),
+    (0.2, 29.5),
+    (0.3, 32.4),
+    (0.4, 35.9),
+    (0.5, 38.3),
+];
+
+#[derive(Debug, clap::Subcommand)]
+pub enum CalibrateCmd {
+    /// Angle of repose against rolling friction (Table 3), or the μr for a target angle.
+    Repose(ReposeArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReposeArgs {
+    /// Scene (file or built-in). The default is the CI-scale slot; use `repose-slot` for
+    /// the report's scale (Table 2 stiffness: long).
+    #[arg(long, default_value = "repose-slot-ci")]
+    pub scene: String,
+    /// Rolling-friction values to run (comma separated).
+    #[arg(long, value_delimiter = ',', default_value = "0.1,0.2,0.3,0.4,0.5")]
+    pub mu_r: Vec<f64>,
+    /// Instead of a sweep: find the μr that gives this angle (degrees) by bisection.
+    #[arg(long)]
+    pub target: Option<f64>,
+    /// Seeds per setting (an ensemble; the CI of the mean needs at least 2).
+    #[arg(long, default_value_t = 1)]
+    pub seeds: usize,
+    #[arg(long, default_value = "calibration")]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// One point of the calibration curve.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CurvePoint {
+    pub mu_r: f64,
+    pub angle_deg: f64,
+    pub ci95_deg: f64,
+    pub runs: usize,
+    pub wall_time_s: f64,
+}
+
+fn bar(len: u64, msg: &str) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(len);
+    b.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    b.set_message(msg.to_string());
+    b
+}
+
+/// Run the ensemble of `base` at rolling friction `mu_r`.
+pub fn angle_at(
+    base: &Scene,
+    mu_r: f64,
+    seeds: usize,
+    out: &Path,
+    threads: Option<usize>,
+    pb: &ProgressBar,
+) -> Result<CurvePoint> {
+    let ov = ensemble::rolling_override(base, mu_r)
+        .ok_or_else(|| Error::Input(format!("scene {}: no species to calibrate", base.name)))?;
+    let s = scene::load_str(&base.to_toml(), &base.name, &[ov])?;
+    let dir = out.join(format!("mu_r-{mu_r}"));
+    let runs: Vec<SeedRun> =
+        ensemble::run_ensemble("native", &s, seeds, &dir, threads, &mut |_| pb.inc(1))?;
+    let sum = ensemble::summarize(&runs);
+    Ok(CurvePoint {
+        mu_r,
+        angle_deg: sum.angle_deg.mean,
+        ci95_deg: sum.angle_deg.ci95,
+        runs: runs.len(),
+        wall_time_s: sum.wall_time_s,
+    })
+}
+
+fn table3(mu: f64) -> Option<f64> {
+    TABLE3
+        .iter()
+        .find(|(m, _)| (m - mu).abs() < 1e-9)
+        .map(|p| p.1)
+}
+
+pub fn run(cmd: CalibrateCmd) -> Result<()> {
+    let CalibrateCmd::Repose(a) = cmd;
+    if a.seeds == 0 {
+        return Err(Error::Input("--seeds must be at least 1".into()));
+    }
+    if let Some(bad) = a
+        .mu_r
+        .iter()
+        .find(|m| !(m.is_finite() && **m >= 0.0 && **m <= 1.0))
+    {
+        return Err(Error::Input(format!(
+            "--mu-r {bad}: each value must be in [0, 1]"
+        )));
+    }
+    let ov = scene::parse_overrides(&a.set)?;
+    let base = scene::load_any(&a.scene, &ov)?;
+    ensure_dir(&a.out)?;
+    match a.target {
+        None => sweep(&a, &base),
+        Some(t) => target(&a, &base, t),
+    }
+}
+
+fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
+    let pb = bar((a.mu_r.len() * a.seeds) as u64, "calibrate repose");
+    let mut pts = Vec::new();
+    for &mu in &a.mu_r {
+        pb.set_message(format!("μr = {mu}"));
+        pts.push(angle_at(base, mu, a.seeds, &a.out, a.threads, &pb)?);
+    }
+    pb.finish_and_clear();
+    let mut csv =
+        String::from("mu_r,angle_deg,ci95_deg,runs,table3_deg,difference_deg,wall_time_s\n");
+    println!(
+        "{:>6} {:>16} {:>9} {:>8}",
+        "μr", "measured (°)", "Table 3", "diff"
+    );
+    for p in &pts {
+        let t3 = table3(p.mu_r);
+        println!(
+            "{:>6} {:>8.2} ± {:<5.2} {:>9} {:>8}",
+            p.mu_r,
+            p.angle_deg,
+            p.ci95_deg,
+            t3.map(|v| format!("{v:.1}")).unwrap_or_else(|| "—".into()),
+            t3.map(|v| format!("{:+.2}", p.angle_deg - v))
+                .unwrap_or_else(|| "—".into())
+        );
+        csv.push_str(&format!(
+            "{},{:?},{:?},{},{},{},{:?}\n",
+            p.mu_r,
+            p.angle_deg,
+            p.ci95_deg,
+            p.runs,
+            t3.map(|v| v.to_string()).unwrap_or_default(),
+            t3.map(|v| format!("{:?}", p.angle_deg - v))
+                .unwrap_or_default(),
+            p.wall_time_s
+        ));
+    }
+    let increasing = pts.windows(2).all(|w| w[1].angle_deg > w[0].angle_deg);
+    println!(
+        "angle {} with μr; scene {} ({} seed{} per point); wrote {}",
+        if increasing {
+            "increases"
+        } else {
+            "does NOT increase monotonically"
+        },
+        base.name,
+        a.seeds,
+        if a.seeds == 1 { "" } else { "s" },
+        a.out.display()
+    );
+    write_atomic(a.out.join("calibration.csv"), csv.as_bytes())?;
+    let mut ci_lo = Vec::new();
+    let mut ci_hi = Vec::new();
+    for p in &pts {
+        if p.ci95_deg.is_finite() {
+            ci_lo.push((p.mu_r, p.angle_deg - p.ci95_deg));
+            ci_hi.push((p.mu_r, p.angle_deg + p.ci95_deg));
+        }
+    }
+    let mut series = vec![
+        Series::line_points(
+            "heapseg native DEM",
+            pts.iter().map(|p| (p.mu_r, p.angle_deg)).collect(),
+        ),
+        Series::points("Table 3 (report, EDEM)", TABLE3.to_vec()),
+    ];
+    if !ci_lo.is_empty() {
+        series.push(Series::line("95 % CI (low)", ci_lo));
+        series.push(Series::line("95 % CI (high)", ci_hi));
+    }
+    line_plot(
+        a.out.join("calibration.svg"),
+        &Axes {
+            title: format!("Angle of repose against rolling friction ({})", base.name),
+            x_label: "coefficient of rolling friction μr".into(),
+            y_label: "angle of repose (°)".into(),
+            x_range: None,
+            y_range: None,
+        },
+        &series,
+    )
+}
+
+fn target(a: &ReposeArgs, base: &Scene, target: f64) -> Result<()> {
+    if !(target > 0.0 && target < 90.0) {
+        return Err(Error::Input(format!(
+            "--target {target}: must be an angle in (0, 90) degrees"
+        )));
+    }
+    let pb = bar(0, "calibrate repose --target");
+    let eval = |mu: f64| -> Result<CurvePoint> {
+        pb.inc_length(a.seeds as u64);
+        pb.set_message(format!("μr = {mu:.4}"));
+        angle_at(base, mu, a.seeds, &a.out, a.threads, &pb)
+    };
+    let (mut lo, mut hi) = (eval(0.05)?, eval(0.6)?);
+    if !(lo.angle_deg <= target && target <= hi.angle_deg) {
+        pb.finish_and_clear();
+        return Err(Error::Run(format!(
+            "target {target}° is outside the measured range {:.2}° (μr = 0.05) – {:.2}° (μr = 0.6): the angle cannot be reached by rolling friction alone in scene {}",
+            lo.angle_deg, hi.angle_deg, base.name
+        )));
+    }
+    let mut history = vec![lo.clone(), hi.clone()];
+    for _ in 0..5 {
+        let mid = eval(0.5 * (lo.mu_r + hi.mu_r))?;
+        history.push(mid.clone());
+        if mid.angle_deg < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    pb.finish_and_clear();
+    // Interpolate inside the final bracket; the uncertainty combines the bracket width
+    // with the angle's own uncertainty propagated through the local slope dθ/dμr.
+    let slope = (hi.angle_deg - lo.angle_deg) / (hi.mu_r - lo.mu_r);
+    let mu = if slope > 0.0 {
+        lo.mu_r + (target - lo.angle_deg) / slope
+    } else {
+        0.5 * (lo.mu_r + hi.mu_r)
+    };
+    let ang_ci = lo.ci95_deg.max(hi.ci95_deg);
+    let from_angle = if slope > 0.0 && ang_ci.is_finite() {
+        ang_ci / slope
+    } else {
+        f64::NAN
+    };
+    let half = 0.5 * (hi.mu_r - lo.mu_r);
+    let unc = (half * half + from_angle * from_angle).sqrt();
+    println!(
+        "μr = {mu:.4} ± {unc:.4} gives {target}° in scene {} (bracket {:.4}–{:.4}: {:.2}°–{:.2}°; local slope {slope:.1}°/unit μr)",
+        base.name, lo.mu_r, hi.mu_r, lo.angle_deg, hi.angle_deg
+    );
+    let mut csv = String::from("mu_r,angle_deg,ci95_deg,runs\n");
+    for p in &history {
+        csv.push_str(&format!(
+            "{:?},{:?},{:?},{}\n",
+            p.mu_r, p.angle_deg, p.ci95_deg, p.runs
+        ));
+    }
+    csv.push_str(&format!(
+        "# result: mu_r = {mu:?} +- {unc:?} for target {target}\n"
+    ));
+    write_atomic(a.out.join("target.csv"), csv.as_bytes())
+}
