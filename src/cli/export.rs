@@ -6,7 +6,7 @@ use crate::scene;
 use std::path::PathBuf;
 
 /// Engines `heapseg export` can write input for.
-pub const EXPORT_ENGINES: &[&str] = &["liggghts"];
+pub const EXPORT_ENGINES: &[&str] = &["liggghts", "yade"];
 
 #[derive(Debug, clap::Args)]
 pub struct ExportArgs {
@@ -50,6 +50,26 @@ pub fn run(args: ExportArgs) -> Result<()> {
                 args.out.display(),
                 args.out.display(),
                 crate::engines::liggghts::deck::DECK_FILE
+            );
+            Ok(())
+        }
+        "yade" => {
+            let script = crate::engines::yade::generate(
+                &scene,
+                &crate::engines::yade::ScriptOptions::default(),
+            )?;
+            script.write_to(&args.out)?;
+            for w in &script.warnings {
+                eprintln!("warning: {w}");
+            }
+            println!(
+                "{}: wrote {} and {} file(s) to {}; run with `cd {} && yade -n -x {}`",
+                scene.name,
+                crate::engines::yade::SCRIPT_FILE,
+                script.files.len(),
+                args.out.display(),
+                args.out.display(),
+                crate::engines::yade::SCRIPT_FILE
             );
             Ok(())
         }

@@ -71,6 +71,7 @@ pub fn run_engine(
     match engine {
         "native" => crate::dem::run(scene, opts),
         "liggghts" => crate::engines::liggghts::run(scene, opts),
+        "yade" => crate::engines::yade::run(scene, opts),
         other => Err(Error::Input(format!(
             "--engine {other}: not available in this build (valid: {})",
             engines::ENGINE_NAMES.join(", ")

@@ -5,6 +5,7 @@
 
 pub mod external;
 pub mod liggghts;
+pub mod yade;
 
 use crate::error::Result;
 use crate::frame::Frame;

@@ -1,0 +1,268 @@
+//! Live YADE 2023.02a contact tests (single contacts, each a ~1 s YADE run).
+//!
+//! Physics: heapseg's Hertz spring with the EDEM dashpot is mapped onto YADE's
+//! `Law2_ScGeom_MindlinPhys_Mindlin` through `betan = √(5/6)|β|` (see
+//! `src/engines/yade/script.rs`). A head-on impact at v₀ then rebounds with the ratio
+//! e_eff(β) that the universal Hertz–dashpot equation gives
+//! ([`heapseg::dem::contact::normal::effective_restitution`]): ≈ 0.55 for e = 0.5 in the
+//! `edem` mode, exactly e in the `effective` mode. YADE's own `en` input (Thornton's fit)
+//! also returns e. A wall contact must have heapseg's stiffness although YADE takes
+//! R* = R/2 (`utils.wall`) or 2R/3 (facets): the undamped peak overlap must equal the Hertz
+//! value (15 m v²/(16 E* √R))^{2/5} with R* = R. Tolerance: 1 % on ratios and overlaps.
+//!
+//! Skips (printing why) only when `yade` is absent and `CI` is unset.
+
+use heapseg::dem::contact::normal::{
+    beta_edem, effective_restitution, effective_youngs, hertz_max_overlap,
+};
+use heapseg::engines::RunOptions;
+use heapseg::engines::yade::{self, ScriptOptions};
+use heapseg::scene::{Scene, load_str};
+
+const R: f64 = 0.001;
+const V: f64 = 0.5;
+const E: f64 = 1e7;
+const NU: f64 = 0.25;
+const RHO: f64 = 2500.0;
+
+fn yade_or_skip(test: &str) -> bool {
+    if yade::available() {
+        return true;
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("{test}: `yade` is not installed, but CI is set: the YADE tests must run in CI");
+    }
+    eprintln!("{test}: SKIPPED: `yade` not found on PATH (and CI is unset)");
+    false
+}
+
+/// A sphere (or two) and optionally a wall, no gravity.
+fn scene(e: f64, mode: &str, wall: &str, particles: &str, duration: f64, out: f64) -> Scene {
+    let text = format!(
+        r#"
+name = "yade-contact"
+dimension = 3
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [-0.01, -0.01, -0.002]
+max = [0.01, 0.01, 0.02]
+[[materials]]
+name = "glass"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = {e}
+restitution_mode = "{mode}"
+friction = 0.0
+[[species]]
+name = "s"
+diameter = {d}
+material = "glass"
+{wall}
+{particles}
+[run]
+time_step_fraction = 0.02
+duration = {duration}
+output_interval = {out}
+"#,
+        d = 2.0 * R
+    );
+    load_str(&text, "yade-contact test scene", &[]).expect("test scene is valid")
+}
+
+const PLANE: &str = r#"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "glass"
+"#;
+
+const RECT: &str = r#"
+[[walls]]
+kind = "rectangle"
+corner = [-0.005, -0.005, 0.0]
+edge_a = [0.01, 0.0, 0.0]
+edge_b = [0.0, 0.01, 0.0]
+material = "glass"
+"#;
+
+fn falling() -> String {
+    format!(
+        "[[particles]]\nspecies = \"s\"\nposition = [0.0003, -0.0002, {}]\nvelocity = [0.0, 0.0, -{V}]\n",
+        R + 2e-6
+    )
+}
+
+fn head_on() -> String {
+    format!(
+        "[[particles]]\nspecies = \"s\"\nposition = [{x}, 0.0, 0.01]\nvelocity = [{V}, 0.0, 0.0]\n\
+         [[particles]]\nspecies = \"s\"\nposition = [{y}, 0.0, 0.01]\nvelocity = [-{V}, 0.0, 0.0]\n",
+        x = -(R + 1e-6),
+        y = R + 1e-6
+    )
+}
+
+fn run(scene: &Scene, sopts: ScriptOptions, tag: &str) -> heapseg::engines::RunResult {
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("yade-{tag}-"))
+        .tempdir()
+        .expect("tempdir");
+    let mut opts = RunOptions::new(dir.path());
+    opts.vtk = false;
+    let t = std::time::Instant::now();
+    let r = yade::run_with(scene, &opts, &sopts).unwrap_or_else(|e| panic!("{tag}: {e}"));
+    eprintln!("{tag}: {:.2} s wall", t.elapsed().as_secs_f64());
+    r
+}
+
+/// Rebound ratio of the falling sphere.
+fn rebound(e: f64, mode: &str, wall: &str, sopts: ScriptOptions, tag: &str) -> f64 {
+    let s = scene(e, mode, wall, &falling(), 4e-4, 0.0);
+    let r = run(&s, sopts, tag);
+    assert_eq!(r.final_frame.len(), 1);
+    let p = r.final_frame.particles[0];
+    assert!(p.velocity[2] > 0.0, "{tag}: did not rebound: {p:?}");
+    assert!(
+        p.position[2] > R,
+        "{tag}: still in contact at the end: {p:?}"
+    );
+    p.velocity[2] / V
+}
+
+#[test]
+fn sphere_drop_on_plane_rebounds_with_e_in_effective_mode() {
+    if !yade_or_skip("sphere_drop_effective") {
+        return;
+    }
+    for e in [0.5, 0.8] {
+        let ratio = rebound(
+            e,
+            "effective",
+            PLANE,
+            ScriptOptions::default(),
+            "drop-effective",
+        );
+        eprintln!("effective mode, e = {e}: rebound ratio {ratio:.5}");
+        assert!(
+            (ratio - e).abs() < 0.01 * e,
+            "e = {e}: rebound ratio {ratio}"
+        );
+    }
+}
+
+#[test]
+fn sphere_drop_on_plane_in_edem_mode_matches_the_edem_force_law() {
+    if !yade_or_skip("sphere_drop_edem") {
+        return;
+    }
+    let e = 0.5;
+    let want = effective_restitution(beta_edem(e));
+    let ratio = rebound(e, "edem", PLANE, ScriptOptions::default(), "drop-edem");
+    eprintln!("edem mode, e = {e}: rebound ratio {ratio:.5}, EDEM force law gives {want:.5}");
+    assert!(
+        (ratio - want).abs() < 0.01 * want,
+        "rebound {ratio}, EDEM law {want}"
+    );
+    // and it is not e: the mapping goes through betan, not YADE's en rule
+    assert!((ratio - e).abs() > 0.03, "{ratio}");
+}
+
+#[test]
+fn yade_en_rule_returns_e() {
+    if !yade_or_skip("yade_en_rule") {
+        return;
+    }
+    let e = 0.5;
+    let sopts = ScriptOptions {
+        damping_via_en: true,
+        ..Default::default()
+    };
+    let ratio = rebound(e, "effective", PLANE, sopts, "drop-en");
+    eprintln!("YADE en = {e}: rebound ratio {ratio:.5}");
+    assert!((ratio - e).abs() < 0.01 * e, "rebound {ratio}");
+}
+
+#[test]
+fn facet_wall_rebounds_with_e() {
+    if !yade_or_skip("facet_wall") {
+        return;
+    }
+    let e = 0.5;
+    let ratio = rebound(e, "effective", RECT, ScriptOptions::default(), "drop-facet");
+    eprintln!("facet (rectangle), effective e = {e}: rebound ratio {ratio:.5}");
+    assert!((ratio - e).abs() < 0.01 * e, "rebound {ratio}");
+}
+
+#[test]
+fn head_on_collision_rebounds_with_e_and_conserves_momentum() {
+    if !yade_or_skip("head_on") {
+        return;
+    }
+    let e = 0.5;
+    let s = scene(e, "effective", "", &head_on(), 4e-4, 0.0);
+    let r = run(&s, ScriptOptions::default(), "head-on");
+    let f = &r.final_frame;
+    assert_eq!(f.len(), 2);
+    let (a, b) = (f.particles[0], f.particles[1]);
+    let rel = (b.velocity[0] - a.velocity[0]) / (2.0 * V);
+    eprintln!(
+        "head-on, effective e = {e}: rebound ratio {rel:.5}, v = {} {}",
+        a.velocity[0], b.velocity[0]
+    );
+    assert!((rel - e).abs() < 0.01 * e, "rebound {rel}");
+    assert!((a.velocity[0] + b.velocity[0]).abs() < 1e-9, "momentum");
+    assert!(a.velocity[0] < 0.0 && b.velocity[0] > 0.0);
+}
+
+/// Peak overlap of an undamped impact on a wall, from frames written every step.
+fn peak_overlap(wall: &str, tag: &str) -> f64 {
+    let s0 = scene(1.0, "edem", wall, &falling(), 2.5e-4, 0.0);
+    let dt = s0.time_step().unwrap();
+    let s = scene(1.0, "edem", wall, &falling(), 2.5e-4, dt);
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("yade-{tag}-"))
+        .tempdir()
+        .expect("tempdir");
+    let mut opts = RunOptions::new(dir.path());
+    opts.vtk = false;
+    yade::run(&s, &opts).unwrap_or_else(|e| panic!("{tag}: {e}"));
+    let mut zmin = f64::INFINITY;
+    for ent in std::fs::read_dir(dir.path().join("yade/post"))
+        .unwrap()
+        .flatten()
+    {
+        let p = ent.path();
+        if p.file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .starts_with("frame_")
+        {
+            let f = yade::read_frame(&p).unwrap();
+            zmin = zmin.min(f.particles[0].position[2]);
+        }
+    }
+    R - zmin
+}
+
+#[test]
+fn wall_and_facet_stiffness_match_hertz_with_r_star_equal_r() {
+    if !yade_or_skip("wall_stiffness") {
+        return;
+    }
+    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let es = effective_youngs(E, NU, E, NU);
+    let want = hertz_max_overlap(m, R, es, V);
+    // what an uncompensated wall would give (R* = R/2 at utils.wall)
+    let naive = hertz_max_overlap(m, R / 2.0, es, V);
+    for (wall, tag) in [(PLANE, "overlap-wall"), (RECT, "overlap-facet")] {
+        let got = peak_overlap(wall, tag);
+        eprintln!(
+            "{tag}: peak overlap {got:.6e} m, Hertz with R* = R {want:.6e} m (R/2 would be {naive:.6e})"
+        );
+        assert!((got - want).abs() < 0.01 * want, "{tag}: {got} vs {want}");
+    }
+}
