@@ -11,6 +11,10 @@
 //! times both). Any entry outside the block structure is reported as an error at the
 //! next solve (never silently ignored).
 
+// Dense 5×5 kernels: index loops mirror the algebra (LU with pivoting, block
+// products) more plainly than iterator chains.
+#![allow(clippy::needless_range_loop)]
+
 use diffsol::{FaerSparseMat, FaerVec, LaError, Matrix, MatrixCommon, Vector};
 use diffsol_la::{LinearOp, LinearSolver};
 
