@@ -85,9 +85,13 @@
 //! quadrature of the outflow.
 //!
 //! A TVD (MUSCL) flux was not used: the solution has contact fronts where a limiter's
-//! switching makes the right-hand side non-smooth for the Newton iteration, and the
-//! first-order scheme converges at order one on the smooth profiles we measure (see the
-//! grid-convergence test and `heapseg slm bench`).
+//! switching makes the right-hand side non-smooth for the Newton iteration (and widens
+//! the Jacobian's stencil, breaking the block-bidiagonal solve), and the first-order
+//! scheme converges at the observed order 0.98–1.0 on the steady profiles (test
+//! `observed_grid_convergence_order_is_first`). At the moving fronts it is diffusive:
+//! `heapseg slm bench` gives ≈ 1 % (2D) to 2 % (3D) L1 error of the fines profile at
+//! 160 cells, halving per doubling. A TVD scheme is the obvious next step if sharper
+//! fronts at fewer cells are wanted; we have not shown it to be better here.
 //!
 //! # Scaling
 //!

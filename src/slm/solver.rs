@@ -1,5 +1,15 @@
 //! Time integration of the method-of-lines DAE with diffsol's BDF (variable order 1–5,
-//! variable step, Newton with a sparse LU of faer), and the solver statistics.
+//! variable step, error control with `rtol`/`atol` of the parameter file, modified
+//! Newton), and the solver statistics.
+//!
+//! The Newton systems are solved by [`super::linear::BlockBidiagonalLu`] (exact for the
+//! upwind scheme's block structure); faer's general sparse LU through diffsol is the
+//! alternative ([`LinearSolverKind::FaerSparseLu`]), and a test checks both agree.
+//! The Jacobian's sparsity is analytic ([`super::equations`]); its values come from
+//! our exact Jacobian-vector product by graph colouring.
+//!
+//! After each output time the state is checked: a non-finite value or a thickness
+//! below −10⁻⁶ h_t is an [`Error::Run`] rather than an output.
 
 use super::equations::SlmEquations;
 use super::linear::BlockBidiagonalLu;
