@@ -19,7 +19,7 @@
 //!   (no force along y, so vy stays 0 and y stays put); with every centre in the plane
 //!   all contact normals and tangential forces lie in it and torques are along y only.
 //!   The feed region becomes a slab of ±1e-9·(domain y size) around the plane (a region
-//!   of zero volume cannot be sampled) with `all_in no`. Walls whose contact could pull a
+//!   of zero volume cannot be sampled) with `all_in no` and `volume_limit 1e-20`. Walls whose contact could pull a
 //!   particle out of the plane (not mirror-symmetric about it) are refused.
 //! - **Rolling**: `cdt-relative` → `rolling_friction cdt`, `epsd` → `rolling_friction
 //!   epsd2`. LIGGGHTS uses one rolling model for all pairs, so pairs with different
@@ -898,8 +898,14 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
             reg.max[1] = y + eps;
             all_in = "no";
         }
+        // LIGGGHTS refuses insertion regions below 1e-10 m³ unless told otherwise
+        let region_tail = if scene.dimension == 2 {
+            " volume_limit 1e-20"
+        } else {
+            ""
+        };
         let line = format!(
-            "region feed block {} {} {} {} {} {} units box",
+            "region feed block {} {} {} {} {} {} units box{region_tail}",
             f(reg.min[0]),
             f(reg.max[0]),
             f(reg.min[1]),
@@ -1103,11 +1109,16 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
         let _ = writeln!(w, "region feed delete");
         let _ = writeln!(
             w,
-            "region feed block {} {} {} {} ${{tank_zlo}} ${{tank_zhi}} units box",
+            "region feed block {} {} {} {} ${{tank_zlo}} ${{tank_zhi}} units box{}",
             f(reg.min[0]),
             f(reg.max[0]),
             f(reg.min[1]),
-            f(reg.max[1])
+            f(reg.max[1]),
+            if scene.dimension == 2 {
+                " volume_limit 1e-20"
+            } else {
+                ""
+            }
         );
         let _ = writeln!(
             w,

@@ -187,12 +187,17 @@ pub fn plane_in_box(
     tris
 }
 
-/// Format a float for STL/deck text: the shortest representation that reads back
-/// bit-identical.
+/// Format a float for STL/deck text: a representation that reads back bit-identical
+/// (Rust's shortest round-trip digits), plain unless the exponent form is more than two
+/// characters shorter.
 pub fn fmt_f64(x: f64) -> String {
     let plain = format!("{x}");
     let exp = format!("{x:e}");
-    if plain.len() <= exp.len() { plain } else { exp }
+    if plain.len() <= exp.len() + 2 {
+        plain
+    } else {
+        exp
+    }
 }
 
 /// ASCII STL text of `tris` as solid `name`; facet normals follow the vertex order.

@@ -4,6 +4,7 @@
 //! See `docs/liggghts-mapping.md` for the key-by-key mapping and the model differences.
 
 pub mod deck;
+pub mod docs;
 pub mod dump;
 pub mod mesh;
 pub mod restitution;
