@@ -959,6 +959,24 @@ fn cli_preset_and_bad_file_exit_codes() {
         String::from_utf8_lossy(&st.stderr)
     );
     assert!(out.join("metrics.json").exists() && out.join("profiles.csv").exists());
+    let good = dir.path().join("good.toml");
+    std::fs::write(&good, GOOD).unwrap();
+    let out2 = dir.path().join("out2");
+    let st = assert_cmd::Command::cargo_bin("heapseg")
+        .unwrap()
+        .args(["slm"])
+        .arg(&good)
+        .arg("--out")
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let csv = std::fs::read_to_string(out2.join("profiles.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 60 * 2, "60 cells x 2 output times");
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, replace("mixing_ratio", "mixing_ratio = 1.2")).unwrap();
     let st = assert_cmd::Command::cargo_bin("heapseg")

@@ -8,6 +8,11 @@
 //! plus the error of the segregation index. Times are wall times of the solve alone;
 //! the table also gives each time as a ratio to the fastest run, the number to compare
 //! across machines. Nothing here asserts a time.
+//!
+//! The index error is not monotone in N: a box enters the 10-box index once the
+//! flow front has brought material into it, so near a front a refinement can move a
+//! box in or out (Table 7 3D: 3.9e-2 at 240 cells, 1.4e-3 at 480). The profile error
+//! is the convergence measure; it roughly halves per doubling (first-order upwind).
 
 use super::params::{Dimension, SlmParams};
 use super::{LinearSolverKind, Solution, metrics, presets, solve_with, solve_with_solver};

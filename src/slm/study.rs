@@ -434,6 +434,11 @@ pub fn figures() -> Vec<Figure> {
 /// without giving them; we take p = 2, B = 0.9, d_s/d_f = 0.25 and d_f = 3 mm in both
 /// dimensions and calibrate A so that Eq. 76 reproduces Q of Table 4 (2D) and Table 5
 /// (3D) at M_i = 0.2.
+///
+/// Not reproduced: the report states Q_3D > Q_2D in Fig. 29. With this calibration
+/// the 3D curve lies *below* the 2D one, because the report's own fitted rates are
+/// Q = 0.032 cm/s in Table 5 (3D) and 0.12 cm/s in Table 4 (2D); the shape in M_i is
+/// that of Eq. 76, the ordering cannot be recovered without the report's A, B, p.
 pub fn fig29_correlation(dimension: Dimension) -> super::params::Correlation {
     let base = super::params::Correlation {
         a: 1.0,
