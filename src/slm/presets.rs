@@ -3,8 +3,8 @@
 //! The tables are in cm, cm/s and cm³/s; here 1 cm = 10⁻² m, 1 cm/s = 10⁻² m/s,
 //! 1 cm³/s = 10⁻⁶ m³/s. Tables 4 and 6 (2D) give no angle of repose: 30° is used, the
 //! value of Tables 5 and 7. Tables 5 (3D) gives no apparatus depth and Table 4/6 no
-//! feeder opening; a preset run in the other dimension takes the missing geometry from
-//! Table 7 (w = 3 cm, opening 0.8 cm) and says so in its name. No table gives ε_sp:
+//! feeder opening; a preset run in the other dimension (`--dimension`) takes the
+//! missing geometry from Table 7 (w = 3 cm, opening 0.8 cm). No table gives ε_sp:
 //! ε_sp = ε_s (the reading of Eq. 83). End and output times are not in the report
 //! (Figs. 18–29 are not available to us); they are chosen so the fronts of the fines
 //! are still on the heap line.
