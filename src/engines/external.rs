@@ -80,7 +80,19 @@ impl External {
         for (k, v) in &self.env {
             cmd.env(k, v);
         }
-        let mut child = cmd.spawn().map_err(|e| {
+        // ETXTBSY: the program file was just written and another thread's fork still
+        // holds it open for writing; that clears within milliseconds
+        let mut spawned = cmd.spawn();
+        for _ in 0..20 {
+            match &spawned {
+                Err(e) if e.raw_os_error() == Some(26) => {
+                    std::thread::sleep(Duration::from_millis(50));
+                    spawned = cmd.spawn();
+                }
+                _ => break,
+            }
+        }
+        let mut child = spawned.map_err(|e| {
             let message = if e.kind() == std::io::ErrorKind::NotFound {
                 format!(
                     "`{}` not found (is it installed and on PATH?){}",
@@ -126,6 +138,10 @@ impl External {
         let mut log = AtomicFile::create(&self.log)?;
         let mut output = String::new();
         let mut timed_out = false;
+        // after the timeout: SIGTERM (lets mpirun stop its ranks), SIGKILL 3 s later, and
+        // stop waiting for the pipes 2 s after that (a grandchild may keep them open)
+        let mut term_at: Option<Instant> = None;
+        let mut killed_at: Option<Instant> = None;
         loop {
             match rx.recv_timeout(Duration::from_millis(100)) {
                 Ok(line) => {
@@ -139,14 +155,33 @@ impl External {
             }
             if let Some(t) = self.timeout
                 && start.elapsed() > t
-                && !timed_out
+                && term_at.is_none()
             {
                 timed_out = true;
+                term_at = Some(Instant::now());
+                let _ = Command::new("kill")
+                    .args(["-TERM", &child.id().to_string()])
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .status();
+            }
+            if let Some(t0) = term_at
+                && killed_at.is_none()
+                && t0.elapsed() > Duration::from_secs(3)
+            {
                 let _ = child.kill();
+                killed_at = Some(Instant::now());
+            }
+            if let Some(k) = killed_at
+                && k.elapsed() > Duration::from_secs(2)
+            {
+                break;
             }
         }
-        for r in readers {
-            let _ = r.join();
+        if killed_at.is_none() {
+            for r in readers {
+                let _ = r.join();
+            }
         }
         let status = child.wait().map_err(|e| Error::External {
             program: self.program.clone(),
@@ -166,7 +201,7 @@ impl External {
         };
         if timed_out {
             return Err(fail(format!(
-                "killed after the timeout of {:.0} s",
+                "killed after the timeout of {:.1} s",
                 self.timeout.map(|t| t.as_secs_f64()).unwrap_or(0.0)
             )));
         }

@@ -1,0 +1,156 @@
+//! Error paths of the LIGGGHTS runner and the shared external-program helper: a missing
+//! binary, a program that reports an error, one that crashes, one that hangs past its
+//! timeout. These use small shell scripts standing in for `liggghts` (plumbing only; no
+//! claim about LIGGGHTS' physics comes from them), run through the real `heapseg` CLI
+//! with `HEAPSEG_LIGGGHTS` pointing at the script.
+
+use heapseg::engines::external::External;
+use heapseg::error::Error;
+use std::path::Path;
+use std::time::Duration;
+
+fn script(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let p = dir.join(name);
+    std::fs::write(&p, format!("#!/bin/sh\n{body}\n")).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    p
+}
+
+fn heapseg_run(fake: &Path, out: &Path) -> assert_cmd::assert::Assert {
+    assert_cmd::Command::cargo_bin("heapseg")
+        .unwrap()
+        .args([
+            "run",
+            "repose-slot-ci",
+            "--engine",
+            "liggghts",
+            "--no-vtk",
+            "--out",
+        ])
+        .arg(out)
+        .env("HEAPSEG_LIGGGHTS", fake)
+        .env("HEAPSEG_LIGGGHTS_TIMEOUT", "20")
+        .assert()
+}
+
+fn stderr_of(a: &assert_cmd::assert::Assert) -> String {
+    String::from_utf8_lossy(&a.get_output().stderr).into_owned()
+}
+
+#[test]
+fn missing_binary_says_how_to_install() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = heapseg_run(
+        &tmp.path().join("no-such-liggghts"),
+        &tmp.path().join("out"),
+    )
+    .failure();
+    let err = stderr_of(&a);
+    assert!(
+        err.contains("not found (is it installed and on PATH?)"),
+        "{err}"
+    );
+    assert!(err.contains("apt-get install liggghts"), "{err}");
+    // the deck was still written, so the user can run it by hand
+    assert!(tmp.path().join("out/liggghts/in.heapseg").exists());
+}
+
+#[test]
+fn liggghts_error_shows_the_log_tail() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fake = script(
+        tmp.path(),
+        "liggghts",
+        "echo 'LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, fake)'\necho 'ERROR: Illegal fix wall/gran command (./src/fix_wall_gran.cpp:123)'\nexit 1",
+    );
+    let a = heapseg_run(&fake, &tmp.path().join("out")).failure();
+    let err = stderr_of(&a);
+    assert!(err.contains("exited with status 1"), "{err}");
+    assert!(err.contains("--- last lines of its log ---"), "{err}");
+    assert!(
+        err.contains("ERROR: Illegal fix wall/gran command"),
+        "{err}"
+    );
+    let log = std::fs::read_to_string(tmp.path().join("out/liggghts/output.log")).unwrap();
+    assert!(log.contains("ERROR: Illegal fix wall/gran"));
+}
+
+#[test]
+fn error_with_exit_status_zero_is_still_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fake = script(
+        tmp.path(),
+        "liggghts",
+        "echo 'ERROR: Lost atoms: original 10 current 9 (./src/thermo.cpp:400)'\nexit 0",
+    );
+    let err = stderr_of(&heapseg_run(&fake, &tmp.path().join("out")).failure());
+    assert!(err.contains("reported `ERROR: Lost atoms"), "{err}");
+}
+
+#[test]
+fn crash_is_reported_as_a_signal() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fake = script(tmp.path(), "liggghts", "echo 'step 1'\nkill -SEGV $$");
+    let err = stderr_of(&heapseg_run(&fake, &tmp.path().join("out")).failure());
+    assert!(err.contains("crashed (killed by signal 11)"), "{err}");
+    assert!(err.contains("step 1"), "{err}");
+}
+
+#[test]
+fn no_final_dump_is_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fake = script(tmp.path(), "liggghts", "echo 'all fine, honestly'");
+    let err = stderr_of(&heapseg_run(&fake, &tmp.path().join("out")).failure());
+    assert!(err.contains("ended without writing"), "{err}");
+    assert!(err.contains("post/final.heapseg"), "{err}");
+}
+
+#[test]
+fn helper_times_out_and_streams_lines() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fake = script(
+        tmp.path(),
+        "slow",
+        "echo one\necho two >&2\nsleep 30\necho never",
+    );
+    let mut ext = External::new(
+        fake.display().to_string(),
+        tmp.path(),
+        tmp.path().join("slow.log"),
+    );
+    ext.timeout = Some(Duration::from_millis(500));
+    let mut seen = Vec::new();
+    let t0 = std::time::Instant::now();
+    let r = ext.run(&mut |l| seen.push(l.to_string()));
+    assert!(t0.elapsed() < Duration::from_secs(15), "{:?}", t0.elapsed());
+    match r {
+        Err(Error::External {
+            message, log_tail, ..
+        }) => {
+            assert!(message.contains("killed after the timeout"), "{message}");
+            assert!(
+                log_tail.contains("one") && log_tail.contains("two"),
+                "{log_tail}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    seen.sort();
+    assert_eq!(seen, ["one", "two"]);
+    let log = std::fs::read_to_string(tmp.path().join("slow.log")).unwrap();
+    assert!(log.contains("one") && log.contains("two"));
+}
+
+#[test]
+fn helper_succeeds_and_returns_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fake = script(tmp.path(), "ok", "echo hello\necho world");
+    let ext = External::new(
+        fake.display().to_string(),
+        tmp.path(),
+        tmp.path().join("ok.log"),
+    );
+    let f = ext.run(&mut |_| {}).unwrap();
+    assert_eq!(f.output, "hello\nworld\n");
+}
