@@ -13,4 +13,5 @@ pub mod frame;
 pub mod math;
 pub mod output;
 pub mod scene;
+pub mod verify;
 pub mod slm;

@@ -7,7 +7,7 @@ use super::stats::MeanCi;
 use crate::engines::{RunMetrics, RunOptions};
 use crate::error::Result;
 use crate::scene::{Override, Scene};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// One run of an ensemble.
@@ -19,7 +19,7 @@ pub struct SeedRun {
 }
 
 /// Statistics of an ensemble.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EnsembleSummary {
     pub angle_deg: MeanCi,
     pub segregation_index: Option<MeanCi>,

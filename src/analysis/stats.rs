@@ -1,6 +1,6 @@
 //! Ensemble statistics: DEM results are chaotic, so only statistics over seeds compare.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Two-sided 97.5 % quantile of Student's t for `dof` degrees of freedom.
 pub fn t975(dof: usize) -> f64 {
@@ -17,13 +17,16 @@ pub fn t975(dof: usize) -> f64 {
 }
 
 /// Mean and 95 % confidence half-width of a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanCi {
+    #[serde(with = "nan_as_null")]
     pub mean: f64,
     /// Half-width of the 95 % confidence interval of the mean (Student t); for a single
     /// value, 1.96 × its own standard error if one was given, else NaN.
+    #[serde(with = "nan_as_null")]
     pub ci95: f64,
     /// Sample standard deviation (n − 1).
+    #[serde(with = "nan_as_null")]
     pub sd: f64,
     pub n: usize,
 }
@@ -60,6 +63,17 @@ impl MeanCi {
             sd,
             n,
         }
+    }
+}
+
+/// JSON has no NaN: write it as `null` and read `null` back as NaN.
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() { s.serialize_f64(*v) } else { s.serialize_none() }
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
     }
 }
 

@@ -11,6 +11,7 @@ pub mod run;
 pub mod scene;
 pub mod segregation;
 pub mod slm;
+pub mod verify;
 
 /// heapseg: do my DEM results hold, and would another code give the same answer?
 #[derive(Debug, Parser)]
@@ -36,6 +37,11 @@ pub enum Command {
     Calibrate(calibrate::CalibrateCmd),
     /// The report's DEM segregation runs (Table 1): profiles and segregation index.
     Segregation(segregation::SegregationArgs),
+    /// Run scenes on every engine and say, with numbers, whether they agree.
+    Verify(verify::VerifyArgs),
+    /// Stored references of the external engines.
+    #[command(subcommand)]
+    Reference(verify::ReferenceCmd),
     /// Screening layer model (SLM): solve, parameter studies, benchmark.
     Slm(slm::SlmArgs),
 }
@@ -50,6 +56,8 @@ pub fn main() -> ExitCode {
         Command::Analyze(args) => analyze::run(args),
         Command::Calibrate(cmd) => calibrate::run(cmd),
         Command::Segregation(args) => segregation::run(args),
+        Command::Verify(args) => verify::run(args),
+        Command::Reference(cmd) => verify::regenerate(cmd),
         Command::Slm(args) => slm::run(args),
     };
     match result {

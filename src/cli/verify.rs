@@ -1,0 +1,357 @@
+//! `heapseg verify`: the same scenes on every engine, analysed the same way, with an
+//! agreement table; `heapseg reference regenerate`: rewrite the stored references of
+//! the external engines from live runs.
+
+use crate::error::{Error, Result};
+use crate::output::plot::{line_plot, Axes, Series};
+use crate::output::{ensure_dir, write_atomic, write_json};
+use crate::scene::{self, Override};
+use crate::verify::{self, Case, EngineOutcome, Row, Source, StoredReference, Verdict, VerifyOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct VerifyArgs {
+    /// Scenes (files or built-in names); default: the built-in CI-scale set.
+    pub scenes: Vec<String>,
+    /// Seeds per engine and scene (an ensemble; at least 2 for a verdict).
+    #[arg(long, default_value_t = 2)]
+    pub seeds: usize,
+    /// Engines to compare (native is always the baseline).
+    #[arg(long, value_delimiter = ',', default_value = "native,liggghts,yade")]
+    pub engines: Vec<String>,
+    /// Run external engines live even when a matching stored reference exists.
+    #[arg(long)]
+    pub live: bool,
+    /// Write a Markdown report with plots into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Where the runs and the tables go.
+    #[arg(long, default_value = "verify-out")]
+    pub out: PathBuf,
+    /// Stored references (default: `reference/`).
+    #[arg(long, default_value = "reference")]
+    pub reference: PathBuf,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Override scene keys for all engines.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Change a key for one engine only, `ENGINE:KEY=VALUE` (shows that verify can fail).
+    #[arg(long, value_name = "ENGINE:KEY=VALUE")]
+    pub perturb: Vec<String>,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum ReferenceCmd {
+    /// Rewrite stored references of external engines from live runs.
+    Regenerate(RegenerateArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RegenerateArgs {
+    /// Cases (default: the built-in set).
+    pub scenes: Vec<String>,
+    #[arg(long, default_value_t = 2)]
+    pub seeds: usize,
+    #[arg(long, value_delimiter = ',', default_value = "liggghts,yade")]
+    pub engines: Vec<String>,
+    #[arg(long, default_value = "reference")]
+    pub reference: PathBuf,
+    #[arg(long, default_value = "verify-out")]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn cases(names: &[String], set: &[Override]) -> Result<Vec<Case>> {
+    if names.is_empty() {
+        let mut c = verify::default_cases()?;
+        if !set.is_empty() {
+            for case in &mut c {
+                case.scene = scene::load_str(&case.scene.to_toml(), &case.label, set)?;
+            }
+        }
+        return Ok(c);
+    }
+    names
+        .iter()
+        .map(|n| {
+            let s = scene::load_any(n, set)?;
+            Ok(Case { label: s.name.clone(), scene: s })
+        })
+        .collect()
+}
+
+fn check_engines(engines: &[String]) -> Result<()> {
+    for e in engines {
+        if !crate::engines::ENGINE_NAMES.contains(&e.as_str()) {
+            return Err(Error::Input(format!(
+                "--engines {e}: unknown engine (valid: {})",
+                crate::engines::ENGINE_NAMES.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn progress(len: u64) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(len);
+    b.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    b
+}
+
+pub fn run(a: VerifyArgs) -> Result<()> {
+    check_engines(&a.engines)?;
+    if a.seeds == 0 {
+        return Err(Error::Input("--seeds must be at least 1".into()));
+    }
+    let set = scene::parse_overrides(&a.set)?;
+    let mut perturb = Vec::new();
+    for p in &a.perturb {
+        let (e, kv) = p.split_once(':').ok_or_else(|| {
+            Error::Input(format!("--perturb {p}: expected ENGINE:KEY=VALUE, e.g. liggghts:run.seed=5"))
+        })?;
+        check_engines(&[e.to_string()])?;
+        let ov = scene::parse_overrides(&[kv.to_string()])?.remove(0);
+        perturb.push((e.to_string(), ov));
+    }
+    let cases = cases(&a.scenes, &set)?;
+    let mut engines = vec!["native".to_string()];
+    engines.extend(a.engines.iter().filter(|e| *e != "native").cloned());
+    let opts = VerifyOptions {
+        engines: engines.clone(),
+        seeds: a.seeds,
+        live: a.live,
+        reference_root: a.reference.clone(),
+        out: a.out.clone(),
+        threads: a.threads,
+        perturb,
+    };
+    ensure_dir(&a.out)?;
+    let pb = progress((cases.len() * engines.len() * a.seeds) as u64);
+    let mut all_rows: Vec<Row> = Vec::new();
+    let mut all_outcomes: Vec<(String, Vec<EngineOutcome>)> = Vec::new();
+    for case in &cases {
+        let mut outs = Vec::new();
+        for e in &engines {
+            pb.set_message(format!("{} on {e}", case.label));
+            outs.push(verify::outcome(case, e, &opts, &mut || pb.inc(1)));
+        }
+        all_rows.extend(verify::compare(&case.label, &outs));
+        all_outcomes.push((case.label.clone(), outs));
+    }
+    pb.finish_and_clear();
+    let md = verify::table_markdown(&all_rows);
+    write_atomic(a.out.join("verify.md"), md.as_bytes())?;
+    write_json(a.out.join("verify.json"), &all_rows)?;
+    write_json(a.out.join("outcomes.json"), &all_outcomes)?;
+    print_summary(&all_rows, &all_outcomes);
+    if let Some(dir) = &a.report {
+        write_report(dir, &md, &all_outcomes)?;
+        println!("report: {}", dir.join("report.md").display());
+    }
+    let bad = all_rows.iter().filter(|r| r.verdict == Verdict::Disagree).count();
+    if bad > 0 {
+        return Err(Error::Run(format!(
+            "{bad} comparison(s) disagree; see {}",
+            a.out.join("verify.md").display()
+        )));
+    }
+    Ok(())
+}
+
+fn print_summary(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) {
+    for (case, outs) in outcomes {
+        println!("{case}:");
+        for o in outs {
+            let src = match o.source {
+                Source::Live => "live",
+                Source::Stored => "stored",
+                Source::Unavailable => "unavailable",
+            };
+            match &o.summary {
+                Some(s) => {
+                    let mut line = format!(
+                        "  {:9} {:6} angle {:6.2} ± {:5.2}°",
+                        o.engine, src, s.angle_deg.mean, s.angle_deg.ci95
+                    );
+                    if let Some(is) = s.segregation_index {
+                        line.push_str(&format!("  I_s {:.3} ± {:.3}", is.mean, is.ci95));
+                    }
+                    line.push_str(&format!("  packing {:.3}", s.packing_fraction.mean));
+                    let (agree, dis, nc) = rows
+                        .iter()
+                        .filter(|r| &r.case == case && r.engine == o.engine && o.engine != "native")
+                        .fold((0, 0, 0), |acc, r| match r.verdict {
+                            Verdict::Agree => (acc.0 + 1, acc.1, acc.2),
+                            Verdict::Disagree => (acc.0, acc.1 + 1, acc.2),
+                            Verdict::NotCompared => (acc.0, acc.1, acc.2 + 1),
+                        });
+                    if o.engine != "native" {
+                        line.push_str(&format!("  vs native: {agree} agree, {dis} disagree, {nc} not compared"));
+                    }
+                    println!("{line}");
+                }
+                None => println!("  {:9} {:6} {}", o.engine, src, o.error.clone().unwrap_or_default()),
+            }
+            for n in &o.notes {
+                println!("            note: {n}");
+            }
+        }
+    }
+}
+
+fn write_report(dir: &std::path::Path, table: &str, outcomes: &[(String, Vec<EngineOutcome>)]) -> Result<()> {
+    ensure_dir(dir)?;
+    let mut md = String::from("# heapseg cross-code verification\n\n");
+    md.push_str("Each engine ran the same scene as an ensemble over seeds; every final frame was analysed by the same code. ");
+    md.push_str("Agreement: |difference| ≤ max(√(CI₁² + CI₂²), floor) — see `src/verify.rs`.\n\n");
+    // Profiles per case.
+    for (case, outs) in outcomes {
+        let series: Vec<Series> = outs
+            .iter()
+            .filter_map(|o| {
+                let s = o.summary.as_ref()?;
+                s.segregation_index?;
+                let n = s.fine_fraction.len() as f64;
+                Some(Series::line_points(
+                    format!("{} ({:?})", o.engine, o.source),
+                    s.fine_fraction
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(j, v)| v.map(|v| ((j as f64 + 0.5) / n, v.mean)))
+                        .collect(),
+                ))
+            })
+            .collect();
+        if !series.is_empty() {
+            let name = format!("profile-{case}.svg");
+            line_plot(
+                dir.join(&name),
+                &Axes {
+                    title: format!("Fine fraction along the heap line: {case}"),
+                    x_label: "position along heap line (0 = top, 1 = toe)".into(),
+                    y_label: "fine fraction M_j".into(),
+                    x_range: Some((0.0, 1.0)),
+                    y_range: None,
+                },
+                &series,
+            )?;
+            md.push_str(&format!("## {case}\n\n![profile]({name})\n\n"));
+        }
+    }
+    // Angle against μr for repose cases.
+    let mut by_engine: std::collections::BTreeMap<String, Vec<(f64, f64)>> = Default::default();
+    let mut is_by_engine: std::collections::BTreeMap<String, Vec<(f64, f64)>> = Default::default();
+    for (case, outs) in outcomes {
+        for o in outs {
+            let Some(s) = &o.summary else { continue };
+            if let Some(mu) = case.split("-mu").nth(1).and_then(|m| m.parse::<f64>().ok()) {
+                by_engine.entry(o.engine.clone()).or_default().push((mu, s.angle_deg.mean));
+            }
+            if let (Some(is), Some(c)) = (s.segregation_index, case.strip_prefix("segregation-slot-case")) {
+                let mi = match c.chars().next() {
+                    Some('1') => 0.01,
+                    Some('2') => 0.1,
+                    Some('3') => 0.3,
+                    _ => continue,
+                };
+                is_by_engine.entry(o.engine.clone()).or_default().push((mi, is.mean));
+            }
+        }
+    }
+    if !by_engine.is_empty() {
+        let mut series: Vec<Series> = by_engine.into_iter().map(|(e, p)| Series::line_points(e, p)).collect();
+        series.push(Series::points("Table 3 (report)", super::calibrate::TABLE3.to_vec()));
+        line_plot(
+            dir.join("repose.svg"),
+            &Axes {
+                title: "Angle of repose against rolling friction".into(),
+                x_label: "μr".into(),
+                y_label: "angle of repose (°)".into(),
+                x_range: None,
+                y_range: None,
+            },
+            &series,
+        )?;
+        md.push_str("## Angle of repose\n\n![repose](repose.svg)\n\n");
+    }
+    if !is_by_engine.is_empty() {
+        let series: Vec<Series> = is_by_engine.into_iter().map(|(e, p)| Series::line_points(e, p)).collect();
+        line_plot(
+            dir.join("segregation_index.svg"),
+            &Axes {
+                title: "Segregation index against M_i (cf. Fig. 15)".into(),
+                x_label: "initial mixing ratio M_i".into(),
+                y_label: "I_s".into(),
+                x_range: None,
+                y_range: None,
+            },
+            &series,
+        )?;
+        md.push_str("## Segregation index\n\n![Is](segregation_index.svg)\n\n");
+    }
+    md.push_str("## Agreement table\n\n");
+    md.push_str(table);
+    write_atomic(dir.join("report.md"), md.as_bytes())
+}
+
+pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
+    let ReferenceCmd::Regenerate(a) = cmd;
+    check_engines(&a.engines)?;
+    let cases = cases(&a.scenes, &[])?;
+    let opts = VerifyOptions {
+        engines: a.engines.clone(),
+        seeds: a.seeds,
+        live: true,
+        reference_root: a.reference.clone(),
+        out: a.out.clone(),
+        threads: a.threads,
+        perturb: Vec::new(),
+    };
+    let pb = progress((cases.len() * a.engines.len() * a.seeds) as u64);
+    let date = std::process::Command::new("date")
+        .arg("-u")
+        .arg("+%Y-%m-%dT%H:%M:%SZ")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    for case in &cases {
+        for e in &a.engines {
+            pb.set_message(format!("{} on {e}", case.label));
+            let o = verify::outcome(case, e, &opts, &mut || pb.inc(1));
+            match (o.source, o.summary) {
+                (Source::Live, Some(summary)) => {
+                    let r = StoredReference {
+                        case: case.label.clone(),
+                        engine: e.clone(),
+                        engine_version: o.version,
+                        scene_hash: case.scene.content_hash(),
+                        seeds: o.seeds,
+                        command: format!("heapseg reference regenerate {} --engines {e} --seeds {}", case.label, a.seeds),
+                        date: date.clone(),
+                        summary,
+                    };
+                    verify::write_reference(&a.reference, &r)?;
+                    pb.println(format!("{} / {e}: stored", case.label));
+                }
+                _ => pb.println(format!(
+                    "{} / {e}: not stored: {}",
+                    case.label,
+                    o.error.unwrap_or_else(|| "no result".into())
+                )),
+            }
+        }
+    }
+    pb.finish_and_clear();
+    Ok(())
+}
