@@ -3,6 +3,7 @@
 //! full-precision frames ([`output`]) into the same [`crate::frame::Frame`] and metrics as
 //! the other engines. See `docs/yade-mapping.md` for the mapping and the known differences.
 
+pub mod doc;
 pub mod output;
 pub mod run;
 pub mod script;

@@ -917,7 +917,10 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
         let _ = writeln!(w, "    top = -float('inf')");
         let _ = writeln!(w, "    for i in SPHERES:");
         let _ = writeln!(w, "        if i not in TOUCHED:");
-        let _ = writeln!(w, "            if len(O.bodies[i].intrs()) == 0:");
+        let _ = writeln!(
+            w,
+            "            if not any(I.isReal for I in O.bodies[i].intrs()):  # intrs() also lists potential (AABB) pairs"
+        );
         let _ = writeln!(w, "                continue");
         let _ = writeln!(w, "            TOUCHED.add(i)");
         let _ = writeln!(w, "        p = O.bodies[i].state.pos");

@@ -1,0 +1,182 @@
+//! Live YADE run of a small repose heap, read back into a Frame and analysed by heapseg.
+//!
+//! Physics: ~150 soft (E = 1e6 Pa) 2 mm glass spheres poured from heapseg's own feed
+//! schedule into a 2.4 cm half slot (symmetry plane at x = 0, frictionless mirror; steel
+//! floor, front, back and end) with μ = 0.5 and rolling resistance (the scene says `cdt`;
+//! YADE runs the `epsd` moment law instead and warns). After the pour the heap must settle
+//! (kinetic energy below 1e-7 J, speeds below 5 cm/s), every fed particle must be there
+//! (none lost, all inside the domain and above the floor), the particle ids and species
+//! must be those of the schedule, and heapseg's heap analysis must find a heap that is
+//! higher at the symmetry plane than at the end wall with a positive angle of repose.
+//!
+//! Skips (printing why) only when `yade` is absent and `CI` is unset.
+
+use heapseg::engines::RunOptions;
+use heapseg::engines::yade;
+use heapseg::scene::load_str;
+
+const SCENE: &str = r#"
+name = "yade-mini-heap"
+dimension = 3
+gravity = [0.0, 0.0, -9.81]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.024, 0.006, 0.06]
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e6
+poisson_ratio = 0.25
+[[materials]]
+name = "steel"
+density = 7900.0
+youngs_modulus = 1e6
+poisson_ratio = 0.28
+[[materials]]
+name = "mirror"
+density = 2500.0
+youngs_modulus = 1e6
+poisson_ratio = 0.25
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.2
+rolling_model = "cdt"
+[[pairs]]
+materials = ["glass", "steel"]
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.5
+rolling_model = "cdt"
+[[pairs]]
+materials = ["glass", "mirror"]
+restitution = 0.5
+friction = 0.0
+[[species]]
+name = "coarse"
+diameter = 0.002
+material = "glass"
+[[walls]]
+kind = "plane"
+name = "floor"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "steel"
+[[walls]]
+kind = "plane"
+name = "front"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+material = "steel"
+[[walls]]
+kind = "plane"
+name = "back"
+point = [0.0, 0.006, 0.0]
+normal = [0.0, -1.0, 0.0]
+material = "steel"
+[[walls]]
+kind = "plane"
+name = "symmetry"
+point = [0.0, 0.0, 0.0]
+normal = [1.0, 0.0, 0.0]
+material = "mirror"
+[[walls]]
+kind = "plane"
+name = "end"
+point = [0.024, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+material = "steel"
+[feed]
+region = { min = [0.0011, 0.0011, 0.012], max = [0.0049, 0.0049, 0.016] }
+coarse = "coarse"
+rates = { coarse = 1000.0 }
+velocity = [0.0, 0.0, -0.2]
+stop = 0.15
+tank = { clearance_min = 2.0, clearance_max = 5.0 }
+[run]
+time_step_fraction = 0.2
+duration = 0.6
+seed = 3
+output_interval = 0.1
+settle = { kinetic_energy = 1e-7, after = 0.35 }
+[analysis]
+heap_line = { origin = [0.0, 0.003, 0.0], direction = [1.0, 0.0, 0.0] }
+boxes = { count = 5, width = 0.006, depth = 0.004 }
+"#;
+
+#[test]
+fn small_repose_heap_runs_settles_and_is_analysed() {
+    if !yade::available() {
+        if std::env::var_os("CI").is_some() {
+            panic!("`yade` is not installed, but CI is set: the YADE tests must run in CI");
+        }
+        eprintln!("small_repose_heap: SKIPPED: `yade` not found on PATH (and CI is unset)");
+        return;
+    }
+    let scene = load_str(SCENE, "yade-mini-heap", &[]).expect("valid scene");
+    let schedule = heapseg::dem::feed::schedule(&scene).unwrap();
+    let dir = tempfile::Builder::new()
+        .prefix("yade-heap-")
+        .tempdir()
+        .unwrap();
+    let mut opts = RunOptions::new(dir.path());
+    opts.vtk = false;
+    opts.threads = Some(2);
+    let t = std::time::Instant::now();
+    let r = yade::run(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let wall = t.elapsed().as_secs_f64();
+    heapseg::engines::write_outputs(dir.path(), &r).unwrap();
+    let m = &r.metrics;
+    eprintln!(
+        "mini heap: {} particles, {} steps, {:.3} s simulated, {wall:.1} s wall, {:.3e} particle-steps/s, stop {}, {}",
+        m.particles, m.steps, m.sim_time_s, m.particle_steps_per_s, m.stop_reason, m.engine_version
+    );
+    assert_eq!(m.engine, "yade");
+    assert!(m.engine_version.starts_with("2023"), "{}", m.engine_version);
+
+    // the frame as the analysis CLI reads it
+    let f = yade::read_frame(dir.path().join("yade/post/final.txt")).unwrap();
+    assert_eq!(f, r.final_frame);
+    let csv = heapseg::frame::Frame::read_csv(dir.path().join("final.csv")).unwrap();
+    assert_eq!(csv.len(), f.len());
+
+    // every scheduled particle was inserted and none was lost
+    assert!(schedule.len() >= 140, "{}", schedule.len());
+    assert_eq!(f.len(), schedule.len(), "feed: {:?}", m.extra.get("feed"));
+    let ids: Vec<u64> = f.particles.iter().map(|p| p.id).collect();
+    assert_eq!(ids, (0..schedule.len() as u64).collect::<Vec<_>>());
+    for p in &f.particles {
+        assert_eq!(p.species, 0);
+        assert_eq!(p.radius, 0.001);
+        assert!(scene.domain.contains(p.position), "{p:?}");
+        assert!(p.position[2] > 0.0009, "below the floor: {p:?}");
+        let v = p.velocity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!(v < 0.05, "not settled: {p:?}");
+    }
+    assert_eq!(m.stop_reason, "settled", "KE series {:?}", m.kinetic_energy);
+    let dens = [2500.0];
+    assert!(f.kinetic_energy(&dens) < 1e-7);
+
+    // heapseg's analysis on the YADE frame
+    let top = |x0: f64, x1: f64| {
+        f.particles
+            .iter()
+            .filter(|p| p.position[0] >= x0 && p.position[0] < x1)
+            .map(|p| p.position[2] + p.radius)
+            .fold(0.0f64, f64::max)
+    };
+    let (h_sym, h_end) = (top(0.0, 0.004), top(0.020, 0.024));
+    eprintln!("heap height at the symmetry plane {h_sym:.4} m, at the end wall {h_end:.4} m");
+    assert!(h_sym > h_end + 0.002, "{h_sym} {h_end}");
+    match heapseg::analysis::heap::analyze(&f, &scene) {
+        Ok(h) => {
+            eprintln!(
+                "angle of repose {:.1} ± {:.1}°",
+                h.angle_of_repose_deg, h.angle_stderr_deg
+            );
+            assert!(h.angle_of_repose_deg > 0.0 && h.angle_of_repose_deg < 60.0);
+        }
+        Err(e) => panic!("heap analysis of the YADE frame failed: {e}"),
+    }
+}
