@@ -285,3 +285,118 @@ fn repose_heap_dump_parses_into_a_settled_frame() {
     let metrics_ke = &r.metrics.kinetic_energy;
     assert!(metrics_ke.len() > 10);
 }
+
+fn load(name: &str, set: &[&str]) -> Scene {
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    let ov = scene::parse_overrides(&set).unwrap();
+    scene::load_any(name, &ov).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn cone_mesh_and_binary_feed_run() {
+    if !liggghts_present("cone_mesh_and_binary_feed_run") {
+        return;
+    }
+    // a short pour into the conical hopper: the STL cone, two particle templates
+    let sc = load(
+        "conical-hopper-ci",
+        &[
+            "run.duration=0.12",
+            "feed.stop=0.12",
+            "run.output_interval=0.06",
+        ],
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let t0 = std::time::Instant::now();
+    let r = run_liggghts(&sc, tmp.path());
+    let f = &r.final_frame;
+    eprintln!(
+        "conical-hopper-ci (0.12 s) on LIGGGHTS: {} particles, {:.1} s wall, warnings {:?}",
+        f.len(),
+        t0.elapsed().as_secs_f64(),
+        r.metrics.extra.get("liggghts_warnings")
+    );
+    assert!(f.len() > 50, "{} particles", f.len());
+    let fines = f.particles.iter().filter(|p| p.species == 1).count();
+    assert!(fines > 0 && fines < f.len(), "{fines} fines of {}", f.len());
+    for p in &f.particles {
+        assert!(sc.domain.contains(p.position), "{p:?}");
+        // inside the cone (faceting ±1 % of the fine radius; overlap with the wall is
+        // far below a radius)
+        let z = p.position[2];
+        let r_cone = 0.01 + (0.0388675 - 0.01) * z / 0.05;
+        let rho = (p.position[0].powi(2) + p.position[1].powi(2)).sqrt();
+        assert!(
+            rho < r_cone,
+            "particle {} at rho {rho} outside the cone {r_cone}",
+            p.id
+        );
+        assert!(z > 0.0);
+    }
+}
+
+#[test]
+fn two_mpi_ranks_split_across_the_slot() {
+    if !liggghts_present("two_mpi_ranks_split_across_the_slot") {
+        return;
+    }
+    let sc = load(
+        "segregation-slot-case2-ci",
+        &[
+            "run.duration=0.05",
+            "feed.stop=0.05",
+            "run.output_interval=0.025",
+        ],
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let mut o = opts(tmp.path());
+    o.ranks = Some(2);
+    let t0 = std::time::Instant::now();
+    let r = liggghts::run(&sc, &o).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "segregation-slot-case2-ci (0.05 s) on 2 ranks: {} particles, {:.1} s wall",
+        r.final_frame.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    assert_eq!(r.metrics.extra["processors"], serde_json::json!([1, 2, 1]));
+    assert_eq!(r.metrics.extra["ranks"], serde_json::json!(2));
+    let log = std::fs::read_to_string(tmp.path().join("liggghts/output.log")).unwrap();
+    assert!(log.contains("1 by 2 by 1 MPI processor grid"), "{log}");
+    assert!(r.final_frame.len() > 20);
+    let ids: Vec<u64> = r.final_frame.particles.iter().map(|p| p.id).collect();
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "sorted, unique ids");
+}
+
+#[test]
+fn planar_scene_stays_in_its_plane() {
+    if !liggghts_present("planar_scene_stays_in_its_plane") {
+        return;
+    }
+    let text = liggghts::docs::FEATURE_SCENE;
+    let sc = scene::load_str(text, "features", &[])
+        .and_then(|s| {
+            let mut s = s;
+            s.run.duration = 0.1;
+            Ok(s)
+        })
+        .unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let r = run_liggghts(&sc, tmp.path());
+    let f = &r.final_frame;
+    assert!(f.len() > 5, "{}", f.len());
+    let y = sc.plane_y();
+    let wmax = f
+        .particles
+        .iter()
+        .map(|p| p.omega.unwrap()[1].abs())
+        .fold(0.0f64, f64::max);
+    for p in &f.particles {
+        assert!((p.position[1] - y).abs() <= 1e-9 * 0.01, "{p:?}");
+        assert_eq!(p.velocity[1], 0.0, "{p:?}");
+        let w = p.omega.unwrap();
+        assert!(
+            w[0].abs() <= 1e-6 * wmax.max(1.0) && w[2].abs() <= 1e-6 * wmax.max(1.0),
+            "{p:?}"
+        );
+    }
+}

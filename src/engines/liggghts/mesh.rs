@@ -85,24 +85,40 @@ pub fn vertex_radius(r: f64, n: usize) -> f64 {
 /// facets around. Normals point inwards (towards the axis), where the particles are.
 pub fn frustum(base: [f64; 3], axis: [f64; 3], r0: f64, r1: f64, n: usize) -> Vec<Triangle> {
     let (u, v) = perpendicular_basis(axis);
-    let top = add(base, axis);
     let (q0, q1) = (vertex_radius(r0, n), vertex_radius(r1, n));
-    let ring = |c: [f64; 3], r: f64, i: usize| {
-        let phi = 2.0 * PI * (i % n) as f64 / n as f64;
-        add(c, add(scale(u, r * phi.cos()), scale(v, r * phi.sin())))
+    // rings along the axis so that no facet is more than ~8 times longer than wide
+    // (LIGGGHTS warns about "highly skewed" elements otherwise)
+    let width = 2.0 * PI * q0.max(q1) / n as f64;
+    let slant = (norm(axis).powi(2) + (q1 - q0).powi(2)).sqrt();
+    let rings = if width > 0.0 {
+        ((slant / (8.0 * width)).ceil() as usize).clamp(1, 1000)
+    } else {
+        1
     };
-    let mut tris = Vec::with_capacity(2 * n);
-    for i in 0..n {
-        let a0 = ring(base, q0, i);
-        let a1 = ring(base, q0, i + 1);
-        let b0 = ring(top, q1, i);
-        let b1 = ring(top, q1, i + 1);
-        // counter-clockwise seen from inside (axis side): a0, b0, a1 ...
-        if q0 > 0.0 {
-            tris.push([a0, b0, a1]);
-        }
-        if q1 > 0.0 {
-            tris.push([a1, b0, b1]);
+    let point = |k: usize, i: usize| {
+        let s = k as f64 / rings as f64;
+        let c = add(base, scale(axis, s));
+        let r = q0 + (q1 - q0) * s;
+        let phi = 2.0 * PI * (i % n) as f64 / n as f64;
+        (
+            add(c, add(scale(u, r * phi.cos()), scale(v, r * phi.sin()))),
+            r,
+        )
+    };
+    let mut tris = Vec::with_capacity(2 * n * rings);
+    for k in 0..rings {
+        for i in 0..n {
+            let (a0, ra) = point(k, i);
+            let (a1, _) = point(k, i + 1);
+            let (b0, rb) = point(k + 1, i);
+            let (b1, _) = point(k + 1, i + 1);
+            // counter-clockwise seen from inside (axis side): a0, b0, a1 ...
+            if ra > 0.0 {
+                tris.push([a0, b0, a1]);
+            }
+            if rb > 0.0 {
+                tris.push([a1, b0, b1]);
+            }
         }
     }
     tris
@@ -245,7 +261,7 @@ mod tests {
     #[test]
     fn frustum_normals_point_to_axis() {
         let tris = frustum([0.0; 3], [0.0, 0.0, 0.1], 0.01, 0.05, 24);
-        assert_eq!(tris.len(), 48);
+        assert_eq!(tris.len() % 48, 0);
         for t in &tris {
             let nrm = cross(sub(t[1], t[0]), sub(t[2], t[0]));
             let c = scale(add(add(t[0], t[1]), t[2]), 1.0 / 3.0);
