@@ -122,7 +122,7 @@ fn small_repose_heap_runs_settles_and_is_analysed() {
         .unwrap();
     let mut opts = RunOptions::new(dir.path());
     opts.vtk = false;
-    opts.threads = Some(2);
+    // one OpenMP thread: on a loaded 2-core machine `-j 2` was 5x slower (spin-waiting)
     let t = std::time::Instant::now();
     let r = yade::run(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
     let wall = t.elapsed().as_secs_f64();

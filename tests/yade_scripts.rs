@@ -151,7 +151,7 @@ fn parser_reads_the_golden_frame_exactly() {
     );
     let p = f.particles[0];
     assert_eq!(p.species, 1);
-    assert_eq!(p.radius, 0.00033333333333333332);
+    assert_eq!(p.radius, 1.0 / 3000.0);
     assert_eq!(p.position, [0.1 + 0.2, -1.5e-3, 2.0000000000000004]);
     assert_eq!(p.velocity, [0.0, -0.0, 1e-300]);
     assert_eq!(p.omega, Some([-12.5, 3.0e2, 0.0]));
