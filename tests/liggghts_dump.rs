@@ -48,8 +48,14 @@ fn real_multi_frame_dump_from_two_ranks() {
     assert_eq!(ids, (1..=25).collect::<Vec<u64>>());
     // one value checked against the file text: atom 25's omegaz, %.17g
     let p25 = f.particles.iter().find(|p| p.id == 25).unwrap();
-    assert_eq!(p25.omega.unwrap()[2], -4.2497793473414287);
-    assert_eq!(p25.position[0], 0.0083655280261534463);
+    assert_eq!(
+        p25.omega.unwrap()[2],
+        "-4.2497793473414287".parse::<f64>().unwrap()
+    );
+    assert_eq!(
+        p25.position[0],
+        "0.0083655280261534463".parse::<f64>().unwrap()
+    );
     assert_eq!(p25.species, 0);
     assert_eq!(p25.radius, 0.001);
     golden(&f, "multi_frame_2ranks.last.csv");

@@ -373,13 +373,8 @@ fn planar_scene_stays_in_its_plane() {
         return;
     }
     let text = liggghts::docs::FEATURE_SCENE;
-    let sc = scene::load_str(text, "features", &[])
-        .and_then(|s| {
-            let mut s = s;
-            s.run.duration = 0.1;
-            Ok(s)
-        })
-        .unwrap();
+    let mut sc = scene::load_str(text, "features", &[]).unwrap();
+    sc.run.duration = 0.1;
     let tmp = tempfile::tempdir().unwrap();
     let r = run_liggghts(&sc, tmp.path());
     let f = &r.final_frame;

@@ -1,6 +1,7 @@
 //! Running a scene on the real LIGGGHTS: write the deck into `DIR/liggghts/`, run
 //! `liggghts -in in.heapseg` (or `mpirun -np N liggghts ...`), stream progress from its
-//! thermo output, read the final dump into a Frame and fill the common metrics.
+//! thermo output, read the final dump into a Frame and fill the common metrics; the
+//! periodic dumps become `DIR/frames/frame_NNNNN.csv` (and VTK), as with the native engine.
 //!
 //! The binaries can be overridden with `HEAPSEG_LIGGGHTS` and `HEAPSEG_MPIRUN`
 //! (paths or names on PATH); `HEAPSEG_LIGGGHTS_TIMEOUT` (seconds) kills a run that
@@ -186,7 +187,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
         b.finish_and_clear();
     }
     let finished = result?;
-    finish(
+    let result = finish(
         scene,
         &deck,
         &work,
@@ -194,7 +195,70 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
         finished.wall_time,
         rows,
         ranks,
-    )
+    )?;
+    write_frames(scene, &deck, &work, &result.final_frame, opts)?;
+    Ok(result)
+}
+
+/// The periodic dumps (sorted by step) as `DIR/frames/frame_NNNNN.csv` (+ `.vtu`, the
+/// `frames.pvd` series and `walls.vtp` with VTK on), like the native engine writes them;
+/// the final frame is appended when it is later than the last dump.
+fn write_frames(
+    scene: &Scene,
+    deck: &Deck,
+    work: &Path,
+    final_frame: &crate::frame::Frame,
+    opts: &RunOptions,
+) -> Result<()> {
+    let post = work.join("post");
+    let mut dumps: Vec<(u64, PathBuf)> = std::fs::read_dir(&post)
+        .map_err(|e| Error::io(&post, e))?
+        .flatten()
+        .filter_map(|e| {
+            let p = e.path();
+            let name = p.file_name()?.to_str()?.to_string();
+            let step: u64 = name
+                .strip_prefix("dump.")?
+                .strip_suffix(".heapseg")?
+                .parse()
+                .ok()?;
+            Some((step, p))
+        })
+        .collect();
+    dumps.sort();
+    let dir = opts.out.join("frames");
+    crate::output::ensure_dir(&dir)?;
+    let mut pvd: Vec<(f64, String)> = Vec::new();
+    let mut index = 0usize;
+    let mut last_time = f64::NEG_INFINITY;
+    let mut write = |frame: &crate::frame::Frame, pvd: &mut Vec<(f64, String)>| -> Result<()> {
+        frame.write_csv(dir.join(format!("frame_{index:05}.csv")))?;
+        if opts.vtk {
+            let name = format!("frame_{index:05}.vtu");
+            crate::output::vtk::write_frame_vtu(dir.join(&name), frame)?;
+            pvd.push((frame.time, format!("frames/{name}")));
+        }
+        index += 1;
+        Ok(())
+    };
+    for (_, path) in &dumps {
+        let name = path.display().to_string();
+        for df in dump::read_dump(path)? {
+            let frame = df.to_frame(deck.dt, scene.species.len(), &name)?;
+            last_time = frame.time;
+            write(&frame, &mut pvd)?;
+        }
+    }
+    if final_frame.time > last_time {
+        write(final_frame, &mut pvd)?;
+    }
+    if opts.vtk {
+        crate::output::vtk::write_pvd(opts.out.join("frames.pvd"), &pvd)?;
+        if !scene.walls.is_empty() {
+            crate::output::vtk::write_walls_vtp(opts.out.join("walls.vtp"), scene, 0.0)?;
+        }
+    }
+    Ok(())
 }
 
 fn finish(
