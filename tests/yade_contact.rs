@@ -266,3 +266,144 @@ fn wall_and_facet_stiffness_match_hertz_with_r_star_equal_r() {
         assert!((got - want).abs() < 0.01 * want, "{tag}: {got} vs {want}");
     }
 }
+
+/// Rolling resistance at a wall: a sphere rolling on a plane with the `epsd` moment at its
+/// cap μr R* |Fn| (R* = R at a wall, |Fn| = m g) decelerates at a = μr g / (1 + 2/5) =
+/// (5/7) μr g while it rolls without slipping. This checks the per-contact fix-up
+/// (`maxBendPl = μr R*`): YADE's own eta·(R_a + R_b)/2 with R_a = R_b = R would need a
+/// different eta at walls than between equal spheres.
+#[test]
+fn rolling_sphere_on_plane_decelerates_at_five_sevenths_mu_r_g() {
+    if !yade_or_skip("rolling_on_plane") {
+        return;
+    }
+    let (mu_r, g) = (0.1, 9.81);
+    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let kn = 4.0 / 3.0 * effective_youngs(E, NU, E, NU) * R.sqrt();
+    let delta = (m * g / kn).powf(2.0 / 3.0);
+    let v0 = 0.1;
+    let text = format!(
+        r#"
+name = "yade-rolling"
+dimension = 3
+gravity = [0.0, 0.0, -{g}]
+[domain]
+min = [-0.01, -0.01, -0.002]
+max = [0.03, 0.01, 0.02]
+[[materials]]
+name = "glass"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+rolling_friction = {mu_r}
+rolling_model = "epsd"
+[[species]]
+name = "s"
+diameter = {d}
+material = "glass"
+{PLANE}
+[[particles]]
+species = "s"
+position = [0.0, 0.0, {z}]
+velocity = [{v0}, 0.0, 0.0]
+omega = [0.0, {w}, 0.0]
+[run]
+time_step_fraction = 0.1
+duration = 0.06
+output_interval = 0.01
+"#,
+        d = 2.0 * R,
+        z = R - delta,
+        w = v0 / R
+    );
+    let scene = load_str(&text, "rolling", &[]).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = RunOptions::new(dir.path());
+    opts.vtk = false;
+    yade::run(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let mut v: Vec<(f64, f64, f64)> = Vec::new();
+    for k in 1..=6 {
+        let f = yade::read_frame(dir.path().join(format!("yade/post/frame_{k:05}.txt"))).unwrap();
+        let p = f.particles[0];
+        v.push((f.time, p.velocity[0], p.omega.unwrap()[1] * R));
+    }
+    // rolling without slip throughout
+    for &(t, vx, wr) in &v {
+        assert!(
+            (vx - wr).abs() < 1e-3 * v0,
+            "slipping at t = {t}: v = {vx}, ωR = {wr}"
+        );
+    }
+    let a = -(v[4].1 - v[0].1) / (v[4].0 - v[0].0);
+    let want = 5.0 / 7.0 * mu_r * g;
+    eprintln!(
+        "rolling on a plane, mu_r = {mu_r}: deceleration {a:.5} m/s², (5/7) mu_r g = {want:.5}"
+    );
+    assert!((a - want).abs() < 0.01 * want, "{a} vs {want}");
+}
+
+/// Planar scenes: YADE has no planar mode, the script blocks y translation and x/z
+/// rotation (`blockedDOFs = 'yXZ'`). An oblique impact on a tilted plane (whose normal has
+/// a y component, so its contact force pushes out of the plane) must keep the sphere in
+/// y = plane_y with ω along y only.
+#[test]
+fn planar_scene_keeps_spheres_in_the_plane() {
+    if !yade_or_skip("planar") {
+        return;
+    }
+    let text = format!(
+        r#"
+name = "yade-planar"
+dimension = 2
+plane_y = 0.001
+gravity = [0.0, 0.0, -9.81]
+[domain]
+min = [-0.01, -0.01, -0.002]
+max = [0.01, 0.01, 0.02]
+[[materials]]
+name = "glass"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = 0.5
+restitution_mode = "effective"
+friction = 0.5
+[[species]]
+name = "s"
+diameter = {d}
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.2, 0.3, 1.0]
+material = "glass"
+[[particles]]
+species = "s"
+position = [0.0, 0.001, 0.003]
+velocity = [0.2, 0.0, -0.5]
+[run]
+time_step_fraction = 0.05
+duration = 0.006
+output_interval = 0.0
+"#,
+        d = 2.0 * R
+    );
+    let scene = match load_str(&text, "planar", &[]) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    };
+    let r = run(&scene, ScriptOptions::default(), "planar");
+    let p = r.final_frame.particles[0];
+    eprintln!("planar: {p:?}");
+    assert_eq!(p.position[1], 0.001);
+    assert_eq!(p.velocity[1], 0.0);
+    let w = p.omega.unwrap();
+    assert_eq!((w[0], w[2]), (0.0, 0.0));
+    assert!(p.velocity[2] > 0.0 || p.position[2] > R, "{p:?}");
+}
