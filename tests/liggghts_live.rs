@@ -9,7 +9,8 @@
 //!   a corrected e and LIGGGHTS must rebound at the scene's e (within 0.5 %).
 //! - The repose-slot-ci reference scene (≈900 spheres poured into the 10 mm slot with the
 //!   moving feed tank): the final dump parses into a Frame holding every fed particle,
-//!   all inside the domain, at rest (kinetic energy below the settle threshold).
+//!   all inside the domain, at rest (kinetic energy below the settle threshold), and
+//!   heapseg's heap analysis gives an angle of repose between 10° and 50°.
 //!
 //! A test skips only when `liggghts` is absent *and* `CI` is unset (it prints why); under
 //! CI a missing binary fails the test.
@@ -284,6 +285,18 @@ fn repose_heap_dump_parses_into_a_settled_frame() {
     assert_eq!(frames.len(), dumps.len());
     let metrics_ke = &r.metrics.kinetic_energy;
     assert!(metrics_ke.len() > 10);
+    // the same analysis as for every engine: the angle of repose of the LIGGGHTS heap
+    let heap = heapseg::analysis::heap::analyze(f, &sc).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "repose-slot-ci on LIGGGHTS: angle of repose {:.2}° ± {:.2}°",
+        heap.angle_of_repose_deg, heap.angle_stderr_deg
+    );
+    assert!(
+        heap.angle_of_repose_deg > 10.0 && heap.angle_of_repose_deg < 50.0,
+        "angle {}",
+        heap.angle_of_repose_deg
+    );
+    assert!(heap.angle_stderr_deg.is_finite());
 }
 
 fn load(name: &str, set: &[&str]) -> Scene {
