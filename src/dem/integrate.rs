@@ -19,10 +19,15 @@
 //! # Critical steps
 //! - Rayleigh: T_R = π R √(ρ/G) / (0.1631 ν + 0.8766) of the smallest species
 //!   ([`crate::scene::Scene::rayleigh_time`]).
-//! - Hertz: the stability limit 2/ω of velocity Verlet for the stiffest contact the scene
-//!   can produce — any pair of species and any species–wall pair — linearised at the
-//!   largest overlap of a head-on impact at the scene's largest speed v_max:
-//!   δ_max = (15 m* v² / (16 E* √R*))^{2/5}, k = dF/dδ = 2 E* √(R* δ_max), Δt_H = 2 √(m*/k).
+//! - Hertz: the stability limit 2/ω_max of velocity Verlet for the stiffest mode of a
+//!   close-packed assembly of the stiffest contacts the scene can produce. Each contact —
+//!   any pair of species and any species–wall pair — is linearised at the largest overlap
+//!   of a head-on impact at the scene's largest speed v_max:
+//!   δ_max = (15 m* v² / (16 E* √R*))^{2/5}, k = dF/dδ = 2 E* √(R* δ_max). A particle
+//!   with z such contacts has modes up to ω_max² = z k / m*; with the largest coordination
+//!   of equal spheres, z = 12: Δt_H = 2 √(m*/k) / √12 (about 1/7 of the Hertz contact
+//!   duration at v_max). The single-contact limit 2 √(m*/k) alone resolves a collision in
+//!   two steps, and piles at 0.9 of it blow up (`tests/dem_extremes.rs`).
 //!   v_max is the largest of the feed speed, initial particle speeds and wall speeds plus
 //!   the free-fall speed √(2 |g| H) over the domain's height H along g (at least 1 mm/s).
 //!
@@ -33,13 +38,16 @@ use crate::error::{Error, Result};
 use crate::scene::Scene;
 use serde::Serialize;
 
+/// Largest coordination number of equal spheres (the Hertz critical step's z).
+pub const MAX_COORDINATION: f64 = 12.0;
+
 /// The critical time steps of a scene.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CriticalSteps {
     /// Rayleigh time of the smallest species, s.
     pub rayleigh: f64,
     pub rayleigh_species: String,
-    /// Verlet limit of the stiffest Hertz contact at v_max, s.
+    /// Verlet limit of a close-packed assembly of the stiffest Hertz contacts at v_max, s.
     pub hertz: f64,
     /// Which pair ("a/b" or "a/wall:N").
     pub hertz_pair: String,
@@ -95,7 +103,7 @@ pub fn critical_steps(scene: &Scene) -> Result<CriticalSteps> {
     let mut consider = |m_star: f64, r_star: f64, e_star: f64, name: String| {
         let d = hertz_max_overlap(m_star, r_star, e_star, v);
         let k = 2.0 * e_star * (r_star * d).sqrt();
-        let t = 2.0 * (m_star / k).sqrt();
+        let t = 2.0 * (m_star / k).sqrt() / MAX_COORDINATION.sqrt();
         if t < hertz {
             hertz = t;
             which = name;

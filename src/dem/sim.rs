@@ -85,7 +85,6 @@ pub struct Sim<D: Dim> {
     any_rolling: bool,
     any_cdt: bool,
     needs_w_mid: bool,
-    needs_w_pred: bool,
     moving_walls: bool,
     wall_disp_at_build: f64,
     feed: Vec<Insertion>,
@@ -203,9 +202,9 @@ impl<D: Dim> Sim<D> {
         let all = params.iter().chain(wall_params.iter());
         let models: Vec<RollingModel> = all.map(|c| c.rolling).collect();
         let any_cdt = models.contains(&RollingModel::Cdt);
-        let needs_w_mid = models.contains(&RollingModel::Epsd);
-        let needs_w_pred = models.contains(&RollingModel::CdtRelative);
-        let any_rolling = any_cdt || needs_w_mid || needs_w_pred;
+        let needs_w_mid =
+            models.contains(&RollingModel::Epsd) || models.contains(&RollingModel::CdtRelative);
+        let any_rolling = any_cdt || needs_w_mid;
         let d_min = scene
             .species
             .iter()
@@ -268,7 +267,6 @@ impl<D: Dim> Sim<D> {
             any_rolling,
             any_cdt,
             needs_w_mid,
-            needs_w_pred,
             moving_walls,
             wall_disp_at_build: 0.0,
             feed: plan.insertions,
@@ -780,7 +778,7 @@ impl<D: Dim> Sim<D> {
         let t0 = Instant::now();
         let dt = self.dt;
         let ns = self.ns;
-        let (need_mid, need_pred) = (self.needs_w_mid, self.needs_w_pred);
+        let need_mid = self.needs_w_mid;
         let worst = {
             let p = &self.p;
             let params = &self.params;
@@ -817,11 +815,6 @@ impl<D: Dim> Sim<D> {
                         v_pred: p.vpred[i] - p.vpred[j] - D::cross_av(arm_p, n),
                         w_rel_mid: if need_mid {
                             p.omega[i] - p.omega[j]
-                        } else {
-                            D::A::zero()
-                        },
-                        w_rel_pred: if need_pred {
-                            p.wpred[i] - p.wpred[j]
                         } else {
                             D::A::zero()
                         },
@@ -949,7 +942,6 @@ impl<D: Dim> Sim<D> {
                                 v_mid: vel[i] - vw - D::cross_av(omega[i] * li, n),
                                 v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, n),
                                 w_rel_mid: omega[i],
-                                w_rel_pred: wpred[i],
                             };
                             let out = contact::evaluate(cp, &kin, st, dt);
                             fi += out.f;
@@ -959,7 +951,7 @@ impl<D: Dim> Sim<D> {
                         }
                     }
                     if any_rolling && any_cdt && cdt > 0.0 {
-                        ti += cdt_torque::<D>(cdt, wpred[i], inertia[i], dt);
+                        ti += cdt_torque::<D>(cdt, omega[i], ti, inertia[i], dt);
                     }
                     *f = fi;
                     *tq = ti;

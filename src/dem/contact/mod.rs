@@ -121,10 +121,8 @@ pub struct ContactKin<D: Dim> {
     pub v_mid: D::V,
     /// The same with the predicted end-of-step velocities (drives the dashpots).
     pub v_pred: D::V,
-    /// ω_i − ω_j at the half step (`epsd` only; zero otherwise).
+    /// ω_i − ω_j at the half step (`epsd` and `cdt-relative` only; zero otherwise).
     pub w_rel_mid: D::A,
-    /// ω_i − ω_j predicted (`cdt-relative` only; zero otherwise).
-    pub w_rel_pred: D::A,
 }
 
 /// Force and torques of one contact.
@@ -196,7 +194,7 @@ pub fn evaluate<D: Dim>(
                 p.mu_r,
                 fn_el,
                 p.r_star,
-                k.w_rel_pred,
+                k.w_rel_mid,
                 k.n,
                 p.i_star,
                 dt,

@@ -18,53 +18,62 @@
 //! Explicit CDT applies a torque of fixed size against ω̂. On a particle that has (nearly)
 //! stopped rotating, a torque of full size reverses ω within one step, and ω then flips
 //! sign every step: a resting sphere jitters forever. Rolling friction, like Coulomb
-//! friction, can at most *stop* a rotation. So the magnitude is capped at the torque that
-//! brings the rotation to rest in one step:
+//! friction, can at most *stop* a rotation, and while the other torques are within its
+//! reach it holds the particle still. So:
 //!
-//! - `cdt`: at each particle the summed magnitude T = Σ μr |F_n| L_i is capped at
-//!   I_i |ω_i| / Δt, applied along −ω̂_i, with ω_i the predicted end-of-step angular
-//!   velocity (the same velocity the dashpots use);
+//! - `cdt` is applied per particle as a set-valued (implicit) friction torque. With τ_o the
+//!   particle's other torques and ω_{n+½} its half-step angular velocity, the torque that
+//!   would leave it at rest after the step is τ* = −(I ω_{n+½}/Δt + τ_o). If |τ*| ≤ T =
+//!   Σ μr |F_n| L_i (summed over its contacts) the CDT torque is τ* (static rolling
+//!   friction: the particle stops rotating); otherwise it is T τ*/|τ*|, which for a rolling
+//!   particle (I|ω|/Δt ≫ |τ_o|) is Eq. 35's −T ω̂. A particle at rest with no other torque
+//!   gets none, so a sphere at rest stays at rest.
 //! - `cdt-relative`: per contact, |τ| is capped at I* |ω_r| / Δt with the reduced inertia
-//!   I* = I_i I_j / (I_i + I_j) (I_i at a wall).
+//!   I* = I_i I_j / (I_i + I_j) (I_i at a wall) and the half-step ω_r: the contact's torque
+//!   alone cannot reverse the relative rotation within a step.
 //!
-//! A particle with ω = 0 gets no CDT torque at all (ω̂ is undefined), so a sphere at rest
-//! stays at rest. The `epsd` spring needs no limiter: it is elastic up to its cap.
+//! A plain cap |τ| ≤ I|ω|/Δt for `cdt` (tried first) is not enough in a pile: once capped it
+//! acts as a dead-beat rotational damper that, combined with the stiff tangential springs,
+//! halves the Verlet stability range of the rotational modes, and piles at 0.9 of the
+//! critical step kept a Coulomb-bounded jitter (mean speed ~1 cm/s, `tests/dem_extremes.rs`).
+//! The `epsd` spring needs no limiter: it is elastic up to its cap.
 
 pub use crate::scene::RollingModel;
 
 use crate::math::{Dim, Vector};
 
-/// Per-particle CDT torque: the summed magnitude `t_sum` (Σ μr |F_n| L_i over the
-/// particle's contacts) applied against the predicted angular velocity `w_pred`, capped by
-/// the limiter at I |ω| / Δt (see the module docs).
+/// Per-particle CDT torque (the set-valued limiter of the module docs): `t_sum` = Σ μr |F_n|
+/// L_i over the particle's contacts, `w_mid` the half-step angular velocity, `t_other` the
+/// particle's other torques.
 #[inline]
-pub fn cdt_torque<D: Dim>(t_sum: f64, w_pred: D::A, inertia: f64, dt: f64) -> D::A {
-    let w = w_pred.norm();
-    if t_sum <= 0.0 || w == 0.0 {
-        return D::A::zero();
+pub fn cdt_torque<D: Dim>(t_sum: f64, w_mid: D::A, t_other: D::A, inertia: f64, dt: f64) -> D::A {
+    let need = -(w_mid * (inertia / dt) + t_other);
+    let m = need.norm();
+    if m <= t_sum || m == 0.0 {
+        need
+    } else {
+        need * (t_sum / m)
     }
-    let t = t_sum.min(inertia * w / dt);
-    w_pred * (-t / w)
 }
 
 /// `cdt-relative` torque on i (on j it is the negative): −μr F_el R* ω̂_r with the
-/// torsion part removed, capped at I* |ω_r| / Δt.
+/// torsion part removed, capped at I* |ω_r| / Δt; `w_rel` is the half-step ω_i − ω_j.
 #[inline]
 pub fn cdt_relative_torque<D: Dim>(
     mu_r: f64,
     fn_elastic: f64,
     r_star: f64,
-    w_rel_pred: D::A,
+    w_rel: D::A,
     n: D::V,
     i_star: f64,
     dt: f64,
 ) -> D::A {
-    let w = w_rel_pred.norm();
+    let w = w_rel.norm();
     if w == 0.0 {
         return D::A::zero();
     }
     let t = (mu_r * fn_elastic * r_star).min(i_star * w / dt);
-    D::ang_tangential(w_rel_pred * (-t / w), n)
+    D::ang_tangential(w_rel * (-t / w), n)
 }
 
 /// `epsd` torque on i (on j it is the negative). `hist` is the stored torque, updated in

@@ -1,0 +1,231 @@
+//! Stability at the extremes.
+//!
+//! Physics/numerics: a pile of spheres dropped into a box must settle — no blow-up, the
+//! mechanical energy (kinetic + gravitational) never above its initial value (contacts
+//! only dissipate), and the pile at rest at the end (mean speed below 1 mm/s) — for time
+//! steps from 0.05 to 0.9 of the critical step (min of the Rayleigh time and the Verlet
+//! limit of a close-packed assembly of Hertz contacts, `dem::integrate`), for e = 0.06 and 0.99, μr = 0 and 1, and size ratios
+//! 1, 3 and 10. A step above the critical one is refused unless forced; a forced step far
+//! above it stops with an error naming a particle and writes the last good frame.
+
+use heapseg::dem::Sim;
+use heapseg::engines::RunOptions;
+use heapseg::error::Error;
+use heapseg::math::D3;
+use heapseg::scene::{Scene, load_str};
+
+struct Case {
+    n: usize,
+    dt_fraction: f64,
+    e: f64,
+    mu_r: f64,
+    ratio: f64,
+    duration: f64,
+}
+
+const DC: f64 = 0.002;
+const BOX: f64 = 0.03;
+
+fn pile_scene(c: &Case, dt: Option<f64>, force: bool) -> Scene {
+    let df = DC / c.ratio;
+    let model = if c.mu_r > 0.0 { "cdt" } else { "none" };
+    let mut s = format!(
+        "name = \"pile\"\ndimension = 3\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{BOX}, {BOX}, 0.1]\n\
+         [[materials]]\nname = \"g\"\ndensity = 2500.0\nyoungs_modulus = 1e6\npoisson_ratio = 0.25\n\
+         [[pairs]]\nmaterials = [\"g\", \"g\"]\nrestitution = {}\nfriction = 0.5\nrolling_friction = {}\nrolling_model = \"{model}\"\n\
+         [[species]]\nname = \"c\"\ndiameter = {DC}\nmaterial = \"g\"\n\
+         [[species]]\nname = \"f\"\ndiameter = {df:e}\nmaterial = \"g\"\n",
+        c.e, c.mu_r
+    );
+    for (p, n) in [
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        ([BOX, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+        ([0.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        ([0.0, BOX, 0.0], [0.0, -1.0, 0.0]),
+    ] {
+        s += &format!(
+            "[[walls]]\nkind = \"plane\"\npoint = [{}, {}, {}]\nnormal = [{}, {}, {}]\nmaterial = \"g\"\n",
+            p[0], p[1], p[2], n[0], n[1], n[2]
+        );
+    }
+    // A loose lattice with a deterministic jitter; with a size ratio, the upper half of the
+    // sites holds fines (they percolate into the coarse bed; a coarse falling onto a fine
+    // on the floor would crush it far beyond a Hertz contact with these soft materials).
+    let a = 1.05 * DC;
+    let per = ((BOX - DC) / a).floor() as usize;
+    let mut seed = 12345u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.04 * DC
+    };
+    for k in 0..c.n {
+        let (ix, iy, iz) = (k % per, (k / per) % per, k / (per * per));
+        let sp = if c.ratio > 1.0 && 2 * k >= c.n {
+            "f"
+        } else {
+            "c"
+        };
+        let x = DC * 0.55 + ix as f64 * a + rnd();
+        let y = DC * 0.55 + iy as f64 * a + rnd();
+        let z = DC * 0.55 + iz as f64 * a;
+        s += &format!("[[particles]]\nspecies = \"{sp}\"\nposition = [{x:e}, {y:e}, {z:e}]\n");
+    }
+    let step = match dt {
+        Some(dt) => format!("time_step = {dt:e}"),
+        None => format!("time_step_fraction = {}", c.dt_fraction),
+    };
+    s += &format!(
+        "[run]\n{step}\nforce_time_step = {force}\nduration = {}\n",
+        c.duration
+    );
+    load_str(&s, "pile", &[]).unwrap()
+}
+
+/// Run a pile with the step at `dt_fraction` of the critical one.
+fn settle(c: &Case) {
+    // The critical step depends on the scene only; build once to read it.
+    let probe = pile_scene(c, Some(1e-7), false);
+    let crit = heapseg::dem::integrate::critical_steps(&probe).unwrap();
+    let dt = c.dt_fraction * crit.critical();
+    let scene = pile_scene(c, Some(dt), false);
+    let mut sim = Sim::<D3>::new(&scene).unwrap();
+    let e0 = sim.mechanical_energy();
+    let mass: f64 = {
+        let f = sim.frame();
+        f.particles
+            .iter()
+            .map(|p| 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3))
+            .sum()
+    };
+    let mut e_max: f64 = e0;
+    let mut history = Vec::new();
+    while sim.time() < c.duration {
+        let next = sim.time() + 0.01;
+        if ((next * 100.0).round() as u64).is_multiple_of(10) {
+            history.push(format!(
+                "{:.2e}",
+                (2.0 * sim.kinetic_energy() / mass).sqrt()
+            ));
+        }
+        sim.run_until(next).unwrap_or_else(|e| {
+            panic!(
+                "n={} dt={} e={} μr={} ratio={}: {e}",
+                c.n, c.dt_fraction, c.e, c.mu_r, c.ratio
+            )
+        });
+        e_max = e_max.max(sim.mechanical_energy());
+    }
+    let ke = sim.kinetic_energy();
+    let mean_speed = (2.0 * ke / mass).sqrt();
+    println!("mean speed every 0.1 s: {}", history.join(" "));
+    println!(
+        "n = {}, dt = {:.2} × critical ({:.3e} s), e = {}, μr = {}, ratio {}: {} steps, max E/E0 = {:.6}, final mean speed {:.2e} m/s, removed {}",
+        c.n,
+        c.dt_fraction,
+        crit.critical(),
+        c.e,
+        c.mu_r,
+        c.ratio,
+        sim.steps(),
+        e_max / e0,
+        mean_speed,
+        sim.removed()
+    );
+    assert_eq!(sim.removed(), 0);
+    assert_eq!(sim.len(), c.n);
+    assert!(e_max <= e0 * (1.0 + 1e-9), "energy grew: {}", e_max / e0);
+    assert!(mean_speed < 1e-3, "pile not at rest: {mean_speed} m/s");
+}
+
+const BASE: Case = Case {
+    n: 1000,
+    dt_fraction: 0.9,
+    e: 0.5,
+    mu_r: 0.1,
+    ratio: 1.0,
+    duration: 0.6,
+};
+
+#[test]
+fn pile_of_1000_at_09_and_005_of_critical() {
+    settle(&BASE);
+    settle(&Case {
+        n: 300,
+        dt_fraction: 0.05,
+        ..BASE
+    });
+}
+
+#[test]
+fn restitution_extremes() {
+    for e in [0.06, 0.99] {
+        settle(&Case {
+            n: 300,
+            e,
+            duration: if e > 0.9 { 1.5 } else { 0.6 },
+            ..BASE
+        });
+    }
+}
+
+#[test]
+fn rolling_friction_extremes() {
+    for mu_r in [0.0, 1.0] {
+        // Without rolling resistance the spheres of the bottom layer roll on the flat floor
+        // until collisions have taken their energy: a longer run.
+        settle(&Case {
+            n: 300,
+            mu_r,
+            duration: if mu_r == 0.0 { 1.5 } else { 0.6 },
+            ..BASE
+        });
+    }
+}
+
+#[test]
+fn size_ratios() {
+    for ratio in [3.0, 10.0] {
+        settle(&Case {
+            n: 300,
+            ratio,
+            ..BASE
+        });
+    }
+}
+
+#[test]
+fn step_above_critical_is_refused_and_a_forced_one_is_caught() {
+    let c = Case { n: 100, ..BASE };
+    let probe = pile_scene(&c, Some(1e-7), false);
+    let crit = heapseg::dem::integrate::critical_steps(&probe)
+        .unwrap()
+        .critical();
+    let too_big = pile_scene(&c, Some(1.2 * crit), false);
+    match Sim::<D3>::new(&too_big) {
+        Err(Error::Input(m)) => {
+            println!("refused: {m}");
+            assert!(m.contains("above the critical step"), "{m}");
+            assert!(m.contains("force_time_step"), "{m}");
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("a step of 1.2 × critical was accepted"),
+    }
+    let forced = pile_scene(&c, Some(8.0 * crit), true);
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = RunOptions::new(dir.path());
+    o.vtk = false;
+    match heapseg::dem::run(&forced, &o) {
+        Err(Error::Run(m)) => {
+            println!("caught: {m}");
+            assert!(m.contains("particle"), "{m}");
+            assert!(dir.path().join("last_good.csv").exists());
+            let f = heapseg::frame::Frame::read_csv(dir.path().join("last_good.csv")).unwrap();
+            assert_eq!(f.len(), 100);
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("8 × critical ran through"),
+    }
+}
