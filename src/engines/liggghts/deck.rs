@@ -103,6 +103,8 @@ pub struct Deck {
     pub dt: f64,
     /// Total steps of the run.
     pub steps: u64,
+    /// Particles the feed inserts (`nparticles`), if the scene has a feed.
+    pub feed_particles: Option<u64>,
 }
 
 impl Deck {
@@ -1216,5 +1218,6 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
         processors: procs,
         dt,
         steps,
+        feed_particles: feed_plan.as_ref().map(|p| p.nparticles),
     })
 }

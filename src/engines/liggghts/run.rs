@@ -340,6 +340,20 @@ fn finish(
     extra.insert("work_dir".into(), work.display().to_string().into());
     extra.insert("liggghts_warnings".into(), serde_json::json!(warnings));
     extra.insert("deck_notes".into(), serde_json::json!(deck.warnings));
+    // heights the feed tank moved to ("heapseg: tank z=<z> left=<n>")
+    let tank: Vec<f64> = output
+        .lines()
+        .filter_map(|l| {
+            let rest = l.trim().strip_prefix("heapseg: tank z=")?;
+            rest.split_whitespace().next()?.parse().ok()
+        })
+        .collect();
+    if !tank.is_empty() {
+        extra.insert("tank_region_zlo_m".into(), serde_json::json!(tank));
+    }
+    if let Some(n) = deck.feed_particles {
+        extra.insert("feed_particles_requested".into(), n.into());
+    }
     Ok(RunResult {
         final_frame: frame,
         metrics: m,
