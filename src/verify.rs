@@ -88,6 +88,10 @@ pub struct EngineOutcome {
     pub notes: Vec<String>,
     /// Why there are no numbers (unavailable engine, failed run).
     pub error: Option<String>,
+    /// True when the engine was there but its run or analysis failed (a verification
+    /// failure, unlike an engine that is not installed).
+    #[serde(default)]
+    pub failed: bool,
 }
 
 /// A stored reference (`reference/<case>/<engine>/summary.json`).
@@ -230,6 +234,7 @@ pub fn outcome(case: &Case, engine: &str, o: &VerifyOptions, each: &mut dyn FnMu
                     summary: Some(r.summary),
                     notes,
                     error: None,
+                    failed: false,
                 };
             }
             Ok(_) => {}
@@ -253,8 +258,12 @@ pub fn outcome(case: &Case, engine: &str, o: &VerifyOptions, each: &mut dyn FnMu
             summary: Some(ensemble::summarize(&runs)),
             notes,
             error: None,
+            failed: false,
         },
-        Err(e) => unavailable(engine, notes, format!("run failed: {e}")),
+        Err(e) => EngineOutcome {
+            failed: true,
+            ..unavailable(engine, notes, format!("run failed: {e}"))
+        },
     }
 }
 
@@ -267,6 +276,7 @@ fn unavailable(engine: &str, notes: Vec<String>, why: String) -> EngineOutcome {
         summary: None,
         notes,
         error: Some(why),
+        failed: false,
     }
 }
 

@@ -159,6 +159,18 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         println!("report: {}", dir.join("report.md").display());
     }
     let bad = all_rows.iter().filter(|r| r.verdict == Verdict::Disagree).count();
+    let failed: Vec<String> = all_outcomes
+        .iter()
+        .flat_map(|(c, outs)| outs.iter().filter(|o| o.failed).map(move |o| format!("{c} on {}", o.engine)))
+        .collect();
+    if !failed.is_empty() {
+        return Err(Error::Run(format!(
+            "{} run(s) failed ({}){}",
+            failed.len(),
+            failed.join(", "),
+            if bad > 0 { format!("; {bad} comparison(s) disagree") } else { String::new() }
+        )));
+    }
     if bad > 0 {
         return Err(Error::Run(format!(
             "{bad} comparison(s) disagree; see {}",
