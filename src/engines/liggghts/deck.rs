@@ -43,8 +43,8 @@
 //!   the region), `all_in yes`, `overlapcheck yes`.
 //! - **Tank**: LIGGGHTS cannot move an insertion region (`insert/rate/region` refuses
 //!   dynamic regions), so the deck runs the feed in chunks of 0.01 s; after each chunk it
-//!   measures the heap top (highest particle top below the insertion region that moves
-//!   slower than 0.1 m/s) and, when the gap is below `clearance_min` coarse diameters,
+//!   measures the heap top (highest particle top under the insertion region — in its
+//!   horizontal footprint, below its bottom — that moves slower than 0.1 m/s) and, when the gap is below `clearance_min` coarse diameters,
 //!   deletes the insertion fix, moves the region up to `clearance_max` diameters above
 //!   the heap top and starts a new insertion fix for the particles still to come.
 //! - **Run control**: `run` to the settle start, then chunks with a kinetic-energy test
@@ -1022,12 +1022,18 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
             .fold(0.0f64, f64::max);
         let _ = writeln!(
             w,
-            "# the feed tank: heap top = highest particle top below the insertion region moving slower than 0.1 m/s"
+            "# the feed tank: heap top = highest particle top under the insertion region (its footprint, below its bottom) moving slower than 0.1 m/s"
         );
         let _ = writeln!(w, "variable tank_zlo equal {}", f(feed.region.min[2]));
+        // within the region's horizontal footprint, as the native engine's tank
+        let r = feed.region;
+        let mut footprint = format!("(x>={})*(x<={})", f(r.min[0]), f(r.max[0]));
+        if scene.dimension == 3 {
+            footprint.push_str(&format!("*(y>={})*(y<={})", f(r.min[1]), f(r.max[1])));
+        }
         let _ = writeln!(
             w,
-            "variable tank_h atom \"(z+{}-({}))*((vx*vx+vy*vy+vz*vz)<0.01)*(z<v_tank_zlo)\"",
+            "variable tank_h atom \"(z+{}-({}))*((vx*vx+vy*vy+vz*vz)<0.01)*(z<v_tank_zlo)*{footprint}\"",
             f(rmax),
             f(d.min[2])
         );

@@ -177,8 +177,9 @@ const DIFFERENCES: &str = r#"
   every few steps (≤ 5 % solid fraction of the region, and no longer than a particle needs to
   fall through it), `overlapcheck yes`, `all_in yes`, `vel constant`.
 - **Feed tank**: `insert/rate/region` refuses dynamic regions, so the deck runs the feed in
-  0.01 s chunks; after each chunk it takes the heap top (highest particle top below the
-  region among particles slower than 0.1 m/s, `compute reduce max`) and, if the gap is below
+  0.01 s chunks; after each chunk it takes the heap top (highest particle top in the
+  region's horizontal footprint and below it, among particles slower than 0.1 m/s,
+  `compute reduce max`) and, if the gap is below
   `clearance_min` coarse diameters, `unfix`es the insertion, moves the region to
   `clearance_max` diameters above the heap top (never above the domain) and starts a new
   insertion fix for the particles still to come. It prints `heapseg: tank z=…` each time.
@@ -217,6 +218,8 @@ const DIFFERENCES: &str = r#"
 - **Feed**: random sequential insertion with LIGGGHTS' own random numbers: the same rates
   and region, not the same particles. In parallel, insertion keeps one radius away from
   subdomain borders (`check_dist_from_subdomain_border`).
-- **Tank**: checked every 0.01 s with the heap-top rule above; the native engine's tank
-  follows its own rule, so the feed height history can differ slightly.
+- **Tank**: checked every 0.01 s with the heap-top rule above; the native engine checks
+  at every insertion and counts particles that have touched something (LIGGGHTS has no
+  such flag, hence the 0.1 m/s speed rule), so the feed height history can differ
+  slightly.
 "#;
