@@ -407,3 +407,114 @@ output_interval = 0.0
     assert_eq!((w[0], w[2]), (0.0, 0.0));
     assert!(p.velocity[2] > 0.0 || p.position[2] > R, "{p:?}");
 }
+
+/// Rolling cap and stiffness per contact for unequal spheres (a binary mixture): YADE's
+/// single Ip2 functor would give every pair maxBendPl = eta·(R_a + R_b)/2; the script's
+/// fix-up must give each contact heapseg's μr R* (R* = R_a R_b/(R_a + R_b)) and
+/// k_r = 8 G* √(R* δ_ref) R*², δ_ref = 10⁻³ R* without gravity. Read back from YADE's
+/// own `MindlinPhys` after a few steps.
+#[test]
+fn rolling_parameters_per_contact_for_unequal_spheres() {
+    if !yade_or_skip("rolling_unequal") {
+        return;
+    }
+    let (r1, r2, mu_r) = (R, R / 3.0, 0.2);
+    let gap = -1e-7;
+    let text = format!(
+        r#"
+name = "yade-rolling-pairs"
+dimension = 3
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [-0.01, -0.01, -0.01]
+max = [0.01, 0.01, 0.01]
+[[materials]]
+name = "glass"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+rolling_friction = {mu_r}
+rolling_model = "epsd"
+[[species]]
+name = "coarse"
+diameter = {d1}
+material = "glass"
+[[species]]
+name = "fine"
+diameter = {d2}
+material = "glass"
+[[particles]]
+species = "coarse"
+position = [0.0, 0.0, 0.0]
+velocity = [0.01, 0.0, 0.0]
+[[particles]]
+species = "fine"
+position = [{x12}, 0.0, 0.0]
+velocity = [-0.01, 0.0, 0.0]
+[[particles]]
+species = "fine"
+position = [0.005, 0.0, 0.0]
+velocity = [0.01, 0.0, 0.0]
+[[particles]]
+species = "fine"
+position = [{x22}, 0.0, 0.0]
+velocity = [-0.01, 0.0, 0.0]
+[[particles]]
+species = "coarse"
+position = [-0.005, 0.0, 0.0]
+velocity = [0.01, 0.0, 0.0]
+[[particles]]
+species = "coarse"
+position = [{x11}, 0.0, 0.0]
+velocity = [-0.01, 0.0, 0.0]
+[run]
+time_step = 1e-7
+duration = 2e-5
+"#,
+        d1 = 2.0 * r1,
+        d2 = 2.0 * r2,
+        x12 = r1 + r2 - gap,
+        x22 = 0.005 + 2.0 * r2 - gap,
+        x11 = -0.005 + 2.0 * r1 - gap,
+    );
+    let scene = load_str(&text, "rolling pairs", &[]).unwrap();
+    let mut s = yade::generate(&scene, &ScriptOptions::default()).unwrap();
+    s.text.push_str(
+        "for I in O.interactions:\n    print('probe %d %d %.17g %.17g' % (I.id1, I.id2, I.phys.maxBendPl, I.phys.kr), flush=True)\n",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let work = dir.path().join("yade");
+    yade::run::prepare(&s, &work).unwrap();
+    let out = yade::command(&work, None)
+        .run(&mut |_| {})
+        .unwrap_or_else(|e| panic!("{e}"))
+        .output;
+    let rad = [r1, r2, r2, r2, r1, r1];
+    let gs = heapseg::dem::contact::normal::effective_shear(
+        E / (2.0 * (1.0 + NU)),
+        NU,
+        E / (2.0 * (1.0 + NU)),
+        NU,
+    );
+    let mut seen = 0;
+    for l in out.lines().filter_map(|l| l.strip_prefix("probe ")) {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        let (a, b): (usize, usize) = (f[0].parse().unwrap(), f[1].parse().unwrap());
+        let (cap, kr): (f64, f64) = (f[2].parse().unwrap(), f[3].parse().unwrap());
+        let rs = rad[a] * rad[b] / (rad[a] + rad[b]);
+        let want_cap = mu_r * rs;
+        let want_kr = 8.0 * gs * (rs * 1e-3 * rs).sqrt() * rs * rs;
+        let yade_default = 0.0; // the Ip2's eta and krot in a polydisperse script
+        eprintln!(
+            "pair {a}-{b}: maxBendPl {cap:.6e} (want {want_cap:.6e}; Ip2 default {yade_default}), kr {kr:.6e} (want {want_kr:.6e})"
+        );
+        assert!((cap - want_cap).abs() < 1e-12 * want_cap);
+        assert!((kr - want_kr).abs() < 1e-9 * want_kr);
+        seen += 1;
+    }
+    assert_eq!(seen, 3, "{out}");
+}

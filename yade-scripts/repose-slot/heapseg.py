@@ -34,7 +34,7 @@ SPECIES = [
 ]
 
 # contact law: Hertz-Mindlin with heapseg's dashpot (betan = betas = sqrt(5/6)|beta|), friction angle per pair
-ip2 = Ip2_FrictMat_FrictMat_MindlinPhys(frictAngle=MatchMaker(matches=((0, 0, 0.4636476090008061), (0, 1, 0.4636476090008061), (0, 2, 0.0),), algo='val'), betan=MatchMaker(matches=((0, 0, 0.19668147588043666), (0, 1, 0.19668147588043666), (0, 2, 0.19668147588043666),), algo='val'), betas=MatchMaker(matches=((0, 0, 0.19668147588043666), (0, 1, 0.19668147588043666), (0, 2, 0.19668147588043666),), algo='val'), krot=0.0, ktwist=0.0, eta=0.0)
+ip2 = Ip2_FrictMat_FrictMat_MindlinPhys(frictAngle=MatchMaker(matches=((0, 0, 0.4636476090008061), (0, 1, 0.4636476090008061), (0, 2, 0.0),), algo='val'), betan=MatchMaker(matches=((0, 0, 0.19668147588043666), (0, 1, 0.19668147588043666), (0, 2, 0.19668147588043666),), algo='val'), betas=MatchMaker(matches=((0, 0, 0.19668147588043666), (0, 1, 0.19668147588043666), (0, 2, 0.19668147588043666),), algo='val'), krot=0.01616828754790013, ktwist=0.0, eta=0.1)
 law = Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=True)
 
 # heapseg bookkeeping per body id: kind ('s' sphere, 'w' wall), radius, YADE material id, heapseg particle id, species
@@ -44,6 +44,7 @@ MAT = {}
 PID = {}
 SPC = {}
 SPHERES = []
+WALLS = []
 NEXT_PID = [0]
 
 def add_sphere(sp, pos, vel, angvel):
@@ -63,6 +64,7 @@ def add_wall(b, mid, vel):
     b.state.vel = vel
     i = O.bodies.append(b)
     KIND[i] = 'w'; RAD[i] = 0.0; MAT[i] = mid
+    WALLS.append(i)
     return i
 
 # walls
@@ -85,8 +87,9 @@ ROLL_LAST = [-1]
 def heapseg_roll():
     # set cap and stiffness of every interaction made real since the last call
     last = ROLL_LAST[0]
-    for I in O.interactions:
-        if I.iterMadeReal <= last:
+    # one species: sphere pairs have the Ip2 defaults already; visit wall contacts only
+    for I in [J for wid in WALLS for J in O.interactions.withBody(wid)]:
+        if not I.isReal or I.iterMadeReal <= last:
             continue
         a, b = I.id1, I.id2
         ma, mb = MAT[a], MAT[b]

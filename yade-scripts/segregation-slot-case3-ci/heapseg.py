@@ -44,6 +44,7 @@ MAT = {}
 PID = {}
 SPC = {}
 SPHERES = []
+WALLS = []
 NEXT_PID = [0]
 
 def add_sphere(sp, pos, vel, angvel):
@@ -63,6 +64,7 @@ def add_wall(b, mid, vel):
     b.state.vel = vel
     i = O.bodies.append(b)
     KIND[i] = 'w'; RAD[i] = 0.0; MAT[i] = mid
+    WALLS.append(i)
     return i
 
 # walls
@@ -86,7 +88,7 @@ def heapseg_roll():
     # set cap and stiffness of every interaction made real since the last call
     last = ROLL_LAST[0]
     for I in O.interactions:
-        if I.iterMadeReal <= last:
+        if not I.isReal or I.iterMadeReal <= last:
             continue
         a, b = I.id1, I.id2
         ma, mb = MAT[a], MAT[b]

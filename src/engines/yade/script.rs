@@ -536,10 +536,42 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
     // rolling defaults (overridden per contact by the fix-up runner)
     let g = scene.gravity;
     let gmag = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    // Monodisperse scenes: the Ip2 defaults are exact for every sphere pair (equal
+    // spheres: eta = μr R*/R_mean = μr/2), so the fix-up only visits wall contacts.
+    let mut walls_only = false;
     if rolling {
-        ip2_args.push("krot=0.0".into());
+        let (mut krot0, mut eta0) = (0.0, 0.0);
+        if let [sp] = scene.species.as_slice()
+            && let (Some(m), Some(p)) = (
+                scene.material(&sp.material),
+                scene.pair(&sp.material, &sp.material),
+            )
+        {
+            walls_only = true;
+            if p.effective_rolling() != RollingModel::None {
+                let r = sp.radius();
+                let rs = 0.5 * r;
+                let es = effective_youngs(m.youngs(), m.poisson_ratio, m.youngs(), m.poisson_ratio);
+                let gs = crate::dem::contact::normal::effective_shear(
+                    m.shear(),
+                    m.poisson_ratio,
+                    m.shear(),
+                    m.poisson_ratio,
+                );
+                let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+                let kn = 4.0 / 3.0 * es * rs.sqrt();
+                let d = if gmag > 0.0 {
+                    (mass * gmag / kn).powf(2.0 / 3.0)
+                } else {
+                    1e-3 * rs
+                };
+                krot0 = 8.0 * gs * (rs * d).sqrt() * rs * rs;
+                eta0 = 0.5 * p.rolling_friction;
+            }
+        }
+        ip2_args.push(format!("krot={}", py(krot0)));
         ip2_args.push("ktwist=0.0".into());
-        ip2_args.push("eta=0.0".into());
+        ip2_args.push(format!("eta={}", py(eta0)));
     }
     let _ = writeln!(
         w,
@@ -572,6 +604,7 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
     let _ = writeln!(w, "PID = {{}}");
     let _ = writeln!(w, "SPC = {{}}");
     let _ = writeln!(w, "SPHERES = []");
+    let _ = writeln!(w, "WALLS = []");
     let _ = writeln!(w, "NEXT_PID = [0]");
     let _ = writeln!(w);
     let _ = writeln!(w, "def add_sphere(sp, pos, vel, angvel):");
@@ -594,6 +627,7 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
     let _ = writeln!(w, "    b.state.vel = vel");
     let _ = writeln!(w, "    i = O.bodies.append(b)");
     let _ = writeln!(w, "    KIND[i] = 'w'; RAD[i] = 0.0; MAT[i] = mid");
+    let _ = writeln!(w, "    WALLS.append(i)");
     let _ = writeln!(w, "    return i");
     let _ = writeln!(w);
 
@@ -784,8 +818,19 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
             "    # set cap and stiffness of every interaction made real since the last call"
         );
         let _ = writeln!(w, "    last = ROLL_LAST[0]");
-        let _ = writeln!(w, "    for I in O.interactions:");
-        let _ = writeln!(w, "        if I.iterMadeReal <= last:");
+        if walls_only {
+            let _ = writeln!(
+                w,
+                "    # one species: sphere pairs have the Ip2 defaults already; visit wall contacts only"
+            );
+            let _ = writeln!(
+                w,
+                "    for I in [J for wid in WALLS for J in O.interactions.withBody(wid)]:"
+            );
+        } else {
+            let _ = writeln!(w, "    for I in O.interactions:");
+        }
+        let _ = writeln!(w, "        if not I.isReal or I.iterMadeReal <= last:");
         let _ = writeln!(w, "            continue");
         let _ = writeln!(w, "        a, b = I.id1, I.id2");
         let _ = writeln!(w, "        ma, mb = MAT[a], MAT[b]");
