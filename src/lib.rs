@@ -13,5 +13,6 @@ pub mod frame;
 pub mod math;
 pub mod output;
 pub mod scene;
-pub mod verify;
 pub mod slm;
+pub mod tradeoff;
+pub mod verify;

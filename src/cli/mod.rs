@@ -11,6 +11,7 @@ pub mod run;
 pub mod scene;
 pub mod segregation;
 pub mod slm;
+pub mod tradeoff;
 pub mod verify;
 
 /// heapseg: do my DEM results hold, and would another code give the same answer?
@@ -44,6 +45,8 @@ pub enum Command {
     Reference(verify::ReferenceCmd),
     /// Screening layer model (SLM): solve, parameter studies, benchmark.
     Slm(slm::SlmArgs),
+    /// Speed against accuracy: DEM shortcuts (modulus, time step, ...) or SLM grid/tolerance.
+    Tradeoff(tradeoff::TradeoffArgs),
 }
 
 /// Parse the command line and run it; map errors to exit codes.
@@ -59,6 +62,7 @@ pub fn main() -> ExitCode {
         Command::Verify(args) => verify::run(args),
         Command::Reference(cmd) => verify::regenerate(cmd),
         Command::Slm(args) => slm::run(args),
+        Command::Tradeoff(args) => tradeoff::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

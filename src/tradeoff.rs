@@ -1,0 +1,1440 @@
+//! `heapseg tradeoff`: what each DEM shortcut costs in accuracy and buys in time.
+//!
+//! # Method
+//! A sweep varies scene keys (any `--set` path, plus the aliases of [`ALIASES`]). Each
+//! setting is one scene; it runs as an ensemble of seeds on the native DEM
+//! ([`crate::analysis::ensemble::run_ensemble`]), and the row records
+//! - cost: wall time per run, particle-steps per second, steps per run;
+//! - the heap metrics with 95 % CIs over seeds ([`MeanCi`]): angle of repose, packing
+//!   fraction, segregation index and fine-fraction profile (binary mixtures only);
+//! - the mean and largest particle–particle overlap of the final heap, as a fraction of
+//!   the smaller radius of each pair. It is measured on the final frame (sphere pairs
+//!   closer than the sum of their radii, found with a cell grid), not inside the DEM,
+//!   so it needs no change to the engine and means the same for any code's frame.
+//!
+//! # Accuracy: against the most faithful setting, never against itself
+//! The error of a metric is |m − m_ref| and its noise the combined 95 % half-width
+//! √(CI² + CI_ref²) (the CI of a difference of two independent means); a row is
+//! *within noise* when every compared metric's error is at most its noise (with one
+//! seed the CI of packing is unknown, so "within noise" needs two seeds or more). The
+//! reference is either a stored summary (`--reference FILE`: an
+//! [`EnsembleSummary`] JSON, a `verify` stored reference, or a tradeoff
+//! `runs/*/summary.json`), against which every row is compared, or the most faithful
+//! setting of the sweep, which is then marked "reference" and has no error of its own.
+//! "Most faithful", per key ([`faithful_rule`]):
+//! - Young's or shear modulus (`modulus`, `materials.X.youngs_modulus`, …): the
+//!   largest — real glass is 7e10 Pa, every softening is a shortcut;
+//! - time step (`dt`, `run.time_step_fraction`, `run.time_step`): the smallest;
+//! - neighbour skin (`skin`, `run.skin`): the largest (the list then misses nothing
+//!   even when particles move fast; a correct Verlet list makes the skin a cost-only
+//!   knob, which the sweep can confirm);
+//! - heap size (`pour`, `feed.stop`, `run.duration`): the largest;
+//! - `dimension`: 3 (the planar model is the shortcut);
+//! - anything else (rolling model, friction, …): the scene's own value when it is in
+//!   the list, else the first value given. `--faithful KEY=VALUE` overrides any rule.
+//!
+//! With one key at a time each key is a group with its own reference; in a full grid
+//! the reference is the setting that is most faithful on every key. Settings that give
+//! the same scene (the base value of a key appears in several groups) run once.
+//!
+//! # Refused and failed settings
+//! A time step above the critical one is refused by the DEM before it runs
+//! ([`crate::dem::integrate::checked_time_step`]); so is a scene the validator rejects.
+//! Such a setting is a row "refused: <message>", never run and never forced; a run that
+//! goes unstable is a row "failed: <message>". Neither stops the sweep.
+//!
+//! # Pareto front
+//! Per group, among the measured rows other than the reference: a row is on the front
+//! when no other row is both at most as expensive (wall time per run) and at most as
+//! wrong (primary metric: the segregation index for a binary mixture, else the angle of
+//! repose), one of them strictly. Wall times depend on the machine and its load; the
+//! particle-steps per second are the number to compare across machines. Nothing here
+//! asserts a time.
+//!
+//! # The SLM
+//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost by calling
+//! [`crate::slm::bench::bench_case`] (error against a 4× refined, tighter-tolerance
+//! reference; deterministic, so no noise) and marks its Pareto front.
+
+use crate::analysis::ensemble::{self, EnsembleSummary};
+use crate::analysis::stats::MeanCi;
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::output::{ensure_dir, write_atomic, write_json};
+use crate::scene::{self, Override, Scene};
+use indicatif::ProgressBar;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The scene of the built-in default sweep: the CI-scale repose slot (a full sweep of
+/// the report-scale `repose-slot` at 1e9 Pa is hours).
+pub const DEFAULT_SCENE: &str = "repose-slot-ci";
+
+/// Friendly keys and what they set.
+pub const ALIASES: &[(&str, &str)] = &[
+    (
+        "modulus",
+        "Young's modulus of every material, Pa (a material given by shear_modulus gets G = E/(2(1+ν)))",
+    ),
+    ("dt", "run.time_step_fraction"),
+    ("skin", "run.skin"),
+    (
+        "pour",
+        "feed.stop, s, with run.duration moved by the same amount (the heap size)",
+    ),
+    (
+        "mu_r",
+        "rolling friction of the coarse material with itself (the Table 3 parameter)",
+    ),
+    (
+        "rolling_model",
+        "rolling_model of every pair with rolling friction",
+    ),
+];
+
+/// One swept key and its values (as typed).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+impl Axis {
+    /// Parse `KEY=V1,V2,...`.
+    pub fn parse(s: &str) -> Result<Self> {
+        let (k, v) = s.split_once('=').ok_or_else(|| {
+            Error::Input(format!(
+                "--vary {s}: expected KEY=V1,V2,..., e.g. modulus=1e6,1e7"
+            ))
+        })?;
+        let key = k.trim().to_string();
+        let values: Vec<String> = v
+            .split(',')
+            .map(|x| x.trim().to_string())
+            .filter(|x| !x.is_empty())
+            .collect();
+        if key.is_empty() || values.is_empty() {
+            return Err(Error::Input(format!(
+                "--vary {s}: needs a key and at least one value"
+            )));
+        }
+        Ok(Self { key, values })
+    }
+}
+
+/// The built-in default sweep (one key at a time around the scene's own setting).
+pub fn default_axes() -> Vec<Axis> {
+    vec![
+        Axis {
+            key: "modulus".into(),
+            values: ["1e6", "1e7", "1e8", "1e9"].map(String::from).to_vec(),
+        },
+        Axis {
+            key: "dt".into(),
+            values: ["0.05", "0.1", "0.2", "0.4", "0.8"]
+                .map(String::from)
+                .to_vec(),
+        },
+    ]
+}
+
+/// Which value of a key is the most faithful.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Faithful {
+    Largest,
+    Smallest,
+    /// This value (as typed).
+    Value(String),
+}
+
+/// The rule for `key` (see the module docs).
+pub fn faithful_rule(key: &str) -> Option<Faithful> {
+    let k = key.to_ascii_lowercase();
+    if k == "modulus" || k.ends_with("youngs_modulus") || k.ends_with("shear_modulus") {
+        Some(Faithful::Largest)
+    } else if k == "dt" || k == "run.time_step_fraction" || k == "run.time_step" {
+        Some(Faithful::Smallest)
+    } else if k == "skin" || k == "run.skin" {
+        Some(Faithful::Largest)
+    } else if k == "pour" || k == "feed.stop" || k == "run.duration" {
+        Some(Faithful::Largest)
+    } else if k == "dimension" {
+        Some(Faithful::Value("3".into()))
+    } else {
+        None
+    }
+}
+
+fn num(v: &toml::Value) -> Option<f64> {
+    v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+fn parse_value(key: &str, v: &str) -> Result<toml::Value> {
+    Ok(scene::parse_overrides(&[format!("{key}={v}")])?
+        .remove(0)
+        .value)
+}
+
+/// The overrides one `key = value` stands for on `base` (aliases expanded).
+pub fn expand(base: &Scene, key: &str, value: &str) -> Result<Vec<Override>> {
+    let v = parse_value(key, value)?;
+    let need_num = |what: &str| {
+        num(&v)
+            .ok_or_else(|| Error::Input(format!("--vary {key}={value}: {what} must be a number")))
+    };
+    let ov = |path: String, value: toml::Value| Override { path, value };
+    Ok(match key {
+        "modulus" => {
+            let e = need_num("the modulus")?;
+            base.materials
+                .iter()
+                .map(|m| {
+                    if m.youngs_modulus.is_none() && m.shear_modulus.is_some() {
+                        let g = e / (2.0 * (1.0 + m.poisson_ratio));
+                        ov(
+                            format!("materials.{}.shear_modulus", m.name),
+                            toml::Value::Float(g),
+                        )
+                    } else {
+                        ov(
+                            format!("materials.{}.youngs_modulus", m.name),
+                            toml::Value::Float(e),
+                        )
+                    }
+                })
+                .collect()
+        }
+        "dt" => {
+            if base.run.time_step.is_some() {
+                return Err(Error::Input(format!(
+                    "--vary dt: scene {} gives run.time_step (s); vary run.time_step instead",
+                    base.name
+                )));
+            }
+            vec![ov(
+                "run.time_step_fraction".into(),
+                toml::Value::Float(need_num("dt")?),
+            )]
+        }
+        "skin" => vec![ov("run.skin".into(), toml::Value::Float(need_num("skin")?))],
+        "pour" => {
+            let stop = need_num("pour")?;
+            let f = base.feed.as_ref().ok_or_else(|| {
+                Error::Input(format!("--vary pour: scene {} has no feed", base.name))
+            })?;
+            let tail = base.run.duration - f.stop_time(&base.run);
+            vec![
+                ov("feed.stop".into(), toml::Value::Float(stop)),
+                ov(
+                    "run.duration".into(),
+                    toml::Value::Float(stop + tail.max(0.0)),
+                ),
+            ]
+        }
+        "mu_r" => vec![
+            ensemble::rolling_override(base, need_num("mu_r")?).ok_or_else(|| {
+                Error::Input(format!("--vary mu_r: scene {} has no species", base.name))
+            })?,
+        ],
+        "rolling_model" => base
+            .pairs
+            .iter()
+            .filter(|p| p.rolling_friction != 0.0)
+            .map(|p| {
+                ov(
+                    format!("pairs.{}/{}.rolling_model", p.materials[0], p.materials[1]),
+                    v.clone(),
+                )
+            })
+            .collect(),
+        _ => vec![ov(key.to_string(), v)],
+    })
+}
+
+/// One setting of the sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct Setting {
+    /// The key (one at a time) or "grid".
+    pub group: String,
+    /// `key=value[, key=value]`.
+    pub label: String,
+    pub values: Vec<(String, String)>,
+    /// The most faithful setting of its group (the in-sweep reference).
+    pub reference: bool,
+}
+
+/// How the settings are formed from several keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Mode {
+    /// Every combination.
+    Grid,
+    /// Each key alone, the others at the scene's own value.
+    OneAtATime,
+}
+
+/// Options of a DEM sweep.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    pub seeds: usize,
+    pub out: PathBuf,
+    pub threads: Option<usize>,
+    pub mode: Mode,
+    /// `--faithful KEY=VALUE`: the reference value of a key, overriding the rule.
+    pub faithful: Vec<(String, String)>,
+    /// A stored reference to compare every row with (else the in-sweep reference).
+    pub reference: Option<Reference>,
+}
+
+/// A stored reference summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct Reference {
+    pub source: String,
+    pub summary: EnsembleSummary,
+    pub mean_overlap: Option<MeanCi>,
+}
+
+/// Read `--reference FILE`: an ensemble summary, a `verify` stored reference, or a
+/// tradeoff `summary.json` (the last two hold it under `summary`).
+pub fn read_reference(path: &Path) -> Result<Reference> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let bad = |e: serde_json::Error| {
+        Error::Input(format!(
+            "--reference {}: not an ensemble summary (or a file holding one under \"summary\"): {e}",
+            path.display()
+        ))
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(bad)?;
+    let (summary, overlap) = match v.get("summary") {
+        Some(s) => (s.clone(), v.get("mean_overlap").cloned()),
+        None => (v, None),
+    };
+    let summary: EnsembleSummary = serde_json::from_value(summary).map_err(bad)?;
+    let mean_overlap = overlap.and_then(|o| serde_json::from_value(o).ok());
+    Ok(Reference {
+        source: path.display().to_string(),
+        summary,
+        mean_overlap,
+    })
+}
+
+/// Index of the most faithful value of `axis` on `base`.
+fn faithful_index(base: &Scene, axis: &Axis, explicit: &[(String, String)]) -> Result<usize> {
+    let find = |want: &str| {
+        let w = parse_value(&axis.key, want).ok();
+        axis.values.iter().position(|v| {
+            v == want
+                || match (&w, parse_value(&axis.key, v).ok()) {
+                    (Some(a), Some(b)) => match (num(a), num(&b)) {
+                        (Some(x), Some(y)) => x == y,
+                        _ => *a == b,
+                    },
+                    _ => false,
+                }
+        })
+    };
+    if let Some((_, want)) = explicit.iter().find(|(k, _)| *k == axis.key) {
+        return find(want).ok_or_else(|| {
+            Error::Input(format!(
+                "--faithful {}={want}: not one of the swept values {}",
+                axis.key,
+                axis.values.join(",")
+            ))
+        });
+    }
+    let nums: Vec<Option<f64>> = axis
+        .values
+        .iter()
+        .map(|v| parse_value(&axis.key, v).ok().as_ref().and_then(num))
+        .collect();
+    let extreme = |largest: bool| {
+        let mut best: Option<(usize, f64)> = None;
+        for (i, n) in nums.iter().enumerate() {
+            if let Some(x) = *n {
+                let better = match best {
+                    None => true,
+                    Some((_, b)) => (largest && x > b) || (!largest && x < b),
+                };
+                if better {
+                    best = Some((i, x));
+                }
+            }
+        }
+        best.map(|b| b.0)
+    };
+    let by_rule = match faithful_rule(&axis.key) {
+        Some(Faithful::Largest) => extreme(true),
+        Some(Faithful::Smallest) => extreme(false),
+        Some(Faithful::Value(v)) => find(&v),
+        None => None,
+    };
+    if let Some(i) = by_rule {
+        return Ok(i);
+    }
+    // No rule (or no value fits it): the scene's own value when listed, else the first.
+    let base_hash = base.content_hash();
+    for (i, v) in axis.values.iter().enumerate() {
+        if let Ok(ov) = expand(base, &axis.key, v)
+            && let Ok(s) = scene::load_str(&base.to_toml(), &base.name, &ov)
+            && s.content_hash() == base_hash
+        {
+            return Ok(i);
+        }
+    }
+    Ok(0)
+}
+
+/// The settings of a sweep, in order (group by group).
+pub fn settings(base: &Scene, axes: &[Axis], opts: &SweepOptions) -> Result<Vec<Setting>> {
+    if axes.is_empty() {
+        return Err(Error::Input("tradeoff: nothing to vary".into()));
+    }
+    for (i, a) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| b.key == a.key) {
+            return Err(Error::Input(format!("--vary {}: given twice", a.key)));
+        }
+    }
+    let mut fi = Vec::new();
+    for a in axes {
+        fi.push(faithful_index(base, a, &opts.faithful)?);
+    }
+    let in_sweep_ref = opts.reference.is_none();
+    let mut out = Vec::new();
+    match opts.mode {
+        Mode::OneAtATime => {
+            for (a, &f) in axes.iter().zip(&fi) {
+                for (i, v) in a.values.iter().enumerate() {
+                    out.push(Setting {
+                        group: a.key.clone(),
+                        label: format!("{}={v}", a.key),
+                        values: vec![(a.key.clone(), v.clone())],
+                        reference: in_sweep_ref && i == f,
+                    });
+                }
+            }
+        }
+        Mode::Grid => {
+            let mut idx = vec![0usize; axes.len()];
+            loop {
+                let values: Vec<(String, String)> = axes
+                    .iter()
+                    .zip(&idx)
+                    .map(|(a, &i)| (a.key.clone(), a.values[i].clone()))
+                    .collect();
+                out.push(Setting {
+                    group: "grid".into(),
+                    label: values
+                        .iter()
+                        .map(|(k, v)| format!("{k}={v}"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    values,
+                    reference: in_sweep_ref && idx == fi,
+                });
+                let mut k = axes.len();
+                loop {
+                    if k == 0 {
+                        return Ok(out);
+                    }
+                    k -= 1;
+                    idx[k] += 1;
+                    if idx[k] < axes[k].values.len() {
+                        break;
+                    }
+                    idx[k] = 0;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// How a setting ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "status", content = "message", rename_all = "kebab-case")]
+pub enum Status {
+    Ok,
+    /// Not run: the DEM (time step above critical) or the validator refused the scene.
+    Refused(String),
+    /// Ran and failed (went unstable).
+    Failed(String),
+}
+
+impl Status {
+    pub fn describe(&self) -> String {
+        match self {
+            Status::Ok => "ok".into(),
+            Status::Refused(m) => format!("refused: {m}"),
+            Status::Failed(m) => format!("failed: {m}"),
+        }
+    }
+}
+
+/// What one setting measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Measured {
+    #[serde(flatten)]
+    pub status: Status,
+    pub scene_hash: String,
+    pub runs: usize,
+    pub wall_time_per_run_s: f64,
+    pub particle_steps_per_s: f64,
+    pub steps_per_run: f64,
+    pub particles: f64,
+    pub time_step_s: f64,
+    pub summary: Option<EnsembleSummary>,
+    /// Mean overlap of touching particle pairs in the final heap / smaller radius.
+    pub mean_overlap: Option<MeanCi>,
+    /// Largest such overlap over all runs.
+    pub max_overlap: Option<f64>,
+}
+
+/// Difference of one metric from the reference.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Diff {
+    pub error: f64,
+    /// Combined 95 % half-width √(CI² + CI_ref²).
+    pub noise: f64,
+    /// error ≤ noise (None: the noise is unknown).
+    pub within: Option<bool>,
+}
+
+fn diff(a: &MeanCi, r: &MeanCi) -> Option<Diff> {
+    if !(a.mean.is_finite() && r.mean.is_finite()) {
+        return None;
+    }
+    let error = (a.mean - r.mean).abs();
+    let noise = (a.ci95.powi(2) + r.ci95.powi(2)).sqrt();
+    Some(Diff {
+        error,
+        noise,
+        within: noise.is_finite().then_some(error <= noise),
+    })
+}
+
+/// Mean |Δ| over the boxes present in both profiles, with the mean combined CI.
+fn profile_diff(a: &[Option<MeanCi>], r: &[Option<MeanCi>]) -> Option<Diff> {
+    let d: Vec<Diff> = a
+        .iter()
+        .zip(r)
+        .filter_map(|(x, y)| diff(x.as_ref()?, y.as_ref()?))
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let n = d.len() as f64;
+    let error = d.iter().map(|x| x.error).sum::<f64>() / n;
+    let noise = d.iter().map(|x| x.noise).sum::<f64>() / n;
+    Some(Diff {
+        error,
+        noise,
+        within: noise.is_finite().then_some(error <= noise),
+    })
+}
+
+/// Errors of a row against the reference.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Errors {
+    pub angle_deg: Option<Diff>,
+    pub packing_fraction: Option<Diff>,
+    pub segregation_index: Option<Diff>,
+    pub fine_fraction_profile: Option<Diff>,
+    /// Every compared metric within noise (None: some noise unknown, or nothing compared).
+    pub within_noise: Option<bool>,
+}
+
+/// The metric the Pareto front and the plot use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Primary {
+    AngleOfRepose,
+    SegregationIndex,
+}
+
+impl Primary {
+    fn name(self) -> &'static str {
+        match self {
+            Primary::AngleOfRepose => "angle of repose error (°)",
+            Primary::SegregationIndex => "segregation index error",
+        }
+    }
+    fn of(self, e: &Errors) -> Option<Diff> {
+        match self {
+            Primary::AngleOfRepose => e.angle_deg,
+            Primary::SegregationIndex => e.segregation_index,
+        }
+    }
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub setting: Setting,
+    pub measured: Measured,
+    /// None for the reference row and for rows that did not run.
+    pub errors: Option<Errors>,
+    pub pareto: bool,
+}
+
+/// A finished sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub scene: String,
+    pub base_scene_hash: String,
+    pub seeds: usize,
+    pub mode: Mode,
+    pub axes: Vec<Axis>,
+    /// "stored: FILE" or "most faithful setting of each group".
+    pub reference: String,
+    pub primary: Primary,
+    pub rows: Vec<Row>,
+}
+
+/// Overlaps of touching sphere pairs in a frame, each divided by the smaller radius:
+/// (mean, max, count). Cell grid of the largest diameter, so O(N).
+pub fn overlaps(frame: &Frame) -> (f64, f64, usize) {
+    let ps = &frame.particles;
+    let rmax = ps.iter().map(|p| p.radius).fold(0.0, f64::max);
+    if ps.len() < 2 || rmax <= 0.0 {
+        return (f64::NAN, f64::NAN, 0);
+    }
+    let h = 2.0 * rmax;
+    let cell = |x: [f64; 3]| -> [i64; 3] { x.map(|c| (c / h).floor() as i64) };
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, p) in ps.iter().enumerate() {
+        grid.entry(cell(p.position)).or_default().push(i);
+    }
+    let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
+    for (i, p) in ps.iter().enumerate() {
+        let c = cell(p.position);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) else {
+                        continue;
+                    };
+                    for &j in list {
+                        if j <= i {
+                            continue;
+                        }
+                        let q = &ps[j];
+                        let d2: f64 = (0..3)
+                            .map(|k| (p.position[k] - q.position[k]).powi(2))
+                            .sum();
+                        let s = p.radius + q.radius;
+                        if d2 < s * s {
+                            let o = (s - d2.sqrt()) / p.radius.min(q.radius);
+                            sum += o;
+                            max = max.max(o);
+                            n += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if n == 0 {
+        (0.0, 0.0, 0)
+    } else {
+        (sum / n as f64, max, n)
+    }
+}
+
+fn slug(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "=.-_+".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+fn classify(e: Error) -> Status {
+    if e.is_input() {
+        Status::Refused(e.to_string())
+    } else {
+        Status::Failed(e.to_string())
+    }
+}
+
+fn empty_measured(status: Status, hash: String) -> Measured {
+    Measured {
+        status,
+        scene_hash: hash,
+        runs: 0,
+        wall_time_per_run_s: f64::NAN,
+        particle_steps_per_s: f64::NAN,
+        steps_per_run: f64::NAN,
+        particles: f64::NAN,
+        time_step_s: f64::NAN,
+        summary: None,
+        mean_overlap: None,
+        max_overlap: None,
+    }
+}
+
+/// Build the scene of a setting. An unknown key (or enum value) is an error of the whole
+/// sweep; a value the validator refuses is a refused row.
+fn setting_scene(base: &Scene, s: &Setting) -> Result<std::result::Result<Scene, String>> {
+    let mut ov = Vec::new();
+    for (k, v) in &s.values {
+        ov.extend(expand(base, k, v)?);
+    }
+    match scene::load_str(
+        &base.to_toml(),
+        &format!("{} [{}]", base.name, s.label),
+        &ov,
+    ) {
+        Ok(sc) => Ok(Ok(sc)),
+        Err(e @ Error::Input(_)) => Err(e),
+        // A misspelt key or enum value is a mistake in the sweep, not a refused setting.
+        Err(e)
+            if {
+                let m = e.to_string();
+                m.contains(": unknown key") || m.contains("not a valid choice")
+            } =>
+        {
+            Err(Error::Input(format!("--vary {}: {e}", s.label)))
+        }
+        Err(e) => Ok(Err(e.to_string())),
+    }
+}
+
+/// Run one setting's ensemble.
+fn measure(scene: &Scene, label: &str, opts: &SweepOptions, pb: &ProgressBar) -> Result<Measured> {
+    let hash = scene.content_hash();
+    if let Err(e) = crate::dem::integrate::checked_time_step(scene) {
+        pb.inc(opts.seeds as u64);
+        return Ok(empty_measured(classify(e), hash));
+    }
+    let dir = opts.out.join("runs").join(slug(label));
+    let start = pb.position();
+    let runs =
+        match ensemble::run_ensemble("native", scene, opts.seeds, &dir, opts.threads, &mut |_| {
+            pb.inc(1)
+        }) {
+            Ok(r) => r,
+            Err(e) => {
+                pb.set_position(start + opts.seeds as u64);
+                return Ok(empty_measured(classify(e), hash));
+            }
+        };
+    let sum = ensemble::summarize(&runs);
+    let n = runs.len() as f64;
+    let mut means = Vec::new();
+    let mut max = 0.0f64;
+    for r in &runs {
+        let f = Frame::read_csv(dir.join(format!("seed-{}", r.seed)).join("final.csv"))?;
+        let (m, x, _) = overlaps(&f);
+        if m.is_finite() {
+            means.push(m);
+            max = max.max(x);
+        }
+    }
+    let mean_overlap = (!means.is_empty()).then(|| MeanCi::of(&means, None));
+    let measured = Measured {
+        status: Status::Ok,
+        scene_hash: hash.clone(),
+        runs: runs.len(),
+        wall_time_per_run_s: sum.wall_time_s / n,
+        particle_steps_per_s: runs.iter().map(|r| r.run.particle_steps_per_s).sum::<f64>() / n,
+        steps_per_run: runs.iter().map(|r| r.run.steps as f64).sum::<f64>() / n,
+        particles: runs.iter().map(|r| r.run.particles as f64).sum::<f64>() / n,
+        time_step_s: runs.first().map(|r| r.run.time_step_s).unwrap_or(f64::NAN),
+        summary: Some(sum.clone()),
+        mean_overlap,
+        max_overlap: (!means.is_empty()).then_some(max),
+    };
+    write_json(
+        dir.join("summary.json"),
+        &serde_json::json!({
+            "scene": scene.name,
+            "setting": label,
+            "scene_hash": hash,
+            "seeds": runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+            "summary": sum,
+            "mean_overlap": measured.mean_overlap,
+        }),
+    )?;
+    Ok(measured)
+}
+
+fn errors_against(m: &Measured, r: &EnsembleSummary, binary: bool) -> Option<Errors> {
+    let s = m.summary.as_ref()?;
+    let mut e = Errors {
+        angle_deg: diff(&s.angle_deg, &r.angle_deg),
+        packing_fraction: diff(&s.packing_fraction, &r.packing_fraction),
+        ..Errors::default()
+    };
+    if binary {
+        e.segregation_index = match (&s.segregation_index, &r.segregation_index) {
+            (Some(a), Some(b)) => diff(a, b),
+            _ => None,
+        };
+        e.fine_fraction_profile = profile_diff(&s.fine_fraction, &r.fine_fraction);
+    }
+    let all: Vec<Option<bool>> = [
+        e.angle_deg,
+        e.packing_fraction,
+        e.segregation_index,
+        e.fine_fraction_profile,
+    ]
+    .iter()
+    .flatten()
+    .map(|d| d.within)
+    .collect();
+    e.within_noise = if all.is_empty() {
+        None
+    } else if all.contains(&Some(false)) {
+        Some(false)
+    } else if all.contains(&None) {
+        None
+    } else {
+        Some(true)
+    };
+    Some(e)
+}
+
+/// Mark the Pareto front of each group (see the module docs).
+fn mark_pareto(rows: &mut [Row], primary: Primary) {
+    let key = |r: &Row| -> Option<(f64, f64)> {
+        let e = primary.of(r.errors.as_ref()?)?;
+        let c = r.measured.wall_time_per_run_s;
+        (c.is_finite() && e.error.is_finite()).then_some((c, e.error))
+    };
+    let pts: Vec<(String, Option<(f64, f64)>)> = rows
+        .iter()
+        .map(|r| (r.setting.group.clone(), key(r)))
+        .collect();
+    for (i, r) in rows.iter_mut().enumerate() {
+        let Some((c, e)) = pts[i].1 else { continue };
+        let dominated = pts.iter().enumerate().any(|(j, (g, p))| {
+            j != i
+                && *g == pts[i].0
+                && p.is_some_and(|(cj, ej)| cj <= c && ej <= e && (cj < c || ej < e))
+        });
+        r.pareto = !dominated;
+    }
+}
+
+/// Run a DEM sweep on `base`. `pb` counts runs (length: settings × seeds is set here).
+pub fn run_sweep(
+    base: &Scene,
+    axes: &[Axis],
+    opts: &SweepOptions,
+    pb: &ProgressBar,
+) -> Result<Report> {
+    if opts.seeds == 0 {
+        return Err(Error::Input("--seeds must be at least 1".into()));
+    }
+    let sets = settings(base, axes, opts)?;
+    // Build every scene first (a bad key fails before anything runs); equal scenes run once.
+    let mut scenes = Vec::new();
+    let mut unique: Vec<String> = Vec::new();
+    for s in &sets {
+        let sc = setting_scene(base, s)?;
+        if let Ok(x) = &sc {
+            let h = x.content_hash();
+            if !unique.contains(&h) {
+                unique.push(h);
+            }
+        } else {
+            unique.push(format!("invalid {}", s.label));
+        }
+        scenes.push(sc);
+    }
+    ensure_dir(&opts.out)?;
+    pb.set_length((unique.len() * opts.seeds) as u64);
+    let mut done: HashMap<String, Measured> = HashMap::new();
+    let mut measured = Vec::new();
+    for (s, sc) in sets.iter().zip(&scenes) {
+        let m = match sc {
+            Err(msg) => {
+                pb.inc(opts.seeds as u64);
+                empty_measured(Status::Refused(msg.clone()), String::new())
+            }
+            Ok(sc) => {
+                let h = sc.content_hash();
+                if let Some(m) = done.get(&h) {
+                    m.clone()
+                } else {
+                    pb.set_message(s.label.clone());
+                    let m = measure(sc, &s.label, opts, pb)?;
+                    done.insert(h, m.clone());
+                    m
+                }
+            }
+        };
+        measured.push(m);
+    }
+    // References per group.
+    let stored = opts.reference.as_ref().map(|r| r.summary.clone());
+    let binary = |r: &EnsembleSummary| r.segregation_index.is_some();
+    let mut ref_of: HashMap<String, Option<EnsembleSummary>> = HashMap::new();
+    for (s, m) in sets.iter().zip(&measured) {
+        if s.reference {
+            ref_of.insert(s.group.clone(), m.summary.clone());
+        }
+    }
+    let any_binary = stored.iter().chain(ref_of.values().flatten()).any(binary);
+    let primary = if any_binary {
+        Primary::SegregationIndex
+    } else {
+        Primary::AngleOfRepose
+    };
+    let mut rows: Vec<Row> = sets
+        .into_iter()
+        .zip(measured)
+        .map(|(s, m)| {
+            let r = match &stored {
+                Some(r) => Some(r.clone()),
+                None => ref_of.get(&s.group).cloned().flatten(),
+            };
+            let errors = if s.reference {
+                None
+            } else {
+                r.and_then(|r| errors_against(&m, &r, binary(&r)))
+            };
+            Row {
+                setting: s,
+                measured: m,
+                errors,
+                pareto: false,
+            }
+        })
+        .collect();
+    mark_pareto(&mut rows, primary);
+    Ok(Report {
+        scene: base.name.clone(),
+        base_scene_hash: base.content_hash(),
+        seeds: opts.seeds,
+        mode: opts.mode,
+        axes: axes.to_vec(),
+        reference: match &opts.reference {
+            Some(r) => format!("stored: {}", r.source),
+            None => "most faithful setting of each group".into(),
+        },
+        primary,
+        rows,
+    })
+}
+
+fn f(v: f64, prec: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.prec$}")
+    } else {
+        "—".into()
+    }
+}
+
+fn ci(m: Option<&MeanCi>, prec: usize) -> String {
+    match m {
+        Some(m) if m.mean.is_finite() => {
+            if m.ci95.is_finite() {
+                format!("{} ± {}", f(m.mean, prec), f(m.ci95, prec))
+            } else {
+                f(m.mean, prec)
+            }
+        }
+        _ => "—".into(),
+    }
+}
+
+fn dcell(d: Option<Diff>, prec: usize) -> String {
+    match d {
+        Some(d) => {
+            if d.noise.is_finite() {
+                format!("{} (noise {})", f(d.error, prec), f(d.noise, prec))
+            } else {
+                f(d.error, prec)
+            }
+        }
+        None => "—".into(),
+    }
+}
+
+fn within_cell(r: &Row) -> String {
+    if r.setting.reference {
+        return "reference".into();
+    }
+    match r.errors.as_ref().map(|e| e.within_noise) {
+        Some(Some(true)) => "yes".into(),
+        Some(Some(false)) => "no".into(),
+        Some(None) => "unknown".into(),
+        None => "—".into(),
+    }
+}
+
+fn binary_report(rep: &Report) -> bool {
+    rep.primary == Primary::SegregationIndex
+}
+
+/// The Markdown table of a sweep.
+pub fn markdown(rep: &Report) -> String {
+    let bin = binary_report(rep);
+    let mut md = format!(
+        "# Speed against accuracy: {} (native DEM)\n\n{} seed{} per setting, {}; reference: {}. Error = |metric − reference|, noise = combined 95 % CI √(CI² + CI_ref²); \"within noise\" when every error ≤ its noise. Wall time per run depends on the machine and its load; particle-steps/s compare across machines. Overlap: mean over touching pairs of the final heap, % of the smaller radius.\n\n",
+        rep.scene,
+        rep.seeds,
+        if rep.seeds == 1 { "" } else { "s" },
+        match rep.mode {
+            Mode::Grid => "full grid",
+            Mode::OneAtATime => "one key at a time around the scene's own setting",
+        },
+        rep.reference
+    );
+    let mut head = String::from(
+        "| setting | status | wall/run [s] | steps/run | particle-steps/s | angle [°] | angle error [°] | packing | packing error | mean overlap [%] |",
+    );
+    let mut rule = String::from("|---|---|---|---|---|---|---|---|---|---|");
+    if bin {
+        head.push_str(" seg. index | index error | profile error |");
+        rule.push_str("---|---|---|");
+    }
+    head.push_str(" within noise | Pareto |");
+    rule.push_str("---|---|");
+    let _ = writeln!(md, "{head}\n{rule}");
+    for r in &rep.rows {
+        let m = &r.measured;
+        let s = m.summary.as_ref();
+        let e = r.errors.as_ref();
+        let status = match &m.status {
+            Status::Ok => format!("ok ({} runs)", m.runs),
+            other => other.describe().replace('|', "\\|"),
+        };
+        let overlap = m.mean_overlap.map(|o| MeanCi {
+            mean: 100.0 * o.mean,
+            ci95: 100.0 * o.ci95,
+            ..o
+        });
+        let _ = write!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.setting.label,
+            status,
+            f(m.wall_time_per_run_s, 1),
+            f(m.steps_per_run, 0),
+            if m.particle_steps_per_s.is_finite() {
+                format!("{:.2e}", m.particle_steps_per_s)
+            } else {
+                "—".into()
+            },
+            ci(s.map(|s| &s.angle_deg), 2),
+            dcell(e.and_then(|e| e.angle_deg), 2),
+            ci(s.map(|s| &s.packing_fraction), 3),
+            dcell(e.and_then(|e| e.packing_fraction), 3),
+            ci(overlap.as_ref(), 2),
+        );
+        if bin {
+            let _ = write!(
+                md,
+                " {} | {} | {} |",
+                ci(s.and_then(|s| s.segregation_index.as_ref()), 3),
+                dcell(e.and_then(|e| e.segregation_index), 3),
+                dcell(e.and_then(|e| e.fine_fraction_profile), 3),
+            );
+        }
+        let _ = writeln!(
+            md,
+            " {} | {} |",
+            within_cell(r),
+            if r.pareto { "◆" } else { "" }
+        );
+    }
+    md
+}
+
+fn opt(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:?}"),
+        _ => String::new(),
+    }
+}
+
+/// The CSV of a sweep (one row per setting, full precision).
+pub fn csv(rep: &Report) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let io = |e: csv::Error| Error::Run(format!("tradeoff.csv: {e}"));
+    w.write_record([
+        "group",
+        "setting",
+        "status",
+        "message",
+        "reference",
+        "runs",
+        "wall_time_per_run_s",
+        "particle_steps_per_s",
+        "steps_per_run",
+        "particles",
+        "time_step_s",
+        "angle_deg",
+        "angle_ci95_deg",
+        "angle_error_deg",
+        "angle_noise_deg",
+        "packing_fraction",
+        "packing_ci95",
+        "packing_error",
+        "packing_noise",
+        "segregation_index",
+        "segregation_ci95",
+        "segregation_error",
+        "segregation_noise",
+        "profile_error",
+        "profile_noise",
+        "mean_overlap",
+        "mean_overlap_ci95",
+        "max_overlap",
+        "within_noise",
+        "pareto",
+    ])
+    .map_err(io)?;
+    for r in &rep.rows {
+        let m = &r.measured;
+        let s = m.summary.as_ref();
+        let e = r.errors.as_ref();
+        let (status, message) = match &m.status {
+            Status::Ok => ("ok", String::new()),
+            Status::Refused(x) => ("refused", x.clone()),
+            Status::Failed(x) => ("failed", x.clone()),
+        };
+        let d = |x: Option<Diff>| (opt(x.map(|d| d.error)), opt(x.map(|d| d.noise)));
+        let (ae, an) = d(e.and_then(|e| e.angle_deg));
+        let (pe, pn) = d(e.and_then(|e| e.packing_fraction));
+        let (se, sn) = d(e.and_then(|e| e.segregation_index));
+        let (fe, fnz) = d(e.and_then(|e| e.fine_fraction_profile));
+        let seg = s.and_then(|s| s.segregation_index);
+        w.write_record([
+            r.setting.group.clone(),
+            r.setting.label.clone(),
+            status.to_string(),
+            message,
+            r.setting.reference.to_string(),
+            m.runs.to_string(),
+            opt(Some(m.wall_time_per_run_s)),
+            opt(Some(m.particle_steps_per_s)),
+            opt(Some(m.steps_per_run)),
+            opt(Some(m.particles)),
+            opt(Some(m.time_step_s)),
+            opt(s.map(|s| s.angle_deg.mean)),
+            opt(s.map(|s| s.angle_deg.ci95)),
+            ae,
+            an,
+            opt(s.map(|s| s.packing_fraction.mean)),
+            opt(s.map(|s| s.packing_fraction.ci95)),
+            pe,
+            pn,
+            opt(seg.map(|x| x.mean)),
+            opt(seg.map(|x| x.ci95)),
+            se,
+            sn,
+            fe,
+            fnz,
+            opt(m.mean_overlap.map(|o| o.mean)),
+            opt(m.mean_overlap.map(|o| o.ci95)),
+            opt(m.max_overlap),
+            match e.and_then(|e| e.within_noise) {
+                Some(b) => b.to_string(),
+                None => String::new(),
+            },
+            r.pareto.to_string(),
+        ])
+        .map_err(io)?;
+    }
+    w.into_inner()
+        .map_err(|e| Error::Run(format!("tradeoff.csv: {e}")))
+}
+
+/// One labelled point of an error–cost plot.
+#[derive(Debug, Clone)]
+pub struct PlotPoint {
+    pub label: String,
+    pub cost: f64,
+    pub error: f64,
+    pub within_noise: bool,
+    pub pareto: bool,
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Error against log10 cost, one colour per group, each point labelled; filled points
+/// are within noise, the dashed line joins each group's Pareto front.
+pub fn pareto_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    log_y: bool,
+    groups: &[(String, Vec<PlotPoint>)],
+) -> Result<()> {
+    let y = |e: f64| if log_y { e.max(1e-16).log10() } else { e };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+        let err = |e: &dyn std::fmt::Display| {
+            Error::Run(format!("{}: cannot draw plot: {e}", path.display()))
+        };
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let all: Vec<(f64, f64)> = groups
+            .iter()
+            .flat_map(|g| g.1.iter())
+            .filter(|p| p.cost > 0.0 && p.cost.is_finite() && p.error.is_finite())
+            .map(|p| (p.cost.log10(), y(p.error)))
+            .collect();
+        let span = |v: &mut dyn Iterator<Item = f64>| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for x in v {
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+            if !lo.is_finite() {
+                return (0.0, 1.0);
+            }
+            let pad = if hi - lo > 1e-12 {
+                0.1 * (hi - lo)
+            } else {
+                0.5
+            };
+            (lo - pad, hi + pad)
+        };
+        let xr = span(&mut all.iter().map(|p| p.0));
+        let yr = span(&mut all.iter().map(|p| p.1));
+        let yr = if log_y { yr } else { (0.0, yr.1.max(1e-12)) };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (gi, (name, pts)) in groups.iter().enumerate() {
+            let color = COLORS[gi % COLORS.len()];
+            let pts: Vec<&PlotPoint> = pts
+                .iter()
+                .filter(|p| p.cost > 0.0 && p.cost.is_finite() && p.error.is_finite())
+                .collect();
+            chart
+                .draw_series(pts.iter().map(|p| {
+                    let style = if p.within_noise {
+                        color.filled()
+                    } else {
+                        color.stroke_width(2)
+                    };
+                    Circle::new((p.cost.log10(), y(p.error)), 5, style)
+                }))
+                .map_err(|e| err(&e))?
+                .label(format!("{name} (filled: within noise)"))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
+            chart
+                .draw_series(pts.iter().map(|p| {
+                    Text::new(
+                        p.label.clone(),
+                        (p.cost.log10(), y(p.error)),
+                        ("sans-serif", 13).into_font().color(&color),
+                    )
+                }))
+                .map_err(|e| err(&e))?;
+            let mut front: Vec<(f64, f64)> = pts
+                .iter()
+                .filter(|p| p.pareto)
+                .map(|p| (p.cost.log10(), y(p.error)))
+                .collect();
+            front.sort_by(|a, b| a.0.total_cmp(&b.0));
+            if !front.is_empty() {
+                chart
+                    .draw_series(DashedLineSeries::new(front, 6, 4, color.stroke_width(2)))
+                    .map_err(|e| err(&e))?
+                    .label(format!("{name}: Pareto front"))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+    }
+    write_atomic(path, svg.as_bytes())
+}
+
+/// Write `tradeoff.csv`, `tradeoff.md`, `tradeoff.svg` and `tradeoff.json` into `dir`.
+pub fn write_report(dir: &Path, rep: &Report) -> Result<()> {
+    ensure_dir(dir)?;
+    write_atomic(dir.join("tradeoff.csv"), &csv(rep)?)?;
+    write_atomic(dir.join("tradeoff.md"), markdown(rep).as_bytes())?;
+    write_json(dir.join("tradeoff.json"), rep)?;
+    let mut groups: Vec<(String, Vec<PlotPoint>)> = Vec::new();
+    for r in &rep.rows {
+        let Some(d) = r.errors.as_ref().and_then(|e| rep.primary.of(e)) else {
+            continue;
+        };
+        let p = PlotPoint {
+            label: r
+                .setting
+                .values
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+                .join(","),
+            cost: r.measured.wall_time_per_run_s,
+            error: d.error,
+            within_noise: d.within == Some(true),
+            pareto: r.pareto,
+        };
+        match groups.iter_mut().find(|g| g.0 == r.setting.group) {
+            Some(g) => g.1.push(p),
+            None => groups.push((r.setting.group.clone(), vec![p])),
+        }
+    }
+    pareto_plot(
+        &dir.join("tradeoff.svg"),
+        &format!(
+            "{}: {} against cost (reference: {})",
+            rep.scene,
+            rep.primary.name(),
+            if rep.reference.starts_with("stored") {
+                "stored"
+            } else {
+                "most faithful setting"
+            }
+        ),
+        "log10 wall time per run [s]",
+        rep.primary.name(),
+        false,
+        &groups,
+    )
+}
+
+/// One row of the SLM trade-off: a bench row and its place on the Pareto front.
+#[derive(Debug, Clone, Serialize)]
+pub struct SlmRow {
+    #[serde(flatten)]
+    pub row: crate::slm::bench::Row,
+    pub pareto: bool,
+}
+
+/// The SLM's grid size × tolerance against cost for each `(name, params)` case, by
+/// [`crate::slm::bench::bench_case`]; writes `tradeoff.csv`, `.md`, `.svg` into `dir`
+/// and returns the Markdown.
+pub fn slm_tradeoff(
+    dir: &Path,
+    cases: &[(String, crate::slm::SlmParams)],
+    grids: &[usize],
+    tols: &[f64],
+) -> Result<String> {
+    ensure_dir(dir)?;
+    let mut grids = grids.to_vec();
+    grids.sort_unstable();
+    grids.dedup();
+    let mut tols = tols.to_vec();
+    tols.sort_by(|a, b| b.total_cmp(a));
+    tols.dedup();
+    if grids.is_empty() || tols.is_empty() || grids[0] == 0 || tols.iter().any(|t| !(*t > 0.0)) {
+        return Err(Error::Input(
+            "--cells and --rtol need at least one positive value each".into(),
+        ));
+    }
+    let mut rows: Vec<SlmRow> = Vec::new();
+    for (name, p) in cases {
+        for row in crate::slm::bench::bench_case(name, p, &grids, &tols)? {
+            rows.push(SlmRow { row, pareto: false });
+        }
+    }
+    let pts: Vec<(String, f64, f64)> = rows
+        .iter()
+        .map(|r| (r.row.case.clone(), r.row.wall_time_s, r.row.profile_error))
+        .collect();
+    for (i, r) in rows.iter_mut().enumerate() {
+        let (g, c, e) = &pts[i];
+        r.pareto = !pts
+            .iter()
+            .enumerate()
+            .any(|(j, (gj, cj, ej))| j != i && gj == g && cj <= c && ej <= e && (cj < c || ej < e));
+    }
+    let mut csv = String::from(
+        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,pareto\n",
+    );
+    let mut md = format!(
+        "# Speed against accuracy: the SLM\n\nError against a reference on 4 × {} cells at rtol {:e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|\n",
+        grids.last().copied().unwrap_or(0),
+        tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
+    );
+    for r in &rows {
+        let b = &r.row;
+        let _ = writeln!(
+            csv,
+            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{}",
+            b.case,
+            b.cells,
+            b.rtol,
+            b.atol,
+            b.profile_error,
+            b.index_error,
+            b.wall_time_s,
+            b.time_ratio,
+            b.steps,
+            r.pareto
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} |",
+            b.case,
+            b.cells,
+            b.rtol,
+            b.profile_error,
+            b.index_error,
+            b.wall_time_s * 1e3,
+            b.time_ratio,
+            b.steps,
+            if r.pareto { "◆" } else { "" }
+        );
+    }
+    write_atomic(dir.join("tradeoff.csv"), csv.as_bytes())?;
+    write_atomic(dir.join("tradeoff.md"), md.as_bytes())?;
+    write_json(dir.join("tradeoff.json"), &rows)?;
+    let mut groups: Vec<(String, Vec<PlotPoint>)> = Vec::new();
+    for r in &rows {
+        let p = PlotPoint {
+            label: format!("{}/{:e}", r.row.cells, r.row.rtol),
+            cost: r.row.wall_time_s,
+            error: r.row.profile_error,
+            within_noise: false,
+            pareto: r.pareto,
+        };
+        match groups.iter_mut().find(|g| g.0 == r.row.case) {
+            Some(g) => g.1.push(p),
+            None => groups.push((r.row.case.clone(), vec![p])),
+        }
+    }
+    pareto_plot(
+        &dir.join("tradeoff.svg"),
+        "SLM: fines-profile error against wall time (labels: cells/rtol)",
+        "log10 wall time [s]",
+        "log10 relative L1 error of the fines profile",
+        true,
+        &groups,
+    )?;
+    Ok(md)
+}
