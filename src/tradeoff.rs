@@ -153,14 +153,14 @@ pub enum Faithful {
 /// The rule for `key` (see the module docs).
 pub fn faithful_rule(key: &str) -> Option<Faithful> {
     let k = key.to_ascii_lowercase();
-    if k == "modulus" || k.ends_with("youngs_modulus") || k.ends_with("shear_modulus") {
+    let largest = k == "modulus"
+        || k.ends_with("youngs_modulus")
+        || k.ends_with("shear_modulus")
+        || ["skin", "run.skin", "pour", "feed.stop", "run.duration"].contains(&k.as_str());
+    if largest {
         Some(Faithful::Largest)
-    } else if k == "dt" || k == "run.time_step_fraction" || k == "run.time_step" {
+    } else if ["dt", "run.time_step_fraction", "run.time_step"].contains(&k.as_str()) {
         Some(Faithful::Smallest)
-    } else if k == "skin" || k == "run.skin" {
-        Some(Faithful::Largest)
-    } else if k == "pour" || k == "feed.stop" || k == "run.duration" {
-        Some(Faithful::Largest)
     } else if k == "dimension" {
         Some(Faithful::Value("3".into()))
     } else {
@@ -1351,7 +1351,11 @@ pub fn slm_tradeoff(
     let mut tols = tols.to_vec();
     tols.sort_by(|a, b| b.total_cmp(a));
     tols.dedup();
-    if grids.is_empty() || tols.is_empty() || grids[0] == 0 || tols.iter().any(|t| !(*t > 0.0)) {
+    if grids.is_empty()
+        || tols.is_empty()
+        || grids[0] == 0
+        || tols.iter().any(|t| t.is_nan() || *t <= 0.0)
+    {
         return Err(Error::Input(
             "--cells and --rtol need at least one positive value each".into(),
         ));
