@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 pub mod analyze;
+pub mod bench;
 pub mod calibrate;
 pub mod export;
 pub mod run;
@@ -47,6 +48,8 @@ pub enum Command {
     Slm(slm::SlmArgs),
     /// Speed against accuracy: DEM shortcuts (modulus, time step, ...) or SLM grid/tolerance.
     Tradeoff(tradeoff::TradeoffArgs),
+    /// Benchmarks: `bench dem` (native DEM throughput on settled beds).
+    Bench(bench::BenchArgs),
 }
 
 /// Parse the command line and run it; map errors to exit codes.
@@ -63,6 +66,7 @@ pub fn main() -> ExitCode {
         Command::Reference(cmd) => verify::regenerate(cmd),
         Command::Slm(args) => slm::run(args),
         Command::Tradeoff(args) => tradeoff::run(args),
+        Command::Bench(args) => bench::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

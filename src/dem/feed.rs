@@ -184,9 +184,9 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
         let mut placed = None;
         for _ in 0..MAX_TRIES {
             let mut c = [0.0; 3];
-            for k in 0..3 {
+            for (k, ck) in c.iter_mut().enumerate() {
                 let (lo, hi) = (reg.min[k] + r, reg.max[k] - r);
-                c[k] = if planar && k == 1 {
+                *ck = if planar && k == 1 {
                     plane_y
                 } else if lo >= hi {
                     0.5 * (reg.min[k] + reg.max[k])

@@ -128,18 +128,19 @@ fn run_dim<D: Dim>(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
             if t + 0.5 * sim.dt() >= next_sample {
                 metrics.kinetic_energy.push((t, sim.kinetic_energy()));
                 next_sample += sample;
-                if let (Some(s), Some(after)) = (scene.run.settle, settle_after) {
-                    if t >= after && sim.kinetic_energy() < s.kinetic_energy {
-                        stop_reason = "settled".into();
-                        return Ok(());
-                    }
+                if let (Some(s), Some(after)) = (scene.run.settle, settle_after)
+                    && t >= after
+                    && sim.kinetic_energy() < s.kinetic_energy
+                {
+                    stop_reason = "settled".into();
+                    return Ok(());
                 }
             }
-            if let Some(b) = &bar {
-                if sim.steps().is_multiple_of(200) {
-                    b.set_position(sim.steps());
-                    b.set_message(format!("{t:.4} s"));
-                }
+            if let Some(b) = &bar
+                && sim.steps().is_multiple_of(200)
+            {
+                b.set_position(sim.steps());
+                b.set_message(format!("{t:.4} s"));
             }
         }
         Ok(())
