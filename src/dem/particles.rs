@@ -25,7 +25,8 @@ pub struct Particles<D: Dim> {
     pub torque: Vec<D::A>,
     /// Position at the last neighbour-list build.
     pub pos_at_build: Vec<D::V>,
-    /// Has had a contact (free-flying feed particles have not): used to find the heap.
+    /// In contact during the last force evaluation: with a rest-speed filter, finds the heap
+    /// top under the feed tank.
     pub touched: Vec<bool>,
     /// Bit w: wall w may be within reach until the next rebuild.
     pub wall_mask: Vec<u64>,

@@ -657,16 +657,21 @@ impl<D: Dim> Sim<D> {
     }
 
     /// Move the feed region up so its bottom stays clearance_min..clearance_max coarse
-    /// diameters above the heap top under it (the highest particle that has touched
-    /// anything, within the region's horizontal footprint).
+    /// diameters above the heap top under it: the highest particle within the region's
+    /// horizontal footprint that is in contact *and* slower than √(g d_c). The speed
+    /// filter matters: a falling particle that hits another in mid-air is "in contact"
+    /// for a few steps, and counting it lifted the tank far above the heap (and, in a
+    /// short domain, out of it) — the same rest-speed rule the heap analysis uses.
     fn update_tank(&mut self, tank: Tank, dc: f64) {
         let Some(f) = &self.scene.feed else { return };
         let reg = f.region;
         let planar = D::DIM == 2;
         let p = &self.p;
+        let g = self.scene.gravity;
+        let v_rest_sq = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() * dc;
         let mut top = f64::NEG_INFINITY;
         for i in 0..p.len() {
-            if !p.touched[i] {
+            if !p.touched[i] || p.vel[i].norm_sq() > v_rest_sq {
                 continue;
             }
             let x = D::to3(p.pos[i], self.plane_y);
@@ -955,9 +960,7 @@ impl<D: Dim> Sim<D> {
                     }
                     *f = fi;
                     *tq = ti;
-                    if contacts {
-                        *touch = true;
-                    }
+                    *touch = contacts;
                     (worst, i)
                 })
                 .reduce(
