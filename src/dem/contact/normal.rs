@@ -176,8 +176,9 @@ mod tests {
     fn undamped_impact_is_elastic_and_inversion_round_trips() {
         let (e, tc) = restitution_of_damping(0.0);
         assert!((e - 1.0).abs() < 1e-6, "{e}");
-        // τ_c = 3.2145 in these units.
-        assert!((tc - 3.2145).abs() < 1e-3, "{tc}");
+        // τ_c = 2 (5/4)^{2/5} ∫₀¹ (1 − u^{5/2})^{-1/2} du = (4/5)(5/4)^{2/5} B(2/5, 1/2)
+        // = 3.218065 in these units (closed form via the Beta function).
+        assert!((tc - 3.218065).abs() < 1e-5, "{tc}");
         for e in [0.1, 0.5, 0.9] {
             let c = damping_for_restitution(e);
             let back = restitution_of_damping(c).0;
