@@ -1,4 +1,4 @@
-//! Cross-code verification on the tiny repose heap (`tests/data/tiny-repose.toml`, ~340
+//! Cross-code verification on the tiny repose heap (`tests/data/tiny-repose.toml`, ~680
 //! particles): native against live LIGGGHTS.
 //!
 //! - The native ensemble is deterministic: its rounded summary is an insta snapshot
@@ -33,14 +33,27 @@ fn native_ensemble_is_deterministic_and_snapshotted() {
     let s = scene::load(SCENE, &[]).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let runs = ensemble::run_ensemble("native", &s, 2, dir.path(), Some(2), &mut |_| {}).unwrap();
-    let again = ensemble::run_ensemble("native", &s, 1, &dir.path().join("again"), Some(1), &mut |_| {}).unwrap();
+    let again = ensemble::run_ensemble(
+        "native",
+        &s,
+        1,
+        &dir.path().join("again"),
+        Some(1),
+        &mut |_| {},
+    )
+    .unwrap();
     // Same seed, other thread count: the same heap.
-    assert_eq!(runs[0].heap.angle_of_repose_deg, again[0].heap.angle_of_repose_deg);
+    assert_eq!(
+        runs[0].heap.angle_of_repose_deg,
+        again[0].heap.angle_of_repose_deg
+    );
     let sum = ensemble::summarize(&runs);
     let text = format!(
         "particles: {:?}\nangles: {:?}\nmean angle: {:.2}\npacking: {:.3}\n",
         runs.iter().map(|r| r.heap.particles).collect::<Vec<_>>(),
-        runs.iter().map(|r| format!("{:.2}", r.heap.angle_of_repose_deg)).collect::<Vec<_>>(),
+        runs.iter()
+            .map(|r| format!("{:.2}", r.heap.angle_of_repose_deg))
+            .collect::<Vec<_>>(),
         sum.angle_deg.mean,
         sum.packing_fraction.mean
     );
@@ -56,21 +69,47 @@ fn same_scene_agrees_and_a_mismatched_model_disagrees() {
     let out = dir.path().join("same");
     let ok = Command::cargo_bin("heapseg")
         .unwrap()
-        .args(["verify", SCENE, "--engines", "native,liggghts", "--seeds", "3", "--live", "--out"])
+        .args([
+            "verify",
+            SCENE,
+            "--engines",
+            "native,liggghts",
+            "--seeds",
+            "3",
+            "--live",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&ok.stdout);
     println!("{stdout}");
-    assert_eq!(ok.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&ok.stderr));
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
-    assert!(table.contains("| tiny-repose | angle_of_repose_deg | liggghts | Live |"), "{table}");
+    assert!(
+        table.contains("| tiny-repose | angle_of_repose_deg | liggghts | Live |"),
+        "{table}"
+    );
     assert!(!table.contains("DISAGREE"), "{table}");
 
     let out = dir.path().join("perturbed");
     let bad = Command::cargo_bin("heapseg")
         .unwrap()
-        .args(["verify", SCENE, "--engines", "native,liggghts", "--seeds", "3", "--live", "--out"])
+        .args([
+            "verify",
+            SCENE,
+            "--engines",
+            "native,liggghts",
+            "--seeds",
+            "3",
+            "--live",
+            "--out",
+        ])
         .arg(&out)
         .args([
             "--perturb",
@@ -84,11 +123,20 @@ fn same_scene_agrees_and_a_mismatched_model_disagrees() {
     println!("{stdout}");
     assert_eq!(bad.status.code(), Some(1), "{stdout}");
     let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
-    // Which metric catches it depends on the spread of the tiny heap (the angle moves by
-    // ~9°, the packing by ~0.03); at least one must, and the row must say why.
-    let rows: Vec<&str> = table.lines().filter(|l| l.contains("| liggghts |") && l.contains("**DISAGREE**")).collect();
-    assert!(!rows.is_empty(), "{table}");
-    assert!(rows.iter().all(|r| r.contains("perturbed on purpose")), "{rows:?}");
+    // The angle moves by ~10° (native 32.6 ± 2.1°, perturbed 22.0 ± 1.4° when written)
+    // against a tolerance of ~2.5°: the angle row must disagree, and say why.
+    let rows: Vec<&str> = table
+        .lines()
+        .filter(|l| l.contains("| liggghts |") && l.contains("**DISAGREE**"))
+        .collect();
+    assert!(
+        rows.iter().any(|r| r.contains("| angle_of_repose_deg |")),
+        "{table}"
+    );
+    assert!(
+        rows.iter().all(|r| r.contains("perturbed on purpose")),
+        "{rows:?}"
+    );
 }
 
 #[test]
@@ -96,7 +144,8 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     use heapseg::verify::{self, Case, Source, StoredReference, VerifyOptions};
     let s = scene::load(SCENE, &[]).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let runs = ensemble::run_ensemble("native", &s, 2, &dir.path().join("n"), None, &mut |_| {}).unwrap();
+    let runs =
+        ensemble::run_ensemble("native", &s, 2, &dir.path().join("n"), None, &mut |_| {}).unwrap();
     let summary = ensemble::summarize(&runs);
     let root = dir.path().join("reference");
     let stored = StoredReference {
@@ -120,18 +169,38 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         threads: None,
         perturb: Vec::new(),
     };
-    let case = Case { label: "tiny-repose".into(), scene: s.clone() };
+    let case = Case {
+        label: "tiny-repose".into(),
+        scene: s.clone(),
+    };
     let o = verify::outcome(&case, "yade", &opts, &mut || {});
     assert_eq!(o.source, Source::Stored);
-    let rows = verify::compare("tiny-repose", &[verify::outcome(&case, "native", &opts, &mut || {}), o]);
+    let rows = verify::compare(
+        "tiny-repose",
+        &[verify::outcome(&case, "native", &opts, &mut || {}), o],
+    );
     // Stored = the same native numbers: every compared metric agrees exactly.
-    for r in rows.iter().filter(|r| r.engine == "yade" && r.difference.is_some()) {
+    for r in rows
+        .iter()
+        .filter(|r| r.engine == "yade" && r.difference.is_some())
+    {
         assert_eq!(r.difference, Some(0.0), "{r:?}");
     }
     // A changed scene makes the stored reference stale: it is not used.
-    let changed = scene::load(SCENE, &scene::parse_overrides(&["run.seed=9".into()]).unwrap()).unwrap();
-    let case2 = Case { label: "tiny-repose".into(), scene: changed };
-    let opts2 = VerifyOptions { engines: vec!["yade".into()], seeds: 1, ..opts };
+    let changed = scene::load(
+        SCENE,
+        &scene::parse_overrides(&["run.seed=9".into()]).unwrap(),
+    )
+    .unwrap();
+    let case2 = Case {
+        label: "tiny-repose".into(),
+        scene: changed,
+    };
+    let opts2 = VerifyOptions {
+        engines: vec!["yade".into()],
+        seeds: 1,
+        ..opts
+    };
     let o2 = verify::outcome(&case2, "yade", &opts2, &mut || {});
     assert_ne!(o2.source, Source::Stored);
 }
