@@ -42,8 +42,14 @@ pub fn default_cases() -> Result<Vec<Case>> {
     for mu in [0.1, 0.3, 0.5] {
         let ov = vec![
             ov("pairs.glass/glass.rolling_friction", toml::Value::Float(mu)),
-            ov("pairs.glass/glass.rolling_model", toml::Value::String("epsd".into())),
-            ov("pairs.glass/steel.rolling_model", toml::Value::String("epsd".into())),
+            ov(
+                "pairs.glass/glass.rolling_model",
+                toml::Value::String("epsd".into()),
+            ),
+            ov(
+                "pairs.glass/steel.rolling_model",
+                toml::Value::String("epsd".into()),
+            ),
         ];
         out.push(Case {
             label: format!("repose-slot-ci-mu{mu}"),
@@ -52,8 +58,14 @@ pub fn default_cases() -> Result<Vec<Case>> {
     }
     for c in 1..=3 {
         let ov = vec![
-            ov("pairs.glass/glass.rolling_model", toml::Value::String("epsd".into())),
-            ov("pairs.glass/steel.rolling_model", toml::Value::String("epsd".into())),
+            ov(
+                "pairs.glass/glass.rolling_model",
+                toml::Value::String("epsd".into()),
+            ),
+            ov(
+                "pairs.glass/steel.rolling_model",
+                toml::Value::String("epsd".into()),
+            ),
         ];
         out.push(Case {
             label: format!("segregation-slot-case{c}-ci"),
@@ -64,7 +76,10 @@ pub fn default_cases() -> Result<Vec<Case>> {
 }
 
 fn ov(path: &str, value: toml::Value) -> Override {
-    Override { path: path.to_string(), value }
+    Override {
+        path: path.to_string(),
+        value,
+    }
 }
 
 /// Where an engine's numbers came from.
@@ -112,7 +127,7 @@ pub fn engine_available(engine: &str) -> bool {
     match engine {
         "native" => true,
         "liggghts" => crate::engines::liggghts::available(),
-        "yade" => crate::engines::external::which("yade").is_some(),
+        "yade" => crate::engines::yade::available(),
         _ => false,
     }
 }
@@ -122,18 +137,25 @@ pub fn model_notes(engine: &str, scene: &Scene) -> Vec<String> {
     let mut notes = Vec::new();
     let rolling: Vec<RollingModel> = scene.pairs.iter().map(|p| p.effective_rolling()).collect();
     match engine {
-        "liggghts" => {
-            if rolling.contains(&RollingModel::Cdt) {
-                notes.push("LIGGGHTS has no own-ω CDT (Eq. 35); its cdt uses relative ω and the elastic Fn".into());
-            }
+        "liggghts" if rolling.contains(&RollingModel::Cdt) => {
+            notes.push(
+                "LIGGGHTS has no own-ω CDT (Eq. 35); its cdt uses relative ω and the elastic Fn"
+                    .into(),
+            );
         }
         "yade" => {
             let mats = scene.materials_in_use();
             if mats.len() > 1 {
-                notes.push("YADE averages G and ν arithmetically for unlike materials (particle–wall)".into());
+                notes.push(
+                    "YADE averages G and ν arithmetically for unlike materials (particle–wall)"
+                        .into(),
+                );
             }
             notes.push("YADE takes the shear damping equal to the normal damping".into());
-            if rolling.iter().any(|r| matches!(r, RollingModel::Cdt | RollingModel::CdtRelative)) {
+            if rolling
+                .iter()
+                .any(|r| matches!(r, RollingModel::Cdt | RollingModel::CdtRelative))
+            {
                 notes.push("YADE has no CDT rolling model".into());
             }
         }
@@ -154,11 +176,13 @@ pub fn read_reference(root: &Path, case: &str, engine: &str) -> Result<Option<St
         return Ok(None);
     }
     let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
-    serde_json::from_str(&text).map(Some).map_err(|e| Error::Parse {
-        file: p.display().to_string(),
-        line: e.line(),
-        message: e.to_string(),
-    })
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::Parse {
+            file: p.display().to_string(),
+            line: e.line(),
+            message: e.to_string(),
+        })
 }
 
 /// Write a stored reference with its PROVENANCE file.
@@ -175,7 +199,9 @@ pub fn write_reference(root: &Path, r: &StoredReference) -> Result<()> {
         r.command,
         r.date,
         std::env::consts::ARCH,
-        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
     );
     crate::output::write_atomic(dir.join("PROVENANCE"), prov.as_bytes())
 }
@@ -197,7 +223,12 @@ pub struct VerifyOptions {
 }
 
 /// Run (or load) one engine's ensemble for one case.
-pub fn outcome(case: &Case, engine: &str, o: &VerifyOptions, each: &mut dyn FnMut()) -> EngineOutcome {
+pub fn outcome(
+    case: &Case,
+    engine: &str,
+    o: &VerifyOptions,
+    each: &mut dyn FnMut(),
+) -> EngineOutcome {
     let mut scene = case.scene.clone();
     let pert: Vec<Override> = o
         .perturb
@@ -211,7 +242,10 @@ pub fn outcome(case: &Case, engine: &str, o: &VerifyOptions, each: &mut dyn FnMu
             Ok(s) => {
                 notes.push(format!(
                     "perturbed on purpose: {}",
-                    pert.iter().map(|p| format!("{}={}", p.path, p.value)).collect::<Vec<_>>().join(", ")
+                    pert.iter()
+                        .map(|p| format!("{}={}", p.path, p.value))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ));
                 scene = s;
             }
@@ -252,7 +286,10 @@ pub fn outcome(case: &Case, engine: &str, o: &VerifyOptions, each: &mut dyn FnMu
     match ensemble::run_ensemble(engine, &scene, o.seeds, &dir, o.threads, &mut |_| each()) {
         Ok(runs) => EngineOutcome {
             engine: engine.into(),
-            version: runs.first().map(|r| r.run.engine_version.clone()).unwrap_or_default(),
+            version: runs
+                .first()
+                .map(|r| r.run.engine_version.clone())
+                .unwrap_or_default(),
             source: Source::Live,
             seeds,
             summary: Some(ensemble::summarize(&runs)),
@@ -306,14 +343,11 @@ pub struct Row {
 
 /// Floors of the agreement rule (see module docs).
 pub fn floor_of(metric: &str) -> f64 {
-    if metric == "angle_of_repose_deg" {
-        1.0
-    } else if metric == "segregation_index" {
-        0.05
-    } else if metric == "packing_fraction" {
-        0.02
-    } else {
-        0.02
+    match metric {
+        "angle_of_repose_deg" => 1.0,
+        "segregation_index" => 0.05,
+        // Packing fraction and every box's fine fraction.
+        _ => 0.02,
     }
 }
 
@@ -333,7 +367,10 @@ fn metrics_of(s: &EnsembleSummary) -> Vec<(String, Option<MeanCi>)> {
 
 /// Compare every engine's outcome with the native one (and list native itself).
 pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
-    let native = outcomes.iter().find(|o| o.engine == "native").and_then(|o| o.summary.as_ref());
+    let native = outcomes
+        .iter()
+        .find(|o| o.engine == "native")
+        .and_then(|o| o.summary.as_ref());
     let native_metrics = native.map(metrics_of).unwrap_or_default();
     let mut rows = Vec::new();
     for o in outcomes {
@@ -360,15 +397,30 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
             continue;
         };
         for (metric, val) in metrics_of(sum) {
-            let nat = native_metrics.iter().find(|(m, _)| *m == metric).and_then(|(_, v)| *v);
+            let nat = native_metrics
+                .iter()
+                .find(|(m, _)| *m == metric)
+                .and_then(|(_, v)| *v);
             let (diff, tol, verdict) = if o.engine == "native" {
                 (None, None, Verdict::NotCompared)
             } else {
                 match (val, nat) {
-                    (Some(a), Some(b)) if a.n >= 2 && b.n >= 2 && a.ci95.is_finite() && b.ci95.is_finite() => {
+                    (Some(a), Some(b))
+                        if a.n >= 2 && b.n >= 2 && a.ci95.is_finite() && b.ci95.is_finite() =>
+                    {
                         let d = a.mean - b.mean;
-                        let t = (a.ci95 * a.ci95 + b.ci95 * b.ci95).sqrt().max(floor_of(&metric));
-                        (Some(d), Some(t), if d.abs() <= t { Verdict::Agree } else { Verdict::Disagree })
+                        let t = (a.ci95 * a.ci95 + b.ci95 * b.ci95)
+                            .sqrt()
+                            .max(floor_of(&metric));
+                        (
+                            Some(d),
+                            Some(t),
+                            if d.abs() <= t {
+                                Verdict::Agree
+                            } else {
+                                Verdict::Disagree
+                            },
+                        )
                     }
                     (Some(a), Some(b)) => (Some(a.mean - b.mean), None, Verdict::NotCompared),
                     _ => (None, None, Verdict::NotCompared),
@@ -398,10 +450,16 @@ pub fn table_markdown(rows: &[Row]) -> String {
         "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference | tolerance | verdict | notes |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let fmt = |m: &str, v: f64| {
-        if m.starts_with("angle") { format!("{v:.2}") } else { format!("{v:.3}") }
+        if m.starts_with("angle") {
+            format!("{v:.2}")
+        } else {
+            format!("{v:.3}")
+        }
     };
     let mc = |m: &str, v: &Option<MeanCi>| match v {
-        Some(x) if x.ci95.is_finite() => format!("{} ± {} (n={})", fmt(m, x.mean), fmt(m, x.ci95), x.n),
+        Some(x) if x.ci95.is_finite() => {
+            format!("{} ± {} (n={})", fmt(m, x.mean), fmt(m, x.ci95), x.n)
+        }
         Some(x) => format!("{} (n={})", fmt(m, x.mean), x.n),
         None => "—".into(),
     };
@@ -417,8 +475,12 @@ pub fn table_markdown(rows: &[Row]) -> String {
             r.source,
             mc(&r.metric, &r.value),
             mc(&r.metric, &r.native),
-            r.difference.map(|d| fmt(&r.metric, d)).unwrap_or_else(|| "—".into()),
-            r.tolerance.map(|d| fmt(&r.metric, d)).unwrap_or_else(|| "—".into()),
+            r.difference
+                .map(|d| fmt(&r.metric, d))
+                .unwrap_or_else(|| "—".into()),
+            r.tolerance
+                .map(|d| fmt(&r.metric, d))
+                .unwrap_or_else(|| "—".into()),
             match r.verdict {
                 Verdict::Agree => "agree",
                 Verdict::Disagree => "**DISAGREE**",

@@ -27,7 +27,7 @@ fn settings(origin_x: f64) -> HeapSettings {
         width: 0.010,
         depth: 0.006,
         bin: D,
-        rest_speed: (9.81 * D as f64).sqrt(),
+        rest_speed: (9.81 * D).sqrt(),
         fine: Some(1),
         density: vec![2500.0, 2500.0],
         planar: false,

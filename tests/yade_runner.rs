@@ -199,3 +199,24 @@ fn cli_run_and_export() {
     assert!(out.join("frames.pvd").exists());
     assert!(out.join("walls.vtp").exists());
 }
+
+#[test]
+fn vtk_recorder_writes_files_when_asked() {
+    if !yade_or_skip("vtk_recorder") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = RunOptions::new(dir.path());
+    o.vtk = false;
+    let sopts = ScriptOptions {
+        vtk: true,
+        ..Default::default()
+    };
+    yade::run_with(&drop_scene(), &o, &sopts).unwrap_or_else(|e| panic!("{e}"));
+    let n = std::fs::read_dir(dir.path().join("yade/vtk"))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".vtu"))
+        .count();
+    assert!(n >= 2, "{n} VTK files");
+}

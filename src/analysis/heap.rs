@@ -67,7 +67,7 @@ impl HeapAxes {
     /// Axes from an origin, a horizontal direction and gravity.
     pub fn new(origin: [f64; 3], direction: [f64; 3], gravity: [f64; 3]) -> Result<Self> {
         let g = dot(gravity, gravity).sqrt();
-        if !(g > 0.0) {
+        if g.is_nan() || g <= 0.0 {
             return Err(Error::Input(
                 "heap analysis needs gravity to tell up from down (scene gravity is zero)".into(),
             ));
@@ -527,11 +527,11 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
     flanks.push(main);
     if behind * 5 >= in_slice && set.top.is_none() {
         let m = axes.mirrored();
-        if let Some(surf) = free_surface(frame, set, &m) {
-            if let Ok(f) = fit_flank(&surf, set, -1) {
-                boxes.push(sample_boxes(frame, set, &m, &surf, &f));
-                flanks.push(f);
-            }
+        if let Some(surf) = free_surface(frame, set, &m)
+            && let Ok(f) = fit_flank(&surf, set, -1)
+        {
+            boxes.push(sample_boxes(frame, set, &m, &surf, &f));
+            flanks.push(f);
         }
     }
     // Combine flanks by inverse-variance weighting.

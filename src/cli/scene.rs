@@ -56,13 +56,14 @@ pub fn run(cmd: SceneCmd) -> Result<()> {
         }
         SceneCmd::Show { name, set } => {
             let ov = scene::parse_overrides(&set)?;
-            if ov.is_empty() && !std::path::Path::new(&name).exists() {
-                if let Some(text) = scene::preset(&name) {
-                    // Validate, then print the file as written (with its comments).
-                    scene::load_str(text, &format!("preset {name}"), &[])?;
-                    print!("{text}");
-                    return Ok(());
-                }
+            if ov.is_empty()
+                && !std::path::Path::new(&name).exists()
+                && let Some(text) = scene::preset(&name)
+            {
+                // Validate, then print the file as written (with its comments).
+                scene::load_str(text, &format!("preset {name}"), &[])?;
+                print!("{text}");
+                return Ok(());
             }
             let s = scene::load_any(&name, &ov)?;
             print!("{}", s.to_toml());
@@ -91,13 +92,13 @@ pub fn summary(s: &scene::Scene) -> String {
         format!("dt = {dt:.3e} s ({:.2} of Rayleigh {tr:.3e} s)", dt / tr),
         format!("{} s", s.run.duration),
     ];
-    if let Some(f) = &s.feed {
-        if let Some(r) = f.number_rates(s) {
-            parts.push(format!(
-                "feed {:.0} coarse/s + {:.0} fine/s",
-                r.coarse, r.fine
-            ));
-        }
+    if let Some(f) = &s.feed
+        && let Some(r) = f.number_rates(s)
+    {
+        parts.push(format!(
+            "feed {:.0} coarse/s + {:.0} fine/s",
+            r.coarse, r.fine
+        ));
     }
     if !s.particles.is_empty() {
         parts.push(format!("{} initial particles", s.particles.len()));

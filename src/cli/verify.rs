@@ -3,10 +3,12 @@
 //! the external engines from live runs.
 
 use crate::error::{Error, Result};
-use crate::output::plot::{line_plot, Axes, Series};
+use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::scene::{self, Override};
-use crate::verify::{self, Case, EngineOutcome, Row, Source, StoredReference, Verdict, VerifyOptions};
+use crate::verify::{
+    self, Case, EngineOutcome, Row, Source, StoredReference, Verdict, VerifyOptions,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -79,7 +81,10 @@ fn cases(names: &[String], set: &[Override]) -> Result<Vec<Case>> {
         .iter()
         .map(|n| {
             let s = scene::load_any(n, set)?;
-            Ok(Case { label: s.name.clone(), scene: s })
+            Ok(Case {
+                label: s.name.clone(),
+                scene: s,
+            })
         })
         .collect()
 }
@@ -117,7 +122,9 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     let mut perturb = Vec::new();
     for p in &a.perturb {
         let (e, kv) = p.split_once(':').ok_or_else(|| {
-            Error::Input(format!("--perturb {p}: expected ENGINE:KEY=VALUE, e.g. liggghts:run.seed=5"))
+            Error::Input(format!(
+                "--perturb {p}: expected ENGINE:KEY=VALUE, e.g. liggghts:run.seed=5"
+            ))
         })?;
         check_engines(&[e.to_string()])?;
         let ov = scene::parse_overrides(&[kv.to_string()])?.remove(0);
@@ -158,17 +165,28 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         write_report(dir, &md, &all_outcomes)?;
         println!("report: {}", dir.join("report.md").display());
     }
-    let bad = all_rows.iter().filter(|r| r.verdict == Verdict::Disagree).count();
+    let bad = all_rows
+        .iter()
+        .filter(|r| r.verdict == Verdict::Disagree)
+        .count();
     let failed: Vec<String> = all_outcomes
         .iter()
-        .flat_map(|(c, outs)| outs.iter().filter(|o| o.failed).map(move |o| format!("{c} on {}", o.engine)))
+        .flat_map(|(c, outs)| {
+            outs.iter()
+                .filter(|o| o.failed)
+                .map(move |o| format!("{c} on {}", o.engine))
+        })
         .collect();
     if !failed.is_empty() {
         return Err(Error::Run(format!(
             "{} run(s) failed ({}){}",
             failed.len(),
             failed.join(", "),
-            if bad > 0 { format!("; {bad} comparison(s) disagree") } else { String::new() }
+            if bad > 0 {
+                format!("; {bad} comparison(s) disagree")
+            } else {
+                String::new()
+            }
         )));
     }
     if bad > 0 {
@@ -208,11 +226,18 @@ fn print_summary(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) {
                             Verdict::NotCompared => (acc.0, acc.1, acc.2 + 1),
                         });
                     if o.engine != "native" {
-                        line.push_str(&format!("  vs native: {agree} agree, {dis} disagree, {nc} not compared"));
+                        line.push_str(&format!(
+                            "  vs native: {agree} agree, {dis} disagree, {nc} not compared"
+                        ));
                     }
                     println!("{line}");
                 }
-                None => println!("  {:9} {:6} {}", o.engine, src, o.error.clone().unwrap_or_default()),
+                None => println!(
+                    "  {:9} {:6} {}",
+                    o.engine,
+                    src,
+                    o.error.clone().unwrap_or_default()
+                ),
             }
             for n in &o.notes {
                 println!("            note: {n}");
@@ -221,7 +246,11 @@ fn print_summary(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) {
     }
 }
 
-fn write_report(dir: &std::path::Path, table: &str, outcomes: &[(String, Vec<EngineOutcome>)]) -> Result<()> {
+fn write_report(
+    dir: &std::path::Path,
+    table: &str,
+    outcomes: &[(String, Vec<EngineOutcome>)],
+) -> Result<()> {
     ensure_dir(dir)?;
     let mut md = String::from("# heapseg cross-code verification\n\n");
     md.push_str("Each engine ran the same scene as an ensemble over seeds; every final frame was analysed by the same code. ");
@@ -267,22 +296,37 @@ fn write_report(dir: &std::path::Path, table: &str, outcomes: &[(String, Vec<Eng
         for o in outs {
             let Some(s) = &o.summary else { continue };
             if let Some(mu) = case.split("-mu").nth(1).and_then(|m| m.parse::<f64>().ok()) {
-                by_engine.entry(o.engine.clone()).or_default().push((mu, s.angle_deg.mean));
+                by_engine
+                    .entry(o.engine.clone())
+                    .or_default()
+                    .push((mu, s.angle_deg.mean));
             }
-            if let (Some(is), Some(c)) = (s.segregation_index, case.strip_prefix("segregation-slot-case")) {
+            if let (Some(is), Some(c)) = (
+                s.segregation_index,
+                case.strip_prefix("segregation-slot-case"),
+            ) {
                 let mi = match c.chars().next() {
                     Some('1') => 0.01,
                     Some('2') => 0.1,
                     Some('3') => 0.3,
                     _ => continue,
                 };
-                is_by_engine.entry(o.engine.clone()).or_default().push((mi, is.mean));
+                is_by_engine
+                    .entry(o.engine.clone())
+                    .or_default()
+                    .push((mi, is.mean));
             }
         }
     }
     if !by_engine.is_empty() {
-        let mut series: Vec<Series> = by_engine.into_iter().map(|(e, p)| Series::line_points(e, p)).collect();
-        series.push(Series::points("Table 3 (report)", super::calibrate::TABLE3.to_vec()));
+        let mut series: Vec<Series> = by_engine
+            .into_iter()
+            .map(|(e, p)| Series::line_points(e, p))
+            .collect();
+        series.push(Series::points(
+            "Table 3 (report)",
+            super::calibrate::TABLE3.to_vec(),
+        ));
         line_plot(
             dir.join("repose.svg"),
             &Axes {
@@ -297,7 +341,10 @@ fn write_report(dir: &std::path::Path, table: &str, outcomes: &[(String, Vec<Eng
         md.push_str("## Angle of repose\n\n![repose](repose.svg)\n\n");
     }
     if !is_by_engine.is_empty() {
-        let series: Vec<Series> = is_by_engine.into_iter().map(|(e, p)| Series::line_points(e, p)).collect();
+        let series: Vec<Series> = is_by_engine
+            .into_iter()
+            .map(|(e, p)| Series::line_points(e, p))
+            .collect();
         line_plot(
             dir.join("segregation_index.svg"),
             &Axes {
@@ -349,7 +396,10 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                         engine_version: o.version,
                         scene_hash: case.scene.content_hash(),
                         seeds: o.seeds,
-                        command: format!("heapseg reference regenerate {} --engines {e} --seeds {}", case.label, a.seeds),
+                        command: format!(
+                            "heapseg reference regenerate {} --engines {e} --seeds {}",
+                            case.label, a.seeds
+                        ),
                         date: date.clone(),
                         summary,
                     };

@@ -221,11 +221,11 @@ fn element_named(el: &toml::Value, name: &str) -> bool {
     if t.get("name").and_then(|v| v.as_str()) == Some(name) {
         return true;
     }
-    if let Some((a, b)) = name.split_once('/') {
-        if let Some(ms) = t.get("materials").and_then(|v| v.as_array()) {
-            let ms: Vec<&str> = ms.iter().filter_map(|v| v.as_str()).collect();
-            return ms == [a, b] || ms == [b, a];
-        }
+    if let Some((a, b)) = name.split_once('/')
+        && let Some(ms) = t.get("materials").and_then(|v| v.as_array())
+    {
+        let ms: Vec<&str> = ms.iter().filter_map(|v| v.as_str()).collect();
+        return ms == [a, b] || ms == [b, a];
     }
     false
 }

@@ -380,15 +380,13 @@ pub fn validate(s: &Scene) -> Vec<String> {
             "run: needs time_step (s) or time_step_fraction (of the Rayleigh time of the smallest species, e.g. 0.2)".into(),
         ),
         (Some(dt), None) => {
-            if v.positive("run.time_step", dt, "s") {
-                if let Some((tr, name)) = s.rayleigh_time().filter(|(t, _)| t.is_finite()) {
-                    if dt > tr && !r.force_time_step {
+            if v.positive("run.time_step", dt, "s")
+                && let Some((tr, name)) = s.rayleigh_time().filter(|(t, _)| t.is_finite())
+                    && dt > tr && !r.force_time_step {
                         v.push(format!(
                             "run.time_step = {dt:e} s: above the Rayleigh time {tr:e} s of the smallest species \"{name}\"; use at most {tr:e} s (typically 0.1–0.3 of it), or set run.force_time_step = true"
                         ));
                     }
-                }
-            }
         }
         (None, Some(fr)) => {
             if v.positive("run.time_step_fraction", fr, "fraction of the Rayleigh time")
@@ -421,12 +419,12 @@ pub fn validate(s: &Scene) -> Vec<String> {
             v.non_negative("run.settle.after", a, "s");
         }
     }
-    if let Some(k) = r.skin {
-        if !(k.is_finite() && k > 0.0 && k <= 1.0) {
-            v.push(format!(
-                "run.skin = {k}: must be in (0, 1] (fraction of the smallest diameter)"
-            ));
-        }
+    if let Some(k) = r.skin
+        && !(k.is_finite() && k > 0.0 && k <= 1.0)
+    {
+        v.push(format!(
+            "run.skin = {k}: must be in (0, 1] (fraction of the smallest diameter)"
+        ));
     }
     if s.feed.is_none() && s.particles.is_empty() {
         v.push("scene has no particles: add a [feed] or [[particles]]".into());
@@ -450,12 +448,12 @@ pub fn validate(s: &Scene) -> Vec<String> {
                 }
             }
         }
-        if let (Some(t), Some(e)) = (h.top, h.toe) {
-            if !(t.is_finite() && e.is_finite() && t >= 0.0 && e > t) {
-                v.push(format!(
+        if let (Some(t), Some(e)) = (h.top, h.toe)
+            && !(t.is_finite() && e.is_finite() && t >= 0.0 && e > t)
+        {
+            v.push(format!(
                     "analysis.heap_line: top = {t}, toe = {e}: need 0 ≤ top < toe (horizontal distances from origin)"
                 ));
-            }
         }
         if a.boxes.count < 2 {
             v.push(format!(
@@ -531,13 +529,13 @@ fn validate_feed(v: &mut V, s: &Scene, f: &Feed, dom_ok: bool) {
         }
         None => None,
     };
-    if let (Some(c), Some(fi)) = (coarse, fine) {
-        if fi.diameter >= c.diameter {
-            v.push(format!(
+    if let (Some(c), Some(fi)) = (coarse, fine)
+        && fi.diameter >= c.diameter
+    {
+        v.push(format!(
                 "feed.fine = \"{}\" (diameter {} m) is not smaller than feed.coarse = \"{}\" (diameter {} m); swap them",
                 fi.name, fi.diameter, c.name, c.diameter
             ));
-        }
     }
     if let Some(m) = f.mixing_ratio {
         if !(m.is_finite() && m > 0.0 && m < 1.0) {
