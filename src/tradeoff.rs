@@ -1381,7 +1381,7 @@ pub fn slm_tradeoff(
         "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,pareto\n",
     );
     let mut md = format!(
-        "# Speed against accuracy: the SLM\n\nError against a reference on 4 × {} cells at rtol {:e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed against accuracy: the SLM\n\nError against a reference on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
