@@ -14,5 +14,6 @@ pub mod math;
 pub mod output;
 pub mod scene;
 pub mod slm;
+pub mod slm_fit;
 pub mod tradeoff;
 pub mod verify;

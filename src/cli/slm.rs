@@ -6,6 +6,7 @@
 //! heapseg slm --preset table4|table5|table6|table7 [--dimension 2|3] [--out DIR]
 //! heapseg slm study [--out DIR]
 //! heapseg slm bench [--out DIR] [--quick]
+//! heapseg slm fit --scene SCENE --profile DIR [--set KEY=VALUE] [--fixed-r] [--out DIR]
 //! ```
 
 use crate::error::{Error, Result};
@@ -51,6 +52,25 @@ pub enum SlmCommand {
         #[arg(long)]
         quick: bool,
     },
+    /// Fit Q (and R) to a native DEM ensemble's fine-fraction profile (src/slm_fit.rs).
+    Fit {
+        /// The DEM scene (file or built-in name), as it was run.
+        #[arg(long)]
+        scene: String,
+        /// Override scene keys, as for the run.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// The native ensemble's directory (`seed-<k>/analysis/metrics.json` inside,
+        /// e.g. `verify-out/<case>/native`).
+        #[arg(long)]
+        profile: PathBuf,
+        /// Fit Q only, at R = 0.2.
+        #[arg(long)]
+        fixed_r: bool,
+        /// Output directory (slm_fit.json, slm-fit.svg).
+        #[arg(long, default_value = "slm-fit")]
+        out: PathBuf,
+    },
 }
 
 /// Resolve the parameters from a file or a preset.
@@ -93,6 +113,32 @@ pub fn run(args: SlmArgs) -> Result<()> {
         Some(SlmCommand::Bench { out, quick }) => {
             let table = slm::bench::run(&out, quick)?;
             println!("{table}");
+            Ok(())
+        }
+        Some(SlmCommand::Fit {
+            scene,
+            set,
+            profile,
+            fixed_r,
+            out,
+        }) => {
+            let sc = crate::scene::load_any(&scene, &crate::scene::parse_overrides(&set)?)?;
+            let dem = crate::slm_fit::DemProfile::from_dir(&profile)?;
+            let opts = crate::slm_fit::FitOptions {
+                fit_velocity_ratio: !fixed_r,
+                ..Default::default()
+            };
+            let r = crate::slm_fit::fit(&sc.name, &sc, &dem, &opts)?;
+            crate::output::ensure_dir(&out)?;
+            crate::output::write_json(out.join("slm_fit.json"), &r)?;
+            crate::slm_fit::plot(&out.join("slm-fit.svg"), &r)?;
+            println!(
+                "{}",
+                crate::slm_fit::table_markdown(std::slice::from_ref(&r))
+            );
+            for n in &r.mapping.notes {
+                println!("note: {n}");
+            }
             Ok(())
         }
         None => {

@@ -163,6 +163,8 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     print_summary(&all_rows, &all_outcomes);
     if let Some(dir) = &a.report {
         write_report(dir, &md, &all_outcomes)?;
+        // DEM vs SLM: Q (and R) fitted to each segregation case (src/slm_fit.rs).
+        crate::slm_fit::append_verify_section(dir, &a.out, &cases, &all_outcomes)?;
         println!("report: {}", dir.join("report.md").display());
     }
     let bad = all_rows
