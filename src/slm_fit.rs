@@ -75,8 +75,19 @@
 //! and bisecting (8 halvings, in log Q); an end beyond the scan (misfit flat) is
 //! reported as unbounded (`None`).
 //!
-//! The joint fit profiles R: the 1D fit in Q at R on a log grid over [0.02, 1], then
-//! golden section on log R around the best grid point.
+//! The joint fit profiles R: the 1D fit in Q at R on a log grid over [0.02, 1] (plus
+//! the fixed R, so the joint fit is never worse than the 1D one), then golden section
+//! on log R around the best grid point.
+//!
+//! The shape-only fit ([`chi2_shape`]) divides each profile by its own mean over the
+//! data boxes before comparing, and fits Q to that (ν = boxes − 2). Reason: the DEM box
+//! samples only the top `depth` of a heap that is several times thicker and deposits
+//! coarse and fines alike, so fines that percolated below the box are invisible and
+//! the DEM level sits below M_i; the SLM column (flowing layer + packed fines over a
+//! bed that receives nothing else) holds every fine that has not left at x = L, so its
+//! level is pinned to M_i near the top. The shape fit asks whether the SLM gets the
+//! *distribution* along the heap line right even where the level differs; the column
+//! "DEM level / SLM level" is the ratio of the two means.
 //!
 //! # Eq. 76
 //!
@@ -305,6 +316,8 @@ pub struct FitOptions {
     pub rtol: f64,
     /// σ_min / M_i (see the module doc).
     pub sigma_floor_relative: f64,
+    /// Also fit the shape only ([`chi2_shape`]).
+    pub shape_fit: bool,
 }
 
 impl Default for FitOptions {
@@ -316,6 +329,7 @@ impl Default for FitOptions {
             cells: 120,
             rtol: 1e-4,
             sigma_floor_relative: 0.1,
+            shape_fit: true,
         }
     }
 }
@@ -532,6 +546,34 @@ pub fn chi2(slm_boxes: &[Option<f64>], dem: &DemProfile, sigma: &[Option<f64>]) 
         .sum()
 }
 
+/// χ² of the shapes: each profile divided by its own mean over the boxes with DEM data
+/// (σ_j likewise by the DEM mean), so only the shape is compared, not the level.
+pub fn chi2_shape(slm_boxes: &[Option<f64>], dem: &DemProfile, sigma: &[Option<f64>]) -> f64 {
+    let data: Vec<(f64, f64, f64)> = dem
+        .boxes
+        .iter()
+        .zip(sigma)
+        .enumerate()
+        .filter_map(|(j, (b, s))| {
+            let (b, s) = (b.as_ref()?, (*s)?);
+            Some((
+                slm_boxes.get(j).copied().flatten().unwrap_or(0.0),
+                b.mean,
+                s,
+            ))
+        })
+        .collect();
+    let n = data.len() as f64;
+    let ms = data.iter().map(|d| d.0).sum::<f64>() / n;
+    let md = data.iter().map(|d| d.1).sum::<f64>() / n;
+    if !(ms > 0.0 && md > 0.0) {
+        return f64::INFINITY;
+    }
+    data.iter()
+        .map(|(m, b, s)| ((m / ms - b / md) / (s / md)).powi(2))
+        .sum()
+}
+
 /// Is the top of a profile richer in fines than its toe? Mean of the top three boxes
 /// against the mean of the bottom three (None: too few boxes).
 pub fn top_enriched(profile: &[Option<f64>]) -> Option<bool> {
@@ -559,6 +601,8 @@ struct Objective<'a> {
     params: &'a SlmParams,
     dem: &'a DemProfile,
     sigma: Vec<Option<f64>>,
+    /// Compare shapes ([`chi2_shape`]) instead of values ([`chi2`]).
+    shape: bool,
     log: Vec<Evaluation>,
     failures: Vec<String>,
 }
@@ -566,6 +610,7 @@ struct Objective<'a> {
 impl Objective<'_> {
     fn eval(&mut self, q: f64, r: f64) -> f64 {
         let c = match slm_boxes(self.params, q, r) {
+            Ok(b) if self.shape => chi2_shape(&b, self.dem, &self.sigma),
             Ok(b) => chi2(&b, self.dem, &self.sigma),
             Err(e) => {
                 self.failures.push(format!("Q = {q:.3e}, R = {r}: {e}"));
@@ -626,6 +671,33 @@ fn fit_q(obj: &mut Objective, r: f64, centre: f64, include: f64) -> (f64, f64, (
     (x, fx, (grid[0], grid[n - 1]))
 }
 
+/// A 1D fit in Q with its range.
+struct Fit1 {
+    q: f64,
+    chi2: f64,
+    low: Option<f64>,
+    high: Option<f64>,
+    delta: f64,
+    /// The minimum is at an end of the scan (the misfit's plateau): Q is a bound.
+    edge: bool,
+}
+
+/// The 1D fit in Q at R with its range.
+fn fit_with_range(obj: &mut Objective, r: f64, centre: f64, include: f64, dof: f64) -> Fit1 {
+    let (x, c, (lo, hi)) = fit_q(obj, r, centre, include);
+    let delta = (c / dof).max(1.0);
+    let low = range_side(obj, r, x, c + delta, -1.0, lo);
+    let high = range_side(obj, r, x, c + delta, 1.0, hi);
+    Fit1 {
+        q: 10f64.powf(x),
+        chi2: c,
+        low,
+        high,
+        delta,
+        edge: (x - lo).abs() < 0.02 || (hi - x).abs() < 0.02,
+    }
+}
+
 /// Range of log₁₀ Q with χ² ≤ `threshold` around `best` (None: beyond the scan).
 fn range_side(
     obj: &mut Objective,
@@ -670,6 +742,27 @@ pub struct JointFit {
     pub boxes: Vec<Option<f64>>,
 }
 
+/// The shape-only fit (R fixed): [`chi2_shape`] instead of [`chi2`].
+#[derive(Debug, Clone, Serialize)]
+pub struct ShapeFit {
+    pub q_m_s: f64,
+    /// The minimum is at an end of the scan: `q_m_s` is only a bound.
+    pub at_scan_edge: bool,
+    pub q_low_m_s: Option<f64>,
+    pub q_high_m_s: Option<f64>,
+    pub delta_chi2: f64,
+    pub chi2: f64,
+    /// χ² / (boxes − 2): the normalisation takes one degree of freedom.
+    pub chi2_per_dof: f64,
+    pub chi2_per_dof_eq76: f64,
+    /// Fitted Q / Eq. 76's Q.
+    pub ratio: f64,
+    /// SLM boxes at the shape-fitted Q, scaled by DEM mean / SLM mean.
+    pub boxes_scaled: Vec<Option<f64>>,
+    /// DEM mean / SLM mean over the data boxes.
+    pub scale: f64,
+}
+
 /// Everything one fit reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct FitResult {
@@ -686,6 +779,9 @@ pub struct FitResult {
     /// 1D fit at R = `velocity_ratio`.
     pub velocity_ratio: f64,
     pub q_fit_m_s: f64,
+    /// The minimum is at an end of the scan (the misfit is flat there, e.g. Q → 0 is
+    /// as good as any small Q): `q_fit_m_s` is only a bound.
+    pub q_fit_at_scan_edge: bool,
     /// Ends of the Q range (None: unbounded within the scan).
     pub q_low_m_s: Option<f64>,
     pub q_high_m_s: Option<f64>,
@@ -703,6 +799,7 @@ pub struct FitResult {
     /// Fitted Q / Eq. 76's Q.
     pub ratio: f64,
     pub joint: Option<JointFit>,
+    pub shape: Option<ShapeFit>,
     /// χ² of the flat profile M_j = M_i (no segregation), for scale.
     pub chi2_flat: f64,
     pub segregation_index_fit: Option<f64>,
@@ -738,18 +835,16 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
         params: p,
         dem,
         sigma: sigma.clone(),
+        shape: false,
         log: Vec::new(),
         failures: Vec::new(),
     };
     let r0 = opts.velocity_ratio;
     let centre = q_scale.log10();
     let include = if q76 > 0.0 { q76.log10() } else { centre };
-    let (x, chi2_fit, (lo, hi)) = fit_q(&mut obj, r0, centre, include);
-    let q_fit = 10f64.powf(x);
     let dof = (data_boxes - 1) as f64;
-    let delta = (chi2_fit / dof).max(1.0);
-    let q_low = range_side(&mut obj, r0, x, chi2_fit + delta, -1.0, lo);
-    let q_high = range_side(&mut obj, r0, x, chi2_fit + delta, 1.0, hi);
+    let f1 = fit_with_range(&mut obj, r0, centre, include, dof);
+    let (q_fit, chi2_fit, q_low, q_high, delta) = (f1.q, f1.chi2, f1.low, f1.high, f1.delta);
     let boxes_fit = slm_boxes(p, q_fit, r0)?;
     let boxes_eq76 = slm_boxes(p, q76, r0)?;
     let chi2_eq76 = chi2(&boxes_eq76, dem, &sigma);
@@ -813,6 +908,44 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
     } else {
         None
     };
+    let shape = if opts.shape_fit {
+        let mut sobj = Objective {
+            params: p,
+            dem,
+            sigma: sigma.clone(),
+            shape: true,
+            log: Vec::new(),
+            failures: Vec::new(),
+        };
+        let sdof = (data_boxes as f64 - 2.0).max(1.0);
+        let f = fit_with_range(&mut sobj, r0, centre, include, sdof);
+        let (q, c, low, high, d) = (f.q, f.chi2, f.low, f.high, f.delta);
+        obj.log.append(&mut sobj.log);
+        obj.failures.append(&mut sobj.failures);
+        let boxes = slm_boxes(p, q, r0)?;
+        let mean_over = |v: &dyn Fn(usize) -> f64| {
+            let idx: Vec<usize> = (0..BOXES).filter(|&j| sigma[j].is_some()).collect();
+            idx.iter().map(|&j| v(j)).sum::<f64>() / idx.len() as f64
+        };
+        let md = mean_over(&|j| dem.boxes[j].map_or(0.0, |b| b.mean));
+        let ms = mean_over(&|j| boxes[j].unwrap_or(0.0));
+        let scale = if ms > 0.0 { md / ms } else { f64::NAN };
+        Some(ShapeFit {
+            q_m_s: q,
+            at_scan_edge: f.edge,
+            q_low_m_s: low,
+            q_high_m_s: high,
+            delta_chi2: d,
+            chi2: c,
+            chi2_per_dof: c / sdof,
+            chi2_per_dof_eq76: chi2_shape(&boxes_eq76, dem, &sigma) / sdof,
+            ratio: q / q76,
+            boxes_scaled: boxes.iter().map(|b| b.map(|b| b * scale)).collect(),
+            scale,
+        })
+    } else {
+        None
+    };
     let filled: Vec<f64> = boxes_fit.iter().flatten().copied().collect();
     let dem_means: Vec<Option<f64>> = dem.boxes.iter().map(|b| b.map(|b| b.mean)).collect();
     Ok(FitResult {
@@ -823,6 +956,7 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
         q_scale_m_s: q_scale,
         velocity_ratio: r0,
         q_fit_m_s: q_fit,
+        q_fit_at_scan_edge: f1.edge,
         q_low_m_s: q_low,
         q_high_m_s: q_high,
         delta_chi2: delta,
@@ -839,6 +973,7 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
         boxes_eq76,
         ratio: q_fit / q76,
         joint,
+        shape,
         chi2_flat,
         solves: obj.log.len() + 3,
         failures: obj.failures,
@@ -852,45 +987,86 @@ fn sci(v: f64) -> String {
     format!("{v:.2e}")
 }
 
-/// The DEM vs SLM table (Markdown).
+/// The DEM vs SLM tables (Markdown): the fit of the values at R = 0.2 against Eq. 76,
+/// then the joint (Q, R) fit and the shape-only fit.
 pub fn table_markdown(results: &[FitResult]) -> String {
     let mut s = String::from(
-        "| case | M_i | fitted Q (m/s), R = 0.2 | Q range (Δχ²) | Eq. 76 Q (m/s) | fitted / Eq. 76 | χ²/ν fit | χ²/ν Eq. 76 | χ²/ν flat | joint fit Q, R (χ²/ν) | I_s DEM / SLM | top-enriched DEM / SLM |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | M_i | fitted Q (m/s), R = 0.2 | Q range (Δχ²) | Eq. 76 Q (m/s) | fitted / Eq. 76 | χ²/ν fit | χ²/ν Eq. 76 | χ²/ν flat (M_j = M_i) | I_s DEM / SLM fit | top-enriched DEM / SLM fit |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let yn = |b: Option<bool>| match b {
         Some(true) => "yes",
         Some(false) => "no",
         None => "—",
     };
+    let lo_s = |v: Option<f64>| v.map(sci).unwrap_or_else(|| "→ 0".into());
+    let hi_s = |v: Option<f64>| v.map(sci).unwrap_or_else(|| "→ ∞".into());
+    // A minimum on the misfit's plateau at an end of the scan is a bound, not a value.
+    let q_s = |q: f64, edge: bool, low: Option<f64>| match (edge, low) {
+        (true, None) => format!("≤ {}", sci(q)),
+        (true, Some(_)) => format!("≥ {}", sci(q)),
+        _ => sci(q),
+    };
+    let ratio_s = |x: f64, edge: bool, low: Option<f64>| match (edge, low) {
+        (true, None) => format!("≤ {x:.2}"),
+        (true, Some(_)) => format!("≥ {x:.2}"),
+        _ => format!("{x:.2}"),
+    };
+    let f2 = |v: Option<f64>| v.map(|v| format!("{v:.2}")).unwrap_or_else(|| "—".into());
     for r in results {
         let dof = (r.data_boxes - 1) as f64;
         s.push_str(&format!(
-            "| {} | {:.3} | {} | {} – {} (Δχ² = {:.1}) | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} / {} | {} / {} |\n",
+            "| {} | {:.3} | {} | {} – {} ({:.1}) | {} | {} | {:.2} | {:.2} | {:.2} | {} / {} | {} / {} |\n",
             r.case,
             r.mixing_ratio,
-            sci(r.q_fit_m_s),
-            r.q_low_m_s.map(sci).unwrap_or_else(|| "unbounded".into()),
-            r.q_high_m_s.map(sci).unwrap_or_else(|| "unbounded".into()),
+            q_s(r.q_fit_m_s, r.q_fit_at_scan_edge, r.q_low_m_s),
+            lo_s(r.q_low_m_s),
+            hi_s(r.q_high_m_s),
             r.delta_chi2,
             sci(r.q_eq76_m_s),
-            r.ratio,
+            ratio_s(r.ratio, r.q_fit_at_scan_edge, r.q_low_m_s),
             r.chi2_per_dof_fit,
             r.chi2_per_dof_eq76,
             r.chi2_flat / dof,
-            r.joint
-                .as_ref()
-                .map(|j| format!("{}, {:.3} ({:.2})", sci(j.q_m_s), j.velocity_ratio, j.chi2_per_dof))
-                .unwrap_or_else(|| "—".into()),
-            r.dem
-                .segregation_index
-                .map(|v| format!("{v:.2}"))
-                .unwrap_or_else(|| "—".into()),
-            r.segregation_index_fit
-                .map(|v| format!("{v:.2}"))
-                .unwrap_or_else(|| "—".into()),
+            f2(r.dem.segregation_index),
+            f2(r.segregation_index_fit),
             yn(r.dem_top_enriched),
             yn(r.slm_top_enriched),
         ));
+    }
+    s.push_str(
+        "\n| case | joint fit Q (m/s), R (χ²/ν) | shape-only Q (m/s), R = 0.2 | shape Q range | shape Q / Eq. 76 | shape χ²/ν fit | shape χ²/ν Eq. 76 | DEM level / SLM level |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in results {
+        let joint = r
+            .joint
+            .as_ref()
+            .map(|j| {
+                format!(
+                    "{}, {:.3} ({:.2})",
+                    sci(j.q_m_s),
+                    j.velocity_ratio,
+                    j.chi2_per_dof
+                )
+            })
+            .unwrap_or_else(|| "—".into());
+        match &r.shape {
+            Some(sh) => s.push_str(&format!(
+                "| {} | {} | {} | {} – {} | {} | {:.2} | {:.2} | {:.2} |\n",
+                r.case,
+                joint,
+                q_s(sh.q_m_s, sh.at_scan_edge, sh.q_low_m_s),
+                lo_s(sh.q_low_m_s),
+                hi_s(sh.q_high_m_s),
+                ratio_s(sh.ratio, sh.at_scan_edge, sh.q_low_m_s),
+                sh.chi2_per_dof,
+                sh.chi2_per_dof_eq76,
+                sh.scale
+            )),
+            None => s.push_str(&format!(
+                "| {} | {} | — | — | — | — | — | — |\n",
+                r.case, joint
+            )),
+        }
     }
     s
 }
@@ -938,6 +1114,12 @@ pub fn plot(path: &Path, r: &FitResult) -> Result<()> {
                 j.q_m_s, j.velocity_ratio
             ),
             pts(&j.boxes),
+        ));
+    }
+    if let Some(sh) = &r.shape {
+        series.push(Series::line_points(
+            format!("SLM, shape fit Q = {:.2e} (× {:.2})", sh.q_m_s, sh.scale),
+            pts(&sh.boxes_scaled),
         ));
     }
     series.push(Series::line(
@@ -1005,7 +1187,7 @@ pub fn verify_section(
     crate::output::write_json(report_dir.join("slm_fit.json"), &results)?;
     let mut md = String::from("## DEM vs SLM\n\n");
     md.push_str(
-        "The 2D screening layer model (Eqs. 77–83) with the scene's M_i, feed rate and slot depth, the DEM heap's length, angle and packing, h_t = box depth, run to the end of the pour; Q fitted to the native DEM box profile by χ² with σ = max(SE, 0.1 M_i), range where χ² ≤ χ²_min + max(1, χ²_min/ν); Eq. 76 with the code's Fig. 29 constants (p = 2, B = 0.9, A from Table 4). χ²/ν ≫ 1 means the SLM cannot reproduce the DEM profile's shape at any Q. Method and mapping: `src/slm_fit.rs`; numbers: `slm_fit.json`.\n\n",
+        "The 2D screening layer model (Eqs. 77–83) with the scene's M_i, feed rate and slot depth, the DEM heap's length, angle and packing, h_t = box depth, run to the end of the pour; Q fitted to the native DEM box profile by χ² with σ = max(SE, 0.1 M_i), range where χ² ≤ χ²_min + max(1, χ²_min/ν); Eq. 76 with the code's Fig. 29 constants (p = 2, B = 0.9, A from Table 4). χ²/ν ≫ 1 means the SLM cannot reproduce the DEM profile at any Q; χ²/ν flat is the misfit of no segregation at all (M_j = M_i), the bar any fit must clear. \"≤\" marks a minimum on the misfit's plateau at the end of the scan (a bound, not a value), \"→ 0\"/\"→ ∞\" a range end beyond the scan (three decades either side of Q_c = F_V M_i/(w L cos φ)). Second table: Q and R fitted jointly, and Q fitted to the shape only (each profile divided by its own mean: the DEM boxes see only the top h_t of the heap, so their level need not be M_i). Method and mapping: `src/slm_fit.rs`; numbers: `slm_fit.json`.\n\n",
     );
     md.push_str(&table_markdown(&results));
     md.push('\n');
