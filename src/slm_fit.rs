@@ -1234,7 +1234,7 @@ pub fn append_verify_section(
     }
     let path = report_dir.join("report.md");
     let mut md = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    md.push_str("\n");
+    md.push('\n');
     md.push_str(&section);
     crate::output::write_atomic(&path, md.as_bytes())
 }
