@@ -220,6 +220,34 @@ pub struct VerifyOptions {
     pub threads: Option<usize>,
     /// Overrides applied to one engine only (to show that verify can fail).
     pub perturb: Vec<(String, Override)>,
+    /// Longest live ensemble of an external engine (estimated seconds, see
+    /// [`live_cost_estimate_s`]) that verify starts on its own; None = no limit.
+    pub live_budget_s: Option<f64>,
+}
+
+/// Single-thread throughput in particle-steps per second (final particle count × steps
+/// over wall time) measured on the 2-core CI machine class with the CI-scale scenes:
+/// native 6e6 and LIGGGHTS 6e6 (repose-slot-ci, tiny-repose); YADE about 9× slower than
+/// LIGGGHTS per particle-step. Only used to decide whether a live run is affordable.
+pub fn throughput_estimate(engine: &str) -> f64 {
+    match engine {
+        "yade" => 6e6 / 9.0,
+        _ => 6e6,
+    }
+}
+
+/// Estimated wall time (s) of an ensemble of `seeds` runs of `scene` on `engine`: the
+/// particles the feed delivers (plus the initial ones) times the steps of the run, over
+/// [`throughput_estimate`]. An upper bound when the run settles early.
+pub fn live_cost_estimate_s(engine: &str, scene: &Scene, seeds: usize) -> Option<f64> {
+    let dt = scene.time_step()?;
+    let steps = scene.run.duration / dt;
+    let mut n = scene.particles.len() as f64;
+    if let Some(f) = &scene.feed {
+        let r = f.number_rates(scene)?;
+        n += (r.coarse + r.fine) * (f.stop_time(&scene.run) - f.start).max(0.0);
+    }
+    Some(seeds as f64 * n * steps / throughput_estimate(engine))
 }
 
 /// Run (or load) one engine's ensemble for one case.
@@ -280,6 +308,25 @@ pub fn outcome(
             engine,
             notes,
             format!("{engine} is not installed and no matching stored reference exists"),
+        );
+    }
+    if engine != "native"
+        && let (Some(budget), Some(est)) = (
+            o.live_budget_s,
+            live_cost_estimate_s(engine, &scene, o.seeds),
+        )
+        && est > budget
+    {
+        return unavailable(
+            engine,
+            notes,
+            format!(
+                "no matching stored reference, and a live ensemble would take about {:.0} min \
+                 (over --live-budget {budget:.0} s): run `heapseg reference regenerate {} \
+                 --engines {engine}` once, or raise --live-budget",
+                est / 60.0,
+                case.label
+            ),
         );
     }
     let dir = o.out.join(&case.label).join(engine);

@@ -168,6 +168,7 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         out: dir.path().join("out"),
         threads: None,
         perturb: Vec::new(),
+        live_budget_s: None,
     };
     let case = Case {
         label: "tiny-repose".into(),
@@ -196,11 +197,24 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         label: "tiny-repose".into(),
         scene: changed,
     };
+    // With a live budget far below the estimated YADE run, verify does not start it on
+    // its own: the engine is unavailable, and the message says how to store a reference.
     let opts2 = VerifyOptions {
         engines: vec!["yade".into()],
         seeds: 1,
+        live_budget_s: Some(1.0),
         ..opts
     };
+    let est = verify::live_cost_estimate_s("yade", &case2.scene, 1).unwrap();
+    assert!(est > 1.0, "{est}");
     let o2 = verify::outcome(&case2, "yade", &opts2, &mut || {});
     assert_ne!(o2.source, Source::Stored);
+    if heapseg::engines::yade::available() {
+        assert_eq!(o2.source, Source::Unavailable);
+        let why = o2.error.unwrap_or_default();
+        assert!(
+            why.contains("reference regenerate tiny-repose --engines yade"),
+            "{why}"
+        );
+    }
 }

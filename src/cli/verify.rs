@@ -26,6 +26,11 @@ pub struct VerifyArgs {
     /// Run external engines live even when a matching stored reference exists.
     #[arg(long)]
     pub live: bool,
+    /// Longest live ensemble (estimated seconds) of an external engine that verify starts
+    /// when no matching stored reference exists; larger ones are reported unavailable
+    /// with the command that stores a reference. 0 = no limit.
+    #[arg(long, default_value_t = 600.0)]
+    pub live_budget: f64,
     /// Write a Markdown report with plots into this directory.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -77,9 +82,18 @@ fn cases(names: &[String], set: &[Override]) -> Result<Vec<Case>> {
         }
         return Ok(c);
     }
+    let defaults = verify::default_cases()?;
     names
         .iter()
         .map(|n| {
+            // A label of the built-in set (e.g. repose-slot-ci-mu0.3) names that case.
+            if let Some(c) = defaults.iter().find(|c| &c.label == n) {
+                let scene = scene::load_str(&c.scene.to_toml(), &c.label, set)?;
+                return Ok(Case {
+                    label: c.label.clone(),
+                    scene,
+                });
+            }
             let s = scene::load_any(n, set)?;
             Ok(Case {
                 label: s.name.clone(),
@@ -141,6 +155,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         out: a.out.clone(),
         threads: a.threads,
         perturb,
+        live_budget_s: (a.live_budget > 0.0).then_some(a.live_budget),
     };
     ensure_dir(&a.out)?;
     let pb = progress((cases.len() * engines.len() * a.seeds) as u64);
@@ -377,6 +392,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
         out: a.out.clone(),
         threads: a.threads,
         perturb: Vec::new(),
+        live_budget_s: None,
     };
     let pb = progress((cases.len() * a.engines.len() * a.seeds) as u64);
     let date = std::process::Command::new("date")
