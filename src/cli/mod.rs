@@ -30,7 +30,7 @@ pub enum Command {
     Scene(scene::SceneCmd),
     /// Run a scene on one engine (native DEM, LIGGGHTS, YADE).
     Run(run::RunArgs),
-    /// Write the input deck of an external code (LIGGGHTS) for a scene.
+    /// Write the input deck of an external code (LIGGGHTS deck or YADE script) for a scene.
     Export(export::ExportArgs),
     /// Analyse a frame from any engine: angle of repose, sampling boxes, segregation index.
     Analyze(analyze::AnalyzeArgs),

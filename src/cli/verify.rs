@@ -422,16 +422,29 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                         summary,
                     };
                     verify::write_reference(&a.reference, &r)?;
-                    pb.println(format!("{} / {e}: stored", case.label));
+                    say(&pb, format!("{} / {e}: stored", case.label));
                 }
-                _ => pb.println(format!(
-                    "{} / {e}: not stored: {}",
-                    case.label,
-                    o.error.unwrap_or_else(|| "no result".into())
-                )),
+                _ => say(
+                    &pb,
+                    format!(
+                        "{} / {e}: not stored: {}",
+                        case.label,
+                        o.error.unwrap_or_else(|| "no result".into())
+                    ),
+                ),
             }
         }
     }
     pb.finish_and_clear();
     Ok(())
+}
+
+/// A line for the user: above the progress bar on a terminal, on stderr otherwise (a
+/// hidden bar drops its printlns).
+fn say(pb: &ProgressBar, msg: String) {
+    if pb.is_hidden() {
+        eprintln!("{msg}");
+    } else {
+        pb.println(msg);
+    }
 }
