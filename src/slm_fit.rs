@@ -28,8 +28,8 @@
 //! | ε_r, ε_rs, ε_s, ε_sp | 1 − the median packing fraction of the DEM sampling boxes (clamped to [0.3, 0.7]) | the DEM gives one bulk packing; the sub-layers' voidages cannot be told apart from it. The median, not the mean: the boxes at the toe are part-empty |
 //! | h_t (Eq. 60) | the DEM box depth (`analysis.boxes.depth`) | the DEM box counts the top `depth` of the heap, the SLM column the flowing layer (plus packed fines); making them the same thickness makes the two counts comparable. The DEM's flowing-layer thickness is not measured (the final frame is at rest) |
 //! | end time | the pour time, feed stop − feed start | the DEM profile is taken after the pour; the SLM columns at the end of the pour hold the same material (flowing + packed) |
-//! | R (Eq. 79) | 0.2, Tables 4 and 6 (2D) — or fitted jointly with Q | not measurable from a heap at rest |
-//! | P (Eqs. 79–80) | 0.01 cm/s, Tables 4, 5 and 7 | not measurable from a heap at rest; over a sub-second pour it moves ~0.1 mm of fines, far below h_t, so the fit does not hinge on it |
+//! | R (Eq. 79) | 0.2, Tables 4 and 6 (2D) — or fitted jointly with Q (P fixed) | not measurable from a heap at rest |
+//! | P (Eqs. 79–80) | 0.01 cm/s, Tables 4, 5 and 7 — or fitted jointly with Q | not measurable from a heap at rest; at the tables' value a sub-second pour packs ~0.1 mm of fines, far below h_t |
 //! | Q | fitted | — |
 //!
 //! Cannot be mapped, and reported as notes with each fit: (1) the DEM feed lands over a
@@ -78,6 +78,15 @@
 //! The joint fit profiles R: the 1D fit in Q at R on a log grid over [0.02, 1] (plus
 //! the fixed R, so the joint fit is never worse than the 1D one), then golden section
 //! on log R around the best grid point.
+//!
+//! The joint (Q, P) fit does the same over log P from Q_c/1000 to 10 Q_c (plus the
+//! fixed P). Reason: in the SLM the only way fines *stay* near the top is the packed
+//! sub-layer (Eq. 80); with P of the tables (0.01 cm/s) hardly anything packs in a
+//! sub-second pour, the separated fines flow on, and the SLM's column near the top is
+//! pinned to M_i by the feed (Eq. 81). A DEM heap deposits as it grows, so P is the
+//! SLM's stand-in for deposition, and the parameter the DEM can most plausibly supply
+//! besides Q. Q's range and the comparison with Eq. 76 are for the 1D fit (R, P of the
+//! tables), the setting in which the report uses Eq. 76.
 //!
 //! The shape-only fit ([`chi2_shape`]) divides each profile by its own mean over the
 //! data boxes before comparing, and fits Q to that (ν = boxes − 2). Reason: the DEM box
@@ -310,6 +319,8 @@ pub struct FitOptions {
     pub packing_rate: f64,
     /// Also fit R jointly with Q.
     pub fit_velocity_ratio: bool,
+    /// Also fit P jointly with Q.
+    pub fit_packing_rate: bool,
     /// Finite volumes of the SLM solves.
     pub cells: usize,
     /// BDF relative tolerance of the SLM solves.
@@ -326,6 +337,7 @@ impl Default for FitOptions {
             velocity_ratio: 0.2,
             packing_rate: 1e-4,
             fit_velocity_ratio: true,
+            fit_packing_rate: true,
             cells: 120,
             rtol: 1e-4,
             sigma_floor_relative: 0.1,
@@ -432,9 +444,13 @@ pub fn slm_params(scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Result<
         1e3 * fhi,
         100.0 * (fhi - flo.max(dem.top_m)).max(0.0) / heap_length
     ));
-    notes.push(
-        "DEM heap grows during the pour and ends at a wall; the SLM heap line has its final length from t = 0 and lets material out at x = L".into(),
-    );
+    let (_, dom_end) =
+        span(&mut corners(scene.domain.min, scene.domain.max).map(|c| axes.coords(c).0));
+    notes.push(if dom_end - dem.toe_m < 2.0 * coarse.diameter {
+        "DEM heap grows during the pour and its toe is at the end wall, where material piles up; the SLM heap line has its final length from t = 0 and lets material out at x = L".to_string()
+    } else {
+        "DEM heap grows during the pour (its toe advances); the SLM heap line has its final length from t = 0 and lets material out at x = L".to_string()
+    });
     if width > heap_length {
         notes.push(format!(
             "slot depth w = {:.1} mm exceeds the heap length L = {:.1} mm: the heap is hardly planar",
@@ -504,11 +520,22 @@ pub fn q_eq76(m: &Mapping) -> f64 {
     .penetration_rate()
 }
 
-/// The SLM box mixing ratios at the end time for (Q, R).
+/// The SLM box mixing ratios at the end time for (Q, R), P as in `params`.
 pub fn slm_boxes(params: &SlmParams, q: f64, r: f64) -> Result<Vec<Option<f64>>> {
+    slm_boxes_with(params, q, r, params.packing_rate)
+}
+
+/// The SLM box mixing ratios at the end time for (Q, R, P).
+pub fn slm_boxes_with(
+    params: &SlmParams,
+    q: f64,
+    r: f64,
+    packing: f64,
+) -> Result<Vec<Option<f64>>> {
     let p = SlmParams {
         penetration: Penetration::Given(q),
         velocity_ratio: r,
+        packing_rate: packing,
         ..params.clone()
     };
     let sol = slm::solve(&p)?;
@@ -593,6 +620,7 @@ pub fn top_enriched(profile: &[Option<f64>]) -> Option<bool> {
 pub struct Evaluation {
     pub q: f64,
     pub r: f64,
+    pub packing_rate: f64,
     pub chi2: f64,
 }
 
@@ -608,18 +636,32 @@ struct Objective<'a> {
 }
 
 impl Objective<'_> {
-    fn eval(&mut self, q: f64, r: f64) -> f64 {
-        let c = match slm_boxes(self.params, q, r) {
+    fn eval(&mut self, q: f64, s: Setting) -> f64 {
+        let Setting { r, p } = s;
+        let c = match slm_boxes_with(self.params, q, r, p) {
             Ok(b) if self.shape => chi2_shape(&b, self.dem, &self.sigma),
             Ok(b) => chi2(&b, self.dem, &self.sigma),
             Err(e) => {
-                self.failures.push(format!("Q = {q:.3e}, R = {r}: {e}"));
+                self.failures
+                    .push(format!("Q = {q:.3e}, R = {r}, P = {p:.3e}: {e}"));
                 f64::INFINITY
             }
         };
-        self.log.push(Evaluation { q, r, chi2: c });
+        self.log.push(Evaluation {
+            q,
+            r,
+            packing_rate: p,
+            chi2: c,
+        });
         c
     }
+}
+
+/// The parameters besides Q of one SLM solve: R and P.
+#[derive(Debug, Clone, Copy)]
+struct Setting {
+    r: f64,
+    p: f64,
 }
 
 const GOLDEN: f64 = 0.618_033_988_749_895;
@@ -648,7 +690,7 @@ fn golden(mut f: impl FnMut(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f
 }
 
 /// Best log₁₀ Q at fixed R: scan, then golden section (module doc).
-fn fit_q(obj: &mut Objective, r: f64, centre: f64, include: f64) -> (f64, f64, (f64, f64)) {
+fn fit_q(obj: &mut Objective, r: Setting, centre: f64, include: f64) -> (f64, f64, (f64, f64)) {
     let lo = (centre - 3.0).min(include - 0.5);
     let hi = (centre + 3.0).max(include + 0.5);
     let n = ((hi - lo) / 0.5).ceil() as usize + 1;
@@ -683,7 +725,7 @@ struct Fit1 {
 }
 
 /// The 1D fit in Q at R with its range.
-fn fit_with_range(obj: &mut Objective, r: f64, centre: f64, include: f64, dof: f64) -> Fit1 {
+fn fit_with_range(obj: &mut Objective, r: Setting, centre: f64, include: f64, dof: f64) -> Fit1 {
     let (x, c, (lo, hi)) = fit_q(obj, r, centre, include);
     let delta = (c / dof).max(1.0);
     let low = range_side(obj, r, x, c + delta, -1.0, lo);
@@ -698,10 +740,55 @@ fn fit_with_range(obj: &mut Objective, r: f64, centre: f64, include: f64, dof: f
     }
 }
 
+/// Profile the misfit over a second parameter (log₁₀ of it on `grid`, plus `fixed`):
+/// the best Q at each grid point, then golden section around the best one.
+/// `set(v)` is the setting at parameter value v. Returns (setting, Q, χ²).
+fn profile_fit(
+    obj: &mut Objective,
+    grid: &[f64],
+    fixed: f64,
+    set: impl Fn(f64) -> Setting,
+    centre: f64,
+    include: f64,
+) -> (Setting, f64, f64) {
+    let mut g = grid.to_vec();
+    g.push(fixed);
+    g.sort_by(f64::total_cmp);
+    g.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    let mut best = (g[0], 0.0, f64::INFINITY); // (log v, log Q, χ²)
+    for &l in &g {
+        let (xq, c, _) = fit_q(obj, set(10f64.powf(l)), centre, include);
+        if c < best.2 {
+            best = (l, xq, c);
+        }
+    }
+    let k = g.iter().position(|&v| v == best.0).unwrap_or(0);
+    let (a, b) = (g[k.saturating_sub(1)], g[(k + 1).min(g.len() - 1)]);
+    if b > a {
+        let mut at = Vec::new();
+        let (l2, c2) = golden(
+            |l| {
+                let (xq, c, _) = fit_q(obj, set(10f64.powf(l)), centre, include);
+                at.push((l, xq));
+                c
+            },
+            a,
+            b,
+            0.05,
+        );
+        if c2 < best.2
+            && let Some(&(_, xq)) = at.iter().find(|(l, _)| *l == l2)
+        {
+            best = (l2, xq, c2);
+        }
+    }
+    (set(10f64.powf(best.0)), 10f64.powf(best.1), best.2)
+}
+
 /// Range of log₁₀ Q with χ² ≤ `threshold` around `best` (None: beyond the scan).
 fn range_side(
     obj: &mut Objective,
-    r: f64,
+    r: Setting,
     best: f64,
     threshold: f64,
     dir: f64,
@@ -736,6 +823,7 @@ fn range_side(
 pub struct JointFit {
     pub q_m_s: f64,
     pub velocity_ratio: f64,
+    pub packing_rate_m_s: f64,
     pub chi2: f64,
     /// χ² / (boxes − 2).
     pub chi2_per_dof: f64,
@@ -798,7 +886,10 @@ pub struct FitResult {
     pub boxes_eq76: Vec<Option<f64>>,
     /// Fitted Q / Eq. 76's Q.
     pub ratio: f64,
+    /// (Q, R) at the fixed P.
     pub joint: Option<JointFit>,
+    /// (Q, P) at the fixed R.
+    pub joint_packing: Option<JointFit>,
     pub shape: Option<ShapeFit>,
     /// χ² of the flat profile M_j = M_i (no segregation), for scale.
     pub chi2_flat: f64,
@@ -843,7 +934,11 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
     let centre = q_scale.log10();
     let include = if q76 > 0.0 { q76.log10() } else { centre };
     let dof = (data_boxes - 1) as f64;
-    let f1 = fit_with_range(&mut obj, r0, centre, include, dof);
+    let base = Setting {
+        r: r0,
+        p: p.packing_rate,
+    };
+    let f1 = fit_with_range(&mut obj, base, centre, include, dof);
     let (q_fit, chi2_fit, q_low, q_high, delta) = (f1.q, f1.chi2, f1.low, f1.high, f1.delta);
     let boxes_fit = slm_boxes(p, q_fit, r0)?;
     let boxes_eq76 = slm_boxes(p, q76, r0)?;
@@ -857,53 +952,41 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
         .filter_map(|(d, s)| Some(s.unwrap_or(0.0) - d.as_ref()?.mean))
         .collect();
     let rms_fit = (diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64).sqrt();
+    let jdof = (data_boxes as f64 - 2.0).max(1.0);
     let joint = if opts.fit_velocity_ratio {
         // log₁₀ R from 0.02 to 1, plus the fixed R, so the joint fit is never worse.
-        let mut rgrid: Vec<f64> = (0..7).map(|k| -1.7 + k as f64 * (1.7 / 6.0)).collect();
-        rgrid.push(r0.log10());
-        rgrid.sort_by(f64::total_cmp);
-        rgrid.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-        let mut best: Option<(f64, f64, f64)> = None; // (log R, log Q, χ²)
-        for &lr in &rgrid {
-            let (xq, c, _) = fit_q(&mut obj, 10f64.powf(lr), centre, include);
-            if best.is_none_or(|b| c < b.2) {
-                best = Some((lr, xq, c));
-            }
-        }
-        let (mut lr, mut xq, mut c) = best.expect("grid not empty");
-        let k = rgrid.iter().position(|&g| g == lr).unwrap_or(0);
-        let a = rgrid[k.saturating_sub(1)];
-        let b = rgrid[(k + 1).min(rgrid.len() - 1)];
-        if b > a {
-            let mut at = Vec::new();
-            let (lr2, c2) = golden(
-                |l| {
-                    let (xq, c, _) = fit_q(&mut obj, 10f64.powf(l), centre, include);
-                    at.push((l, xq));
-                    c
-                },
-                a,
-                b,
-                0.05,
-            );
-            if c2 < c {
-                lr = lr2;
-                c = c2;
-                xq = at
-                    .iter()
-                    .find(|(l, _)| *l == lr2)
-                    .map(|p| p.1)
-                    .unwrap_or(xq);
-            }
-        }
-        let (q, r) = (10f64.powf(xq), 10f64.powf(lr));
-        let boxes = slm_boxes(p, q, r)?;
+        let grid: Vec<f64> = (0..7).map(|k| -1.7 + k as f64 * (1.7 / 6.0)).collect();
+        let set = |r: f64| Setting { r, ..base };
+        let (st, q, c) = profile_fit(&mut obj, &grid, r0.log10(), set, centre, include);
         Some(JointFit {
             q_m_s: q,
-            velocity_ratio: r,
+            velocity_ratio: st.r,
+            packing_rate_m_s: st.p,
             chi2: c,
-            chi2_per_dof: c / (data_boxes as f64 - 2.0).max(1.0),
-            boxes,
+            chi2_per_dof: c / jdof,
+            boxes: slm_boxes_with(p, q, st.r, st.p)?,
+        })
+    } else {
+        None
+    };
+    let joint_packing = if opts.fit_packing_rate {
+        // log₁₀ P from Q_c/1000 to 10 Q_c, plus the fixed P (if > 0).
+        let lc = q_scale.log10();
+        let grid: Vec<f64> = (0..7).map(|k| lc - 3.0 + k as f64 * (4.0 / 6.0)).collect();
+        let fixed = if p.packing_rate > 0.0 {
+            p.packing_rate.log10()
+        } else {
+            grid[0]
+        };
+        let set = |l: f64| Setting { p: l, ..base };
+        let (st, q, c) = profile_fit(&mut obj, &grid, fixed, set, centre, include);
+        Some(JointFit {
+            q_m_s: q,
+            velocity_ratio: st.r,
+            packing_rate_m_s: st.p,
+            chi2: c,
+            chi2_per_dof: c / jdof,
+            boxes: slm_boxes_with(p, q, st.r, st.p)?,
         })
     } else {
         None
@@ -918,7 +1001,7 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
             failures: Vec::new(),
         };
         let sdof = (data_boxes as f64 - 2.0).max(1.0);
-        let f = fit_with_range(&mut sobj, r0, centre, include, sdof);
+        let f = fit_with_range(&mut sobj, base, centre, include, sdof);
         let (q, c, low, high, d) = (f.q, f.chi2, f.low, f.high, f.delta);
         obj.log.append(&mut sobj.log);
         obj.failures.append(&mut sobj.failures);
@@ -973,6 +1056,7 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
         boxes_eq76,
         ratio: q_fit / q76,
         joint,
+        joint_packing,
         shape,
         chi2_flat,
         solves: obj.log.len() + 3,
@@ -1034,7 +1118,7 @@ pub fn table_markdown(results: &[FitResult]) -> String {
         ));
     }
     s.push_str(
-        "\n| case | joint fit Q (m/s), R (χ²/ν) | shape-only Q (m/s), R = 0.2 | shape Q range | shape Q / Eq. 76 | shape χ²/ν fit | shape χ²/ν Eq. 76 | DEM level / SLM level |\n|---|---|---|---|---|---|---|---|\n",
+        "\n| case | joint fit Q (m/s), R (χ²/ν) | joint fit Q (m/s), P (m/s) (χ²/ν) | shape-only Q (m/s), R = 0.2 | shape Q range | shape Q / Eq. 76 | shape χ²/ν fit | shape χ²/ν Eq. 76 | DEM level / SLM level |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in results {
         let joint = r
@@ -1049,11 +1133,24 @@ pub fn table_markdown(results: &[FitResult]) -> String {
                 )
             })
             .unwrap_or_else(|| "—".into());
+        let joint_p = r
+            .joint_packing
+            .as_ref()
+            .map(|j| {
+                format!(
+                    "{}, {} ({:.2})",
+                    sci(j.q_m_s),
+                    sci(j.packing_rate_m_s),
+                    j.chi2_per_dof
+                )
+            })
+            .unwrap_or_else(|| "—".into());
         match &r.shape {
             Some(sh) => s.push_str(&format!(
-                "| {} | {} | {} | {} – {} | {} | {:.2} | {:.2} | {:.2} |\n",
+                "| {} | {} | {} | {} | {} – {} | {} | {:.2} | {:.2} | {:.2} |\n",
                 r.case,
                 joint,
+                joint_p,
                 q_s(sh.q_m_s, sh.at_scan_edge, sh.q_low_m_s),
                 lo_s(sh.q_low_m_s),
                 hi_s(sh.q_high_m_s),
@@ -1063,8 +1160,8 @@ pub fn table_markdown(results: &[FitResult]) -> String {
                 sh.scale
             )),
             None => s.push_str(&format!(
-                "| {} | {} | — | — | — | — | — | — |\n",
-                r.case, joint
+                "| {} | {} | {} | — | — | — | — | — | — |\n",
+                r.case, joint, joint_p
             )),
         }
     }
@@ -1112,6 +1209,15 @@ pub fn plot(path: &Path, r: &FitResult) -> Result<()> {
             format!(
                 "SLM, joint fit Q = {:.2e}, R = {:.3}",
                 j.q_m_s, j.velocity_ratio
+            ),
+            pts(&j.boxes),
+        ));
+    }
+    if let Some(j) = &r.joint_packing {
+        series.push(Series::line_points(
+            format!(
+                "SLM, joint fit Q = {:.2e}, P = {:.2e}",
+                j.q_m_s, j.packing_rate_m_s
             ),
             pts(&j.boxes),
         ));
@@ -1187,7 +1293,7 @@ pub fn verify_section(
     crate::output::write_json(report_dir.join("slm_fit.json"), &results)?;
     let mut md = String::from("## DEM vs SLM\n\n");
     md.push_str(
-        "The 2D screening layer model (Eqs. 77–83) with the scene's M_i, feed rate and slot depth, the DEM heap's length, angle and packing, h_t = box depth, run to the end of the pour; Q fitted to the native DEM box profile by χ² with σ = max(SE, 0.1 M_i), range where χ² ≤ χ²_min + max(1, χ²_min/ν); Eq. 76 with the code's Fig. 29 constants (p = 2, B = 0.9, A from Table 4). χ²/ν ≫ 1 means the SLM cannot reproduce the DEM profile at any Q; χ²/ν flat is the misfit of no segregation at all (M_j = M_i), the bar any fit must clear. \"≤\" marks a minimum on the misfit's plateau at the end of the scan (a bound, not a value), \"→ 0\"/\"→ ∞\" a range end beyond the scan (three decades either side of Q_c = F_V M_i/(w L cos φ)). Second table: Q and R fitted jointly, and Q fitted to the shape only (each profile divided by its own mean: the DEM boxes see only the top h_t of the heap, so their level need not be M_i). Method and mapping: `src/slm_fit.rs`; numbers: `slm_fit.json`.\n\n",
+        "The 2D screening layer model (Eqs. 77–83) with the scene's M_i, feed rate and slot depth, the DEM heap's length, angle and packing, h_t = box depth, run to the end of the pour; Q fitted to the native DEM box profile by χ² with σ = max(SE, 0.1 M_i), range where χ² ≤ χ²_min + max(1, χ²_min/ν); Eq. 76 with the code's Fig. 29 constants (p = 2, B = 0.9, A from Table 4). χ²/ν ≫ 1 means the SLM cannot reproduce the DEM profile at any Q; χ²/ν flat is the misfit of no segregation at all (M_j = M_i), the bar any fit must clear. \"≤\" marks a minimum on the misfit's plateau at the end of the scan (a bound, not a value), \"→ 0\"/\"→ ∞\" a range end beyond the scan (three decades either side of Q_c = F_V M_i/(w L cos φ)). Second table: Q fitted jointly with R, and with P, and Q fitted to the shape only (each profile divided by its own mean: the DEM boxes see only the top h_t of the heap, so their level need not be M_i). Method and mapping: `src/slm_fit.rs`; numbers: `slm_fit.json`.\n\n",
     );
     md.push_str(&table_markdown(&results));
     md.push('\n');

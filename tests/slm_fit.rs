@@ -56,6 +56,8 @@ fn recovers(case: &str) {
     let (scene, dem, q_true) = synthetic(case, 3.0, 0.03);
     let opts = FitOptions {
         fit_velocity_ratio: false,
+        fit_packing_rate: false,
+        shape_fit: false,
         ..FitOptions::default()
     };
     let r = slm_fit::fit(case, &scene, &dem, &opts).unwrap();
@@ -91,12 +93,16 @@ fn synthetic_profile_recovers_q_case3() {
 #[test]
 fn joint_fit_is_not_worse_than_the_fixed_r_fit() {
     let (scene, dem, _) = synthetic("segregation-slot-case2-ci", 0.5, 0.03);
-    let r = slm_fit::fit("case2", &scene, &dem, &FitOptions::default()).unwrap();
+    let opts = FitOptions {
+        fit_packing_rate: false,
+        shape_fit: false,
+        ..FitOptions::default()
+    };
+    let r = slm_fit::fit("case2", &scene, &dem, &opts).unwrap();
     let j = r.joint.as_ref().expect("joint fit requested");
-    // R = 0.2 is on the joint fit's profile (grid and refinement); the joint minimum is
-    // within the golden-section tolerance of it or better.
+    // R = 0.2 is on the joint fit's grid, so the joint minimum is at most the 1D one.
     assert!(
-        j.chi2 <= r.chi2_fit * 1.05 + 1e-9,
+        j.chi2 <= r.chi2_fit * (1.0 + 1e-9) + 1e-9,
         "joint χ² {} vs fixed-R χ² {}",
         j.chi2,
         r.chi2_fit
@@ -133,10 +139,15 @@ fn fit_to_a_native_dem_run() {
         r.chi2_fit,
         r.chi2_eq76
     );
-    if let Some(j) = &r.joint {
-        assert!(j.chi2 <= r.chi2_fit * 1.05 + 1e-9);
-        assert!(j.velocity_ratio > 0.0 && j.velocity_ratio <= 1.0);
-    }
+    // The joint fits include the fixed R and P on their grids: never worse.
+    let j = r.joint.as_ref().expect("joint (Q, R) fit");
+    assert!(j.chi2 <= r.chi2_fit * (1.0 + 1e-9) + 1e-9);
+    assert!(j.velocity_ratio > 0.0 && j.velocity_ratio <= 1.0);
+    let jp = r.joint_packing.as_ref().expect("joint (Q, P) fit");
+    assert!(jp.chi2 <= r.chi2_fit * (1.0 + 1e-9) + 1e-9);
+    assert!(jp.packing_rate_m_s > 0.0);
+    let sh = r.shape.as_ref().expect("shape fit");
+    assert!(sh.q_m_s.is_finite() && sh.q_m_s > 0.0 && sh.scale > 0.0);
     if r.dem_top_enriched == Some(true) {
         assert_eq!(
             r.slm_top_enriched,
