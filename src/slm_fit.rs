@@ -1067,6 +1067,33 @@ pub fn fit(case: &str, scene: &Scene, dem: &DemProfile, opts: &FitOptions) -> Re
     })
 }
 
+/// One sentence on what the fit says: whether any Q > 0 beats no segregation, and how
+/// Eq. 76's Q does.
+pub fn verdict(r: &FitResult) -> String {
+    let flat = r.chi2_flat / (r.data_boxes - 1) as f64;
+    let e76 = format!(
+        "Eq. 76's Q gives χ²/ν = {:.2} ({:.1}× the flat profile's)",
+        r.chi2_per_dof_eq76,
+        r.chi2_eq76 / r.chi2_flat.max(1e-300)
+    );
+    if r.chi2_fit >= 0.95 * r.chi2_flat || (r.q_fit_at_scan_edge && r.q_low_m_s.is_none()) {
+        format!(
+            "No Q > 0 fits the DEM profile better than no segregation (χ²/ν {:.2} vs {flat:.2} flat): the SLM cannot reproduce this DEM profile at R = {}; {e76}.",
+            r.chi2_per_dof_fit, r.velocity_ratio
+        )
+    } else if r.chi2_per_dof_fit > 3.0 {
+        format!(
+            "Best Q = {:.2e} m/s ({:.2}× Eq. 76) improves on no segregation (χ²/ν {:.2} vs {flat:.2}) but does not fit (χ²/ν ≫ 1): the SLM gets the DEM profile's shape only roughly; {e76}.",
+            r.q_fit_m_s, r.ratio, r.chi2_per_dof_fit
+        )
+    } else {
+        format!(
+            "Fitted Q = {:.2e} m/s ({:.2}× Eq. 76) reproduces the DEM profile within its noise (χ²/ν {:.2}); {e76}.",
+            r.q_fit_m_s, r.ratio, r.chi2_per_dof_fit
+        )
+    }
+}
+
 fn sci(v: f64) -> String {
     format!("{v:.2e}")
 }
@@ -1316,6 +1343,7 @@ pub fn verify_section(
                 format!(", {} failed", r.failures.len())
             }
         ));
+        md.push_str(&format!("{}\n\n", verdict(r)));
         for n in &r.mapping.notes {
             md.push_str(&format!("- {n}\n"));
         }

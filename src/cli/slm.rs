@@ -136,6 +136,7 @@ pub fn run(args: SlmArgs) -> Result<()> {
                 "{}",
                 crate::slm_fit::table_markdown(std::slice::from_ref(&r))
             );
+            println!("{}", crate::slm_fit::verdict(&r));
             for n in &r.mapping.notes {
                 println!("note: {n}");
             }
