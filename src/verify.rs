@@ -226,12 +226,13 @@ pub struct VerifyOptions {
 }
 
 /// Single-thread throughput in particle-steps per second (final particle count × steps
-/// over wall time) measured on the 2-core CI machine class with the CI-scale scenes:
-/// native 6e6 and LIGGGHTS 6e6 (repose-slot-ci, tiny-repose); YADE about 9× slower than
-/// LIGGGHTS per particle-step. Only used to decide whether a live run is affordable.
+/// over wall time), measured on the 2-core CI machine class with the CI-scale scenes
+/// (`reference/*/*/summary.json` wall times): native and LIGGGHTS about 6e6
+/// (repose-slot-ci, tiny-repose), YADE 1.5e6 (repose-slot-ci, 908 particles × 105 k
+/// steps in 60–80 s). Only used to decide whether a live run is affordable.
 pub fn throughput_estimate(engine: &str) -> f64 {
     match engine {
-        "yade" => 6e6 / 9.0,
+        "yade" => 1.5e6,
         _ => 6e6,
     }
 }

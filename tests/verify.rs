@@ -218,3 +218,49 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         );
     }
 }
+
+/// The same tiny heap on live YADE agrees with native (when written: native 32.57 ±
+/// 2.14°, YADE 32.22 ± 2.02°, packing 0.372 vs 0.353, 3 seeds each).
+#[test]
+fn yade_agrees_on_the_tiny_heap() {
+    if !heapseg::engines::yade::available() {
+        if std::env::var_os("CI").is_some() {
+            panic!("CI is set but yade is not installed");
+        }
+        eprintln!("skipping: yade not installed and CI unset");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("yade");
+    let ok = Command::cargo_bin("heapseg")
+        .unwrap()
+        .args([
+            "verify",
+            SCENE,
+            "--engines",
+            "native,yade",
+            "--seeds",
+            "3",
+            "--live",
+            "--threads",
+            "1",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&ok.stdout);
+    println!("{stdout}");
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
+    assert!(
+        table.contains("| tiny-repose | angle_of_repose_deg | yade | Live |"),
+        "{table}"
+    );
+    assert!(!table.contains("DISAGREE"), "{table}");
+}
