@@ -124,19 +124,23 @@ if len(FEED) != 3996:
 REGION_MIN = (0.0012, 0.0012, 0.012)
 REGION_MAX = (0.0068, 0.0088, 0.016)
 TANK = (0.004, 0.01)  # clearance_min, clearance_max in m
+REST_V2 = 0.019620000000000002  # (rest speed sqrt(g d_c))^2, m^2/s^2
 FEED_STATE = {'next': 0, 'offset': 0.0, 'retries': 0, 'dropped': 0}
-TOUCHED = set()
 
 def heapseg_tank():
+    # heap top: highest sphere under the region's footprint that is in contact now and slower than sqrt(g d_c)
     top = -float('inf')
     for i in SPHERES:
-        if i not in TOUCHED:
-            if not any(I.isReal for I in O.bodies[i].intrs()):  # intrs() also lists potential (AABB) pairs
-                continue
-            TOUCHED.add(i)
-        p = O.bodies[i].state.pos
-        if REGION_MIN[0] <= p[0] <= REGION_MAX[0] and (PLANAR or REGION_MIN[1] <= p[1] <= REGION_MAX[1]):
-            top = max(top, p[2] + RAD[i])
+        b = O.bodies[i]
+        v = b.state.vel
+        if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > REST_V2:
+            continue
+        p = b.state.pos
+        if not (REGION_MIN[0] <= p[0] <= REGION_MAX[0] and (PLANAR or REGION_MIN[1] <= p[1] <= REGION_MAX[1])):
+            continue
+        if not any(I.isReal for I in b.intrs()):  # intrs() also lists potential (AABB) pairs
+            continue
+        top = max(top, p[2] + RAD[i])
     if top > -float('inf'):
         bottom = REGION_MIN[2] + FEED_STATE['offset']
         if bottom - top < TANK[0]:

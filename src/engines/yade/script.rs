@@ -39,8 +39,10 @@
 //! - **Feed**: exactly [`crate::dem::feed::schedule`], written to [`FEED_FILE`]; a
 //!   `PyRunner` at the head of the engine list inserts each particle at the first step at
 //!   or after its time, advanced in free flight, shifted by the tank offset (the same
-//!   rule as the native engine: heap top = highest particle that has touched anything
-//!   within the region's footprint), retried next step while it would overlap.
+//!   rule as the native engine: heap top = highest particle within the region's footprint
+//!   that is in contact now and slower than √(g d_c) — without the speed filter, fines
+//!   colliding in the dense case-3 stream lifted the tank 0.55 m and 3523 of 3996
+//!   particles left the domain), retried next step while it would overlap.
 //! - **Output**: the script's own full-precision (`%.17g`) writer, see
 //!   [`super::output`]; particles leaving the domain are deleted after each chunk.
 
@@ -942,6 +944,12 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
                     py(t.clearance_min * dc),
                     py(t.clearance_max * dc)
                 );
+                let g = scene.gravity;
+                let _ = writeln!(
+                    w,
+                    "REST_V2 = {}  # (rest speed sqrt(g d_c))^2, m^2/s^2",
+                    py((g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() * dc)
+                );
                 mapping.push((
                     "feed.tank".into(),
                     "tank offset updated before each insertion batch (native rule), added to z"
@@ -956,24 +964,33 @@ pub fn generate(scene: &Scene, opts: &ScriptOptions) -> Result<Script> {
             w,
             "FEED_STATE = {{'next': 0, 'offset': 0.0, 'retries': 0, 'dropped': 0}}"
         );
-        let _ = writeln!(w, "TOUCHED = set()");
         let _ = writeln!(w);
         let _ = writeln!(w, "def heapseg_tank():");
+        let _ = writeln!(
+            w,
+            "    # heap top: highest sphere under the region's footprint that is in contact now and slower than sqrt(g d_c)"
+        );
         let _ = writeln!(w, "    top = -float('inf')");
         let _ = writeln!(w, "    for i in SPHERES:");
-        let _ = writeln!(w, "        if i not in TOUCHED:");
+        let _ = writeln!(w, "        b = O.bodies[i]");
+        let _ = writeln!(w, "        v = b.state.vel");
         let _ = writeln!(
             w,
-            "            if not any(I.isReal for I in O.bodies[i].intrs()):  # intrs() also lists potential (AABB) pairs"
+            "        if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > REST_V2:"
         );
-        let _ = writeln!(w, "                continue");
-        let _ = writeln!(w, "            TOUCHED.add(i)");
-        let _ = writeln!(w, "        p = O.bodies[i].state.pos");
+        let _ = writeln!(w, "            continue");
+        let _ = writeln!(w, "        p = b.state.pos");
         let _ = writeln!(
             w,
-            "        if REGION_MIN[0] <= p[0] <= REGION_MAX[0] and (PLANAR or REGION_MIN[1] <= p[1] <= REGION_MAX[1]):"
+            "        if not (REGION_MIN[0] <= p[0] <= REGION_MAX[0] and (PLANAR or REGION_MIN[1] <= p[1] <= REGION_MAX[1])):"
         );
-        let _ = writeln!(w, "            top = max(top, p[2] + RAD[i])");
+        let _ = writeln!(w, "            continue");
+        let _ = writeln!(
+            w,
+            "        if not any(I.isReal for I in b.intrs()):  # intrs() also lists potential (AABB) pairs"
+        );
+        let _ = writeln!(w, "            continue");
+        let _ = writeln!(w, "        top = max(top, p[2] + RAD[i])");
         let _ = writeln!(w, "    if top > -float('inf'):");
         let _ = writeln!(w, "        bottom = REGION_MIN[2] + FEED_STATE['offset']");
         let _ = writeln!(w, "        if bottom - top < TANK[0]:");
