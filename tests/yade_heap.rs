@@ -96,7 +96,9 @@ stop = 0.15
 tank = { clearance_min = 2.0, clearance_max = 5.0 }
 [run]
 time_step_fraction = 0.2
-duration = 0.6
+# room to settle: with the tank rule of the native engine (heap top from slow particles
+# in contact) the last rolling sphere of seed 3 was still at 0.15 m/s at 0.6 s
+duration = 1.0
 seed = 3
 output_interval = 0.1
 settle = { kinetic_energy = 1e-7, after = 0.35 }
