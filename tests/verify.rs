@@ -17,15 +17,50 @@ use heapseg::scene;
 
 const SCENE: &str = "tests/data/tiny-repose.toml";
 
-fn liggghts_or_skip() -> bool {
-    if heapseg::engines::liggghts::available() {
+/// Whether `engine` is installed; under CI a missing engine is a failure, not a skip.
+fn engine_or_skip(engine: &str) -> bool {
+    if heapseg::verify::engine_available(engine) {
         return true;
     }
     if std::env::var_os("CI").is_some() {
-        panic!("CI is set but liggghts is not installed");
+        panic!("CI is set but {engine} is not installed");
     }
-    eprintln!("skipping: liggghts not installed and CI unset");
+    eprintln!("skipping: {engine} not installed and CI unset");
     false
+}
+
+/// `heapseg verify SCENE --engines native,ENGINE --seeds 3 --live [extra] --out OUT` must
+/// exit 0 with a live row for the angle and no disagreement.
+fn assert_live_agreement(engine: &str, out: &std::path::Path, extra: &[&str]) {
+    let engines = format!("native,{engine}");
+    let ok = Command::cargo_bin("heapseg")
+        .unwrap()
+        .args([
+            "verify",
+            SCENE,
+            "--engines",
+            &engines,
+            "--seeds",
+            "3",
+            "--live",
+        ])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&ok.stdout);
+    println!("{stdout}");
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
+    let row = format!("| tiny-repose | angle_of_repose_deg | {engine} | Live |");
+    assert!(table.contains(&row), "{table}");
+    assert!(!table.contains("DISAGREE"), "{table}");
 }
 
 #[test]
@@ -62,40 +97,11 @@ fn native_ensemble_is_deterministic_and_snapshotted() {
 
 #[test]
 fn same_scene_agrees_and_a_mismatched_model_disagrees() {
-    if !liggghts_or_skip() {
+    if !engine_or_skip("liggghts") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("same");
-    let ok = Command::cargo_bin("heapseg")
-        .unwrap()
-        .args([
-            "verify",
-            SCENE,
-            "--engines",
-            "native,liggghts",
-            "--seeds",
-            "3",
-            "--live",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&ok.stdout);
-    println!("{stdout}");
-    assert_eq!(
-        ok.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
-    let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
-    assert!(
-        table.contains("| tiny-repose | angle_of_repose_deg | liggghts | Live |"),
-        "{table}"
-    );
-    assert!(!table.contains("DISAGREE"), "{table}");
+    assert_live_agreement("liggghts", &dir.path().join("same"), &[]);
 
     let out = dir.path().join("perturbed");
     let bad = Command::cargo_bin("heapseg")
@@ -223,44 +229,9 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
 /// 2.14°, YADE 32.22 ± 2.02°, packing 0.372 vs 0.353, 3 seeds each).
 #[test]
 fn yade_agrees_on_the_tiny_heap() {
-    if !heapseg::engines::yade::available() {
-        if std::env::var_os("CI").is_some() {
-            panic!("CI is set but yade is not installed");
-        }
-        eprintln!("skipping: yade not installed and CI unset");
+    if !engine_or_skip("yade") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("yade");
-    let ok = Command::cargo_bin("heapseg")
-        .unwrap()
-        .args([
-            "verify",
-            SCENE,
-            "--engines",
-            "native,yade",
-            "--seeds",
-            "3",
-            "--live",
-            "--threads",
-            "1",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&ok.stdout);
-    println!("{stdout}");
-    assert_eq!(
-        ok.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
-    let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
-    assert!(
-        table.contains("| tiny-repose | angle_of_repose_deg | yade | Live |"),
-        "{table}"
-    );
-    assert!(!table.contains("DISAGREE"), "{table}");
+    assert_live_agreement("yade", &dir.path().join("yade"), &["--threads", "1"]);
 }
