@@ -60,6 +60,7 @@ use crate::analysis::ensemble::{self, EnsembleSummary};
 use crate::analysis::stats::MeanCi;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
+use crate::output::plot::PALETTE;
 use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::scene::{self, Override, Scene};
 use indicatif::ProgressBar;
@@ -1159,15 +1160,6 @@ pub struct PlotPoint {
     pub pareto: bool,
 }
 
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
-
 /// Error against log10 cost, one colour per group, each point labelled; filled points
 /// are within noise, the dashed line joins each group's Pareto front.
 pub fn pareto_plot(
@@ -1225,7 +1217,7 @@ pub fn pareto_plot(
             .draw()
             .map_err(|e| err(&e))?;
         for (gi, (name, pts)) in groups.iter().enumerate() {
-            let color = COLORS[gi % COLORS.len()];
+            let color = PALETTE[gi % PALETTE.len()];
             let pts: Vec<&PlotPoint> = pts
                 .iter()
                 .filter(|p| p.cost > 0.0 && p.cost.is_finite() && p.error.is_finite())

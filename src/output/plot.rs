@@ -75,7 +75,8 @@ fn fit_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-const PALETTE: [RGBColor; 8] = [
+/// The line colours of every heapseg plot, in order.
+pub const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
