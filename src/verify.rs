@@ -40,33 +40,18 @@ pub struct Case {
 pub fn default_cases() -> Result<Vec<Case>> {
     let mut out = Vec::new();
     for mu in [0.1, 0.3, 0.5] {
-        let ov = vec![
-            ov("pairs.glass/glass.rolling_friction", toml::Value::Float(mu)),
-            ov(
-                "pairs.glass/glass.rolling_model",
-                toml::Value::String("epsd".into()),
-            ),
-            ov(
-                "pairs.glass/steel.rolling_model",
-                toml::Value::String("epsd".into()),
-            ),
-        ];
+        let mut ov = epsd_everywhere();
+        ov.push(ov_of(
+            "pairs.glass/glass.rolling_friction",
+            toml::Value::Float(mu),
+        ));
         out.push(Case {
             label: format!("repose-slot-ci-mu{mu}"),
             scene: scene::load_any("repose-slot-ci", &ov)?,
         });
     }
     for c in 1..=3 {
-        let ov = vec![
-            ov(
-                "pairs.glass/glass.rolling_model",
-                toml::Value::String("epsd".into()),
-            ),
-            ov(
-                "pairs.glass/steel.rolling_model",
-                toml::Value::String("epsd".into()),
-            ),
-        ];
+        let ov = epsd_everywhere();
         out.push(Case {
             label: format!("segregation-slot-case{c}-ci"),
             scene: scene::load_any(&format!("segregation-slot-case{c}-ci"), &ov)?,
@@ -75,7 +60,18 @@ pub fn default_cases() -> Result<Vec<Case>> {
     Ok(out)
 }
 
-fn ov(path: &str, value: toml::Value) -> Override {
+/// The `epsd` rolling model on both glass pairs of the slot scenes.
+fn epsd_everywhere() -> Vec<Override> {
+    [
+        "pairs.glass/glass.rolling_model",
+        "pairs.glass/steel.rolling_model",
+    ]
+    .into_iter()
+    .map(|p| ov_of(p, toml::Value::String("epsd".into())))
+    .collect()
+}
+
+fn ov_of(path: &str, value: toml::Value) -> Override {
     Override {
         path: path.to_string(),
         value,
