@@ -6,8 +6,8 @@
 //! Floats are written in Rust's shortest round-trip form, so a CSV frame reads back
 //! bit-identical.
 
+use crate::atomic::AtomicFile;
 use crate::error::{Error, Result};
-use crate::output::AtomicFile;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;

@@ -5,15 +5,16 @@
 //! analysis. See `README.md` for a tour.
 
 pub mod analysis;
+pub mod atomic;
 pub mod cli;
 pub mod dem;
 pub mod engines;
 pub mod error;
 pub mod frame;
 pub mod math;
+pub mod model;
 pub mod output;
 pub mod scene;
 pub mod slm;
-pub mod slm_fit;
-pub mod tradeoff;
+pub mod studies;
 pub mod verify;

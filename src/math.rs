@@ -43,6 +43,10 @@ pub trait Vector:
 
 /// 3-vector.
 pub type V3 = nalgebra::Vector3<f64>;
+
+/// One triangle of a wall mesh (three vertices, counter-clockwise seen from the side
+/// its normal points to).
+pub type Triangle = [[f64; 3]; 3];
 /// 2-vector (x, z) of the planar model.
 pub type V2 = nalgebra::Vector2<f64>;
 

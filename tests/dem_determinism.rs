@@ -82,7 +82,7 @@ fn one_and_two_threads_are_bit_identical() {
         let mut o = RunOptions::new(dir.path().join(format!("t{threads}")));
         o.threads = Some(threads);
         o.vtk = false;
-        heapseg::dem::run(&scene, &o).unwrap()
+        heapseg::engines::native::run(&scene, &o).unwrap()
     };
     let a = run(1);
     let b = run(2);

@@ -88,7 +88,7 @@ fn pile_scene(c: &Case, dt: Option<f64>, force: bool) -> Scene {
 fn settle(c: &Case) {
     // The critical step depends on the scene only; build once to read it.
     let probe = pile_scene(c, Some(1e-7), false);
-    let crit = heapseg::dem::integrate::critical_steps(&probe).unwrap();
+    let crit = heapseg::model::plan::critical_steps(&probe).unwrap();
     let dt = c.dt_fraction * crit.critical();
     let scene = pile_scene(c, Some(dt), false);
     let mut sim = Sim::<D3>::new(&scene).unwrap();
@@ -200,7 +200,7 @@ fn size_ratios() {
 fn step_above_critical_is_refused_and_a_forced_one_is_caught() {
     let c = Case { n: 100, ..BASE };
     let probe = pile_scene(&c, Some(1e-7), false);
-    let crit = heapseg::dem::integrate::critical_steps(&probe)
+    let crit = heapseg::model::plan::critical_steps(&probe)
         .unwrap()
         .critical();
     let too_big = pile_scene(&c, Some(1.2 * crit), false);
@@ -217,7 +217,7 @@ fn step_above_critical_is_refused_and_a_forced_one_is_caught() {
     let dir = tempfile::tempdir().unwrap();
     let mut o = RunOptions::new(dir.path());
     o.vtk = false;
-    match heapseg::dem::run(&forced, &o) {
+    match heapseg::engines::native::run(&forced, &o) {
         Err(Error::Run(m)) => {
             println!("caught: {m}");
             assert!(m.contains("particle"), "{m}");

@@ -14,8 +14,8 @@
 //! (same seed: same schedule), particles never overlap while in free flight, and in the
 //! engine the tank rises so that the feed region is never buried by the heap.
 
-use heapseg::dem::feed;
 use heapseg::engines::RunOptions;
+use heapseg::model::feed;
 use heapseg::scene::{load_any, load_str};
 
 #[test]
@@ -177,7 +177,7 @@ fn tank_rises_with_the_heap() {
     let dir = tempfile::tempdir().unwrap();
     let mut o = RunOptions::new(dir.path());
     o.vtk = false;
-    let res = heapseg::dem::run(&scene, &o).unwrap();
+    let res = heapseg::engines::native::run(&scene, &o).unwrap();
     let ex = &res.metrics.extra;
     let offset = ex["tank_offset_m"].as_f64().unwrap();
     let top = res

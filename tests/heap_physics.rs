@@ -19,12 +19,20 @@ fn ensemble_at(mu_r: f64) -> (ensemble::EnsembleSummary, Vec<usize>, usize) {
     let ov = ensemble::rolling_override(&base, mu_r).unwrap();
     let s = scene::load_any("repose-slot-ci", &[ov]).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let runs = ensemble::run_ensemble("native", &s, 2, dir.path(), Some(1), &mut |_| {}).unwrap();
+    let runs = heapseg::verify::ensemble::run_ensemble(
+        heapseg::engines::Engine::Native,
+        &s,
+        2,
+        dir.path(),
+        Some(1),
+        &mut |_| {},
+    )
+    .unwrap();
     for r in &runs {
         assert_eq!(r.run.stop_reason, "settled", "mu_r {mu_r} seed {}", r.seed);
     }
     let n = runs.iter().map(|r| r.heap.particles).collect();
-    let fed = heapseg::dem::feed::schedule(&s).unwrap().len();
+    let fed = heapseg::model::feed::schedule(&s).unwrap().len();
     (ensemble::summarize(&runs), n, fed)
 }
 

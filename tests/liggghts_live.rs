@@ -47,7 +47,8 @@ fn run_liggghts(scene: &Scene, dir: &std::path::Path) -> RunResult {
 }
 
 fn run_native(scene: &Scene, dir: &std::path::Path) -> RunResult {
-    heapseg::dem::run(scene, &opts(dir)).unwrap_or_else(|e| panic!("native run failed: {e}"))
+    heapseg::engines::native::run(scene, &opts(dir))
+        .unwrap_or_else(|e| panic!("native run failed: {e}"))
 }
 
 /// A head-on impact scene: `wall` = sphere onto the plane z = 0, else two spheres.

@@ -1,10 +1,9 @@
 //! DEM vs SLM fit (src/slm_fit.rs): recovery of a known Q from a synthetic profile made
 //! by the SLM itself, and a fit to one real native DEM run.
 
-use heapseg::analysis::ensemble;
 use heapseg::analysis::stats::MeanCi;
 use heapseg::scene::{self, Override};
-use heapseg::slm_fit::{self, DemProfile, FitOptions};
+use heapseg::studies::slm_fit::{self, DemProfile, FitOptions};
 
 /// A small deterministic pseudo-random number in [−1, 1] (LCG), so the noise is fixed.
 fn noise(k: u64) -> f64 {
@@ -126,8 +125,15 @@ fn fit_to_a_native_dem_run() {
     )
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let runs =
-        ensemble::run_ensemble("native", &scene, 1, dir.path(), Some(1), &mut |_| {}).unwrap();
+    let runs = heapseg::verify::ensemble::run_ensemble(
+        heapseg::engines::Engine::Native,
+        &scene,
+        1,
+        dir.path(),
+        Some(1),
+        &mut |_| {},
+    )
+    .unwrap();
     let dem = DemProfile::from_runs(&runs).unwrap();
     let r = slm_fit::fit(&scene.name, &scene, &dem, &FitOptions::default()).unwrap();
     eprintln!("{}", slm_fit::table_markdown(std::slice::from_ref(&r)));

@@ -7,7 +7,7 @@
 use assert_cmd::Command;
 use heapseg::frame::{Frame, Particle};
 use heapseg::scene::{self, Scene};
-use heapseg::tradeoff::{self, Axis, Mode, Status, SweepOptions};
+use heapseg::studies::tradeoff::{self, Axis, Mode, Status, SweepOptions};
 use indicatif::ProgressBar;
 use std::path::Path;
 

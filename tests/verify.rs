@@ -13,13 +13,14 @@
 
 use assert_cmd::Command;
 use heapseg::analysis::ensemble;
+use heapseg::engines::Engine;
 use heapseg::scene;
 
 const SCENE: &str = "tests/data/tiny-repose.toml";
 
 /// Whether `engine` is installed; under CI a missing engine is a failure, not a skip.
 fn engine_or_skip(engine: &str) -> bool {
-    if heapseg::verify::engine_available(engine) {
+    if Engine::from_name(engine).unwrap().available() {
         return true;
     }
     if std::env::var_os("CI").is_some() {
@@ -67,9 +68,17 @@ fn assert_live_agreement(engine: &str, out: &std::path::Path, extra: &[&str]) {
 fn native_ensemble_is_deterministic_and_snapshotted() {
     let s = scene::load(SCENE, &[]).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let runs = ensemble::run_ensemble("native", &s, 2, dir.path(), Some(2), &mut |_| {}).unwrap();
-    let again = ensemble::run_ensemble(
-        "native",
+    let runs = heapseg::verify::ensemble::run_ensemble(
+        heapseg::engines::Engine::Native,
+        &s,
+        2,
+        dir.path(),
+        Some(2),
+        &mut |_| {},
+    )
+    .unwrap();
+    let again = heapseg::verify::ensemble::run_ensemble(
+        Engine::Native,
         &s,
         1,
         &dir.path().join("again"),
@@ -150,13 +159,20 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     use heapseg::verify::{self, Case, Source, StoredReference, VerifyOptions};
     let s = scene::load(SCENE, &[]).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let runs =
-        ensemble::run_ensemble("native", &s, 2, &dir.path().join("n"), None, &mut |_| {}).unwrap();
+    let runs = heapseg::verify::ensemble::run_ensemble(
+        heapseg::engines::Engine::Native,
+        &s,
+        2,
+        &dir.path().join("n"),
+        None,
+        &mut |_| {},
+    )
+    .unwrap();
     let summary = ensemble::summarize(&runs);
     let root = dir.path().join("reference");
     let stored = StoredReference {
         case: "tiny-repose".into(),
-        engine: "yade".into(),
+        engine: Engine::Yade,
         engine_version: "test".into(),
         scene_hash: s.content_hash(),
         seeds: vec![1, 2],
@@ -167,7 +183,7 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     verify::write_reference(&root, &stored).unwrap();
     assert!(root.join("tiny-repose/yade/PROVENANCE").exists());
     let opts = VerifyOptions {
-        engines: vec!["native".into(), "yade".into()],
+        engines: vec![Engine::Native, Engine::Yade],
         seeds: 2,
         live: false,
         reference_root: root.clone(),
@@ -180,16 +196,16 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         label: "tiny-repose".into(),
         scene: s.clone(),
     };
-    let o = verify::outcome(&case, "yade", &opts, &mut || {});
+    let o = verify::outcome(&case, Engine::Yade, &opts, &mut || {});
     assert_eq!(o.source, Source::Stored);
     let rows = verify::compare(
         "tiny-repose",
-        &[verify::outcome(&case, "native", &opts, &mut || {}), o],
+        &[verify::outcome(&case, Engine::Native, &opts, &mut || {}), o],
     );
     // Stored = the same native numbers: every compared metric agrees exactly.
     for r in rows
         .iter()
-        .filter(|r| r.engine == "yade" && r.difference.is_some())
+        .filter(|r| r.engine == Engine::Yade && r.difference.is_some())
     {
         assert_eq!(r.difference, Some(0.0), "{r:?}");
     }
@@ -206,14 +222,14 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     // With a live budget far below the estimated YADE run, verify does not start it on
     // its own: the engine is unavailable, and the message says how to store a reference.
     let opts2 = VerifyOptions {
-        engines: vec!["yade".into()],
+        engines: vec![Engine::Yade],
         seeds: 1,
         live_budget_s: Some(1.0),
         ..opts
     };
-    let est = verify::live_cost_estimate_s("yade", &case2.scene, 1).unwrap();
+    let est = verify::live_cost_estimate_s(Engine::Yade, &case2.scene, 1).unwrap();
     assert!(est > 1.0, "{est}");
-    let o2 = verify::outcome(&case2, "yade", &opts2, &mut || {});
+    let o2 = verify::outcome(&case2, Engine::Yade, &opts2, &mut || {});
     assert_ne!(o2.source, Source::Stored);
     if heapseg::engines::yade::available() {
         assert_eq!(o2.source, Source::Unavailable);

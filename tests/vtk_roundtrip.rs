@@ -140,7 +140,8 @@ fn walls_and_series_are_read_by_vtk() {
     let dir = tempfile::tempdir().unwrap();
     let scene = heapseg::scene::load_any("conical-hopper-ci", &[]).unwrap();
     let walls = dir.path().join("walls.vtp");
-    write_walls_vtp(&walls, &scene, 0.0).unwrap();
+    let meshes = heapseg::model::mesh::wall_meshes_at(&scene, 0.0);
+    write_walls_vtp(&walls, &scene.name, &meshes).unwrap();
     let frame = sample_frame();
     let mut entries = Vec::new();
     for k in 0..3 {
@@ -176,7 +177,8 @@ print(json.dumps({{"polys": p.GetNumberOfPolys(), "walls": sorted(set(wall)), "b
         pvd = pvd.display().to_string()
     );
     let v = run_py(&script);
-    // Cone: 64 segments × 2 triangles; outlet plate: the plane clipped to the domain box.
+    // Cone: at least 64 segments × 2 triangles (the shared mesh, faceted to 1 % of the
+    // smallest radius); outlet plate: the plane clipped to the domain box.
     assert!(v["polys"].as_u64().unwrap() >= 128 + 2);
     assert_eq!(v["walls"], serde_json::json!([0, 1]));
     // The cone's rim radius bounds the x extent; the plate spans the domain.

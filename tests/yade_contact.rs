@@ -4,7 +4,7 @@
 //! `Law2_ScGeom_MindlinPhys_Mindlin` through `betan = √(5/6)|β|` (see
 //! `src/engines/yade/script.rs`). A head-on impact at v₀ then rebounds with the ratio
 //! e_eff(β) that the universal Hertz–dashpot equation gives
-//! ([`heapseg::dem::contact::normal::effective_restitution`]): ≈ 0.55 for e = 0.5 in the
+//! ([`heapseg::model::hertz::effective_restitution`]): ≈ 0.55 for e = 0.5 in the
 //! `edem` mode, exactly e in the `effective` mode. YADE's own `en` input (Thornton's fit)
 //! also returns e. A wall contact must have heapseg's stiffness although YADE takes
 //! R* = R/2 (`utils.wall`) or 2R/3 (facets): the undamped peak overlap must equal the Hertz
@@ -12,11 +12,11 @@
 //!
 //! Skips (printing why) only when `yade` is absent and `CI` is unset.
 
-use heapseg::dem::contact::normal::{
-    beta_edem, effective_restitution, effective_youngs, hertz_max_overlap,
-};
 use heapseg::engines::RunOptions;
 use heapseg::engines::yade::{self, ScriptOptions};
+use heapseg::model::hertz::{
+    beta_edem, effective_restitution, effective_youngs, hertz_max_overlap,
+};
 use heapseg::scene::{Scene, load_str};
 
 const R: f64 = 0.001;
@@ -494,7 +494,7 @@ duration = 2e-5
         .unwrap_or_else(|e| panic!("{e}"))
         .output;
     let rad = [r1, r2, r2, r2, r1, r1];
-    let gs = heapseg::dem::contact::normal::effective_shear(
+    let gs = heapseg::model::hertz::effective_shear(
         E / (2.0 * (1.0 + NU)),
         NU,
         E / (2.0 * (1.0 + NU)),

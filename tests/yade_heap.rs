@@ -117,7 +117,7 @@ fn small_repose_heap_runs_settles_and_is_analysed() {
         return;
     }
     let scene = load_str(SCENE, "yade-mini-heap", &[]).expect("valid scene");
-    let schedule = heapseg::dem::feed::schedule(&scene).unwrap();
+    let schedule = heapseg::model::feed::schedule(&scene).unwrap();
     let dir = tempfile::Builder::new()
         .prefix("yade-heap-")
         .tempdir()

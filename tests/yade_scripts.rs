@@ -66,7 +66,7 @@ fn committed_scripts_match_the_generator() {
             }
         }
         // the script reads exactly the schedule the native engine uses
-        let sched = heapseg::dem::feed::schedule(&scene).unwrap();
+        let sched = heapseg::model::feed::schedule(&scene).unwrap();
         assert_eq!(s.feed_count, sched.len(), "{name}");
         if let Some((_, feed)) = s.files.iter().find(|(r, _)| r == script::FEED_FILE) {
             let rows: Vec<&str> = feed.lines().filter(|l| !l.starts_with('#')).collect();

@@ -1,14 +1,13 @@
 //! Ensembles: one scene run over several seeds on one engine, each final frame analysed
 //! by the same heap analysis. The building block of calibration, the segregation study
-//! and cross-code verification.
+//! and cross-code verification. This module only reads results; running them is
+//! [`crate::verify::ensemble::run_ensemble`].
 
-use super::heap::{self, HeapMetrics};
+use super::heap::HeapMetrics;
 use super::stats::MeanCi;
-use crate::engines::{RunMetrics, RunOptions};
-use crate::error::Result;
+use crate::engines::RunMetrics;
 use crate::scene::{Override, Scene};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// One run of an ensemble.
 #[derive(Debug, Clone, Serialize)]
@@ -27,45 +26,6 @@ pub struct EnsembleSummary {
     pub fine_fraction: Vec<Option<MeanCi>>,
     pub packing_fraction: MeanCi,
     pub wall_time_s: f64,
-}
-
-/// Run `scene` with seeds `seed0, seed0 + 1, …` (`n` runs) on `engine`, writing each
-/// run to `out/seed-<k>/` and its analysis to `out/seed-<k>/analysis/`. `each` is
-/// called after every run (for progress bars).
-pub fn run_ensemble(
-    engine: &str,
-    scene: &Scene,
-    n: usize,
-    out: &Path,
-    threads: Option<usize>,
-    each: &mut dyn FnMut(&SeedRun),
-) -> Result<Vec<SeedRun>> {
-    let mut runs = Vec::with_capacity(n);
-    for k in 0..n {
-        let seed = scene.run.seed + k as u64;
-        let mut s = scene.clone();
-        s.run.seed = seed;
-        let dir = out.join(format!("seed-{seed}"));
-        let mut opts = RunOptions::new(&dir);
-        opts.threads = threads;
-        opts.vtk = false;
-        let result = crate::cli::run::run_engine(engine, &s, &opts)?;
-        crate::engines::write_outputs(&dir, &result)?;
-        let hm = heap::analyze(&result.final_frame, &s)?;
-        super::report::write_heap_outputs(
-            &dir.join("analysis"),
-            &format!("{} seed {seed} ({engine})", s.name),
-            &hm,
-        )?;
-        let r = SeedRun {
-            seed,
-            run: result.metrics,
-            heap: hm,
-        };
-        each(&r);
-        runs.push(r);
-    }
-    Ok(runs)
 }
 
 /// Summarise an ensemble.

@@ -3,9 +3,9 @@
 //! engine, by the same code.
 
 use crate::analysis::{heap, report};
-use crate::error::{Error, Result};
-use crate::frame::Frame;
-use crate::scene::{self, Scene};
+use crate::engines::Engine;
+use crate::error::Result;
+use crate::scene;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
@@ -20,55 +20,17 @@ pub struct AnalyzeArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Input format.
-    #[arg(long, default_value = "native", value_parser = ["native", "liggghts", "yade"])]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = Engine::Native)]
+    pub format: Engine,
     /// Output directory (default: `analysis/` beside the frame).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
 
-/// Read a frame in the given format. For LIGGGHTS dumps with several snapshots the last
-/// one is used.
-pub fn read_frame(path: &Path, format: &str, scene: &Scene) -> Result<Frame> {
-    match format {
-        "native" => {
-            let p = if path.is_dir() {
-                path.join("final.csv")
-            } else {
-                path.to_path_buf()
-            };
-            Frame::read_csv(p)
-        }
-        "liggghts" => {
-            let frames = crate::engines::liggghts::dump::read_dump(path)?;
-            let last = frames.last().ok_or_else(|| Error::Parse {
-                file: path.display().to_string(),
-                line: 1,
-                message: "no snapshot in the dump".into(),
-            })?;
-            let dt = scene.time_step().unwrap_or(0.0);
-            last.to_frame(dt, scene.species.len(), &path.display().to_string())
-        }
-        "yade" => read_yade(path),
-        other => Err(Error::Input(format!(
-            "--format {other}: must be native, liggghts or yade"
-        ))),
-    }
-}
-
-fn read_yade(path: &Path) -> Result<Frame> {
-    // The YADE bridge writes heapseg CSV frames from inside its script.
-    Frame::read_csv(if path.is_dir() {
-        path.join("final.csv")
-    } else {
-        path.to_path_buf()
-    })
-}
-
 pub fn run(args: AnalyzeArgs) -> Result<()> {
     let ov = scene::parse_overrides(&args.set)?;
     let scene = scene::load_any(&args.scene, &ov)?;
-    let frame = read_frame(&args.frame, &args.format, &scene)?;
+    let frame = args.format.read_frame(&args.frame, &scene)?;
     let m = heap::analyze(&frame, &scene)?;
     let out = args.out.unwrap_or_else(|| {
         let base = if args.frame.is_dir() {

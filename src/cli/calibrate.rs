@@ -2,23 +2,14 @@
 //! friction on the native DEM (the report's Table 3), and the inverse question users
 //! ask: which μr gives my measured angle?
 
-use crate::analysis::ensemble::{self, SeedRun};
 use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::{ensure_dir, write_atomic};
 use crate::scene::{self, Scene};
+use crate::studies::calibrate::{CurvePoint, TABLE3, angle_at, table3};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
-
-/// Table 3 of the report: (μr, angle of repose in degrees).
-pub const TABLE3: [(f64, f64); 5] = [
-    (0.1, 26.5),
-    (0.2, 29.5),
-    (0.3, 32.4),
-    (0.4, 35.9),
-    (0.5, 38.3),
-];
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Subcommand)]
 pub enum CalibrateCmd {
@@ -49,16 +40,6 @@ pub struct ReposeArgs {
     pub set: Vec<String>,
 }
 
-/// One point of the calibration curve.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct CurvePoint {
-    pub mu_r: f64,
-    pub angle_deg: f64,
-    pub ci95_deg: f64,
-    pub runs: usize,
-    pub wall_time_s: f64,
-}
-
 fn bar(len: u64, msg: &str) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
@@ -70,38 +51,6 @@ fn bar(len: u64, msg: &str) -> ProgressBar {
     );
     b.set_message(msg.to_string());
     b
-}
-
-/// Run the ensemble of `base` at rolling friction `mu_r`.
-pub fn angle_at(
-    base: &Scene,
-    mu_r: f64,
-    seeds: usize,
-    out: &Path,
-    threads: Option<usize>,
-    pb: &ProgressBar,
-) -> Result<CurvePoint> {
-    let ov = ensemble::rolling_override(base, mu_r)
-        .ok_or_else(|| Error::Input(format!("scene {}: no species to calibrate", base.name)))?;
-    let s = scene::load_str(&base.to_toml(), &base.name, &[ov])?;
-    let dir = out.join(format!("mu_r-{mu_r}"));
-    let runs: Vec<SeedRun> =
-        ensemble::run_ensemble("native", &s, seeds, &dir, threads, &mut |_| pb.inc(1))?;
-    let sum = ensemble::summarize(&runs);
-    Ok(CurvePoint {
-        mu_r,
-        angle_deg: sum.angle_deg.mean,
-        ci95_deg: sum.angle_deg.ci95,
-        runs: runs.len(),
-        wall_time_s: sum.wall_time_s,
-    })
-}
-
-fn table3(mu: f64) -> Option<f64> {
-    TABLE3
-        .iter()
-        .find(|(m, _)| (m - mu).abs() < 1e-9)
-        .map(|p| p.1)
 }
 
 pub fn run(cmd: CalibrateCmd) -> Result<()> {
@@ -132,7 +81,9 @@ fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
     let mut pts = Vec::new();
     for &mu in &a.mu_r {
         pb.set_message(format!("μr = {mu}"));
-        pts.push(angle_at(base, mu, a.seeds, &a.out, a.threads, &pb)?);
+        pts.push(angle_at(base, mu, a.seeds, &a.out, a.threads, &mut || {
+            pb.inc(1)
+        })?);
     }
     pb.finish_and_clear();
     let mut csv =
@@ -220,7 +171,7 @@ fn target(a: &ReposeArgs, base: &Scene, target: f64) -> Result<()> {
     let eval = |mu: f64| -> Result<CurvePoint> {
         pb.inc_length(a.seeds as u64);
         pb.set_message(format!("μr = {mu:.4}"));
-        angle_at(base, mu, a.seeds, &a.out, a.threads, &pb)
+        angle_at(base, mu, a.seeds, &a.out, a.threads, &mut || pb.inc(1))
     };
     let (mut lo, mut hi) = (eval(0.05)?, eval(0.6)?);
     if !(lo.angle_deg <= target && target <= hi.angle_deg) {

@@ -1,18 +1,17 @@
 //! `heapseg export ENGINE SCENE --out DIR`: write the input of an external code for a
-//! scene without running it (LIGGGHTS: the deck `in.heapseg` and its STL meshes).
+//! scene without running it (LIGGGHTS: the deck `in.heapseg` and its STL meshes; YADE:
+//! the script and its feed schedule).
 
+use crate::engines::Engine;
 use crate::error::{Error, Result};
 use crate::scene;
 use std::path::PathBuf;
 
-/// Engines `heapseg export` can write input for.
-pub const EXPORT_ENGINES: &[&str] = &["liggghts", "yade"];
-
 #[derive(Debug, clap::Args)]
 pub struct ExportArgs {
-    /// Which code's input to write.
-    #[arg(value_parser = clap::builder::PossibleValuesParser::new(EXPORT_ENGINES))]
-    pub engine: String,
+    /// Which code's input to write (liggghts or yade).
+    #[arg(value_enum)]
+    pub engine: Engine,
     /// Scene file or built-in scene name.
     pub scene: String,
     /// Output directory (created if missing).
@@ -32,50 +31,18 @@ pub fn run(args: ExportArgs) -> Result<()> {
     }
     let ov = scene::parse_overrides(&args.set)?;
     let scene = scene::load_any(&args.scene, &ov)?;
-    match args.engine.as_str() {
-        "liggghts" => {
-            let deck = crate::engines::liggghts::generate(
-                &scene,
-                &crate::engines::liggghts::DeckOptions { ranks: args.np },
-            )?;
-            deck.write_to(&args.out)?;
-            for w in &deck.warnings {
-                eprintln!("warning: {w}");
-            }
-            println!(
-                "{}: wrote {} and {} mesh file(s) to {}; run with `cd {} && liggghts -in {}`",
-                scene.name,
-                crate::engines::liggghts::deck::DECK_FILE,
-                deck.files.len(),
-                args.out.display(),
-                args.out.display(),
-                crate::engines::liggghts::deck::DECK_FILE
-            );
-            Ok(())
-        }
-        "yade" => {
-            let script = crate::engines::yade::generate(
-                &scene,
-                &crate::engines::yade::ScriptOptions::default(),
-            )?;
-            script.write_to(&args.out)?;
-            for w in &script.warnings {
-                eprintln!("warning: {w}");
-            }
-            println!(
-                "{}: wrote {} and {} file(s) to {}; run with `cd {} && yade -n -x {}`",
-                scene.name,
-                crate::engines::yade::SCRIPT_FILE,
-                script.files.len(),
-                args.out.display(),
-                args.out.display(),
-                crate::engines::yade::SCRIPT_FILE
-            );
-            Ok(())
-        }
-        other => Err(Error::Input(format!(
-            "export {other}: not available (valid: {})",
-            EXPORT_ENGINES.join(", ")
-        ))),
+    let e = args.engine.export(&scene, &args.out, args.np)?;
+    for w in &e.warnings {
+        eprintln!("warning: {w}");
     }
+    println!(
+        "{}: wrote {} and {} other file(s) to {}; run with `cd {} && {}`",
+        scene.name,
+        e.main_file,
+        e.extra_files,
+        args.out.display(),
+        args.out.display(),
+        e.run_command
+    );
+    Ok(())
 }

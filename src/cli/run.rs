@@ -1,6 +1,6 @@
 //! `heapseg run SCENE --engine native|liggghts|yade --out DIR`.
 
-use crate::engines::{self, RunOptions};
+use crate::engines::{self, Engine, RunOptions};
 use crate::error::{Error, Result};
 use crate::scene;
 use std::io::IsTerminal;
@@ -11,8 +11,8 @@ pub struct RunArgs {
     /// Scene file or built-in scene name.
     pub scene: String,
     /// Which code runs the scene.
-    #[arg(long, default_value = "native", value_parser = clap::builder::PossibleValuesParser::new(engines::ENGINE_NAMES))]
-    pub engine: String,
+    #[arg(long, value_enum, default_value_t = Engine::Native)]
+    pub engine: Engine,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -43,7 +43,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         progress: std::io::stderr().is_terminal(),
         vtk: !args.no_vtk,
     };
-    let result = run_engine(&args.engine, &scene, &opts)?;
+    let result = args.engine.run(&scene, &opts)?;
     engines::write_outputs(&args.out, &result)?;
     let m = &result.metrics;
     println!(
@@ -60,21 +60,4 @@ pub fn run(args: RunArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-/// Run `scene` on the named engine.
-pub fn run_engine(
-    engine: &str,
-    scene: &scene::Scene,
-    opts: &RunOptions,
-) -> Result<engines::RunResult> {
-    match engine {
-        "native" => crate::dem::run(scene, opts),
-        "liggghts" => crate::engines::liggghts::run(scene, opts),
-        "yade" => crate::engines::yade::run(scene, opts),
-        other => Err(Error::Input(format!(
-            "--engine {other}: not available in this build (valid: {})",
-            engines::ENGINE_NAMES.join(", ")
-        ))),
-    }
 }

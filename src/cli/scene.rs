@@ -1,6 +1,7 @@
 //! `heapseg scene`: check, show and list scenes.
 
 use crate::error::{Error, Result};
+use crate::model::Model;
 use crate::scene;
 use clap::Subcommand;
 
@@ -32,8 +33,10 @@ pub fn run(cmd: SceneCmd) -> Result<()> {
             let ov = scene::parse_overrides(&set)?;
             let mut failed = Vec::new();
             for f in &files {
-                match scene::load_any(f, &ov) {
-                    Ok(s) => println!("{f}: ok — {}", summary(&s)),
+                // The model refuses what no engine may run (e.g. a time step above the
+                // critical one), with the message `run` and `export` give.
+                match scene::load_any(f, &ov).and_then(|s| Model::new(&s).map(|m| (s, m))) {
+                    Ok((s, m)) => println!("{f}: ok — {}", summary(&s, &m)),
                     Err(e) => {
                         eprintln!("{e}");
                         failed.push((f.clone(), e));
@@ -82,15 +85,20 @@ pub fn run(cmd: SceneCmd) -> Result<()> {
 }
 
 /// One line describing a valid scene.
-pub fn summary(s: &scene::Scene) -> String {
-    let dt = s.time_step().unwrap_or(f64::NAN);
-    let (tr, _) = s.rayleigh_time().unwrap_or((f64::NAN, ""));
+pub fn summary(s: &scene::Scene, m: &Model) -> String {
+    let p = &m.plan;
     let mut parts = vec![
         format!("{}D", s.dimension),
         format!("{} species", s.species.len()),
         format!("{} walls", s.walls.len()),
-        format!("dt = {dt:.3e} s ({:.2} of Rayleigh {tr:.3e} s)", dt / tr),
-        format!("{} s", s.run.duration),
+        format!(
+            "dt = {:.3e} s ({:.2} of Rayleigh {:.3e} s; critical {:.3e} s)",
+            p.dt,
+            p.rayleigh_fraction(),
+            p.critical.rayleigh,
+            p.critical.critical()
+        ),
+        format!("{} s ({} steps)", s.run.duration, p.steps),
     ];
     if let Some(f) = &s.feed
         && let Some(r) = f.number_rates(s)

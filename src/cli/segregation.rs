@@ -2,7 +2,6 @@
 //! the native engine, their fine-fraction profiles along the heap line (Fig. 14) and
 //! segregation index against M_i (Fig. 15).
 
-use crate::analysis::ensemble;
 use crate::analysis::heap::HeapMetrics;
 use crate::analysis::report::plot_profiles;
 use crate::error::{Error, Result};
@@ -68,8 +67,8 @@ pub fn run(a: SegregationArgs) -> Result<()> {
             .as_ref()
             .and_then(|f| f.mixing_ratio)
             .unwrap_or(f64::NAN);
-        let runs = ensemble::run_ensemble(
-            "native",
+        let runs = crate::verify::ensemble::run_ensemble(
+            crate::engines::Engine::Native,
             &s,
             a.seeds,
             &a.out.join(&name),

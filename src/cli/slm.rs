@@ -123,20 +123,20 @@ pub fn run(args: SlmArgs) -> Result<()> {
             out,
         }) => {
             let sc = crate::scene::load_any(&scene, &crate::scene::parse_overrides(&set)?)?;
-            let dem = crate::slm_fit::DemProfile::from_dir(&profile)?;
-            let opts = crate::slm_fit::FitOptions {
+            let dem = crate::studies::slm_fit::DemProfile::from_dir(&profile)?;
+            let opts = crate::studies::slm_fit::FitOptions {
                 fit_velocity_ratio: !fixed_r,
                 ..Default::default()
             };
-            let r = crate::slm_fit::fit(&sc.name, &sc, &dem, &opts)?;
+            let r = crate::studies::slm_fit::fit(&sc.name, &sc, &dem, &opts)?;
             crate::output::ensure_dir(&out)?;
             crate::output::write_json(out.join("slm_fit.json"), &r)?;
-            crate::slm_fit::plot(&out.join("slm-fit.svg"), &r)?;
+            crate::studies::slm_fit::plot(&out.join("slm-fit.svg"), &r)?;
             println!(
                 "{}",
-                crate::slm_fit::table_markdown(std::slice::from_ref(&r))
+                crate::studies::slm_fit::table_markdown(std::slice::from_ref(&r))
             );
-            println!("{}", crate::slm_fit::verdict(&r));
+            println!("{}", crate::studies::slm_fit::verdict(&r));
             for n in &r.mapping.notes {
                 println!("note: {n}");
             }

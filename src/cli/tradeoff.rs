@@ -1,4 +1,4 @@
-//! `heapseg tradeoff`: speed against accuracy, measured (see [`crate::tradeoff`]).
+//! `heapseg tradeoff`: speed against accuracy, measured (see [`crate::studies::tradeoff`]).
 //!
 //! ```text
 //! heapseg tradeoff [SCENE] [--vary KEY=V1,V2,...]... [--mode grid|one-at-a-time]
@@ -10,11 +10,11 @@
 //!
 //! Without `--vary`: the built-in default sweep (Young's modulus 1e6–1e9 Pa and
 //! time-step fraction 0.05–0.8, one key at a time) on SCENE, by default
-//! [`crate::tradeoff::DEFAULT_SCENE`].
+//! [`crate::studies::tradeoff::DEFAULT_SCENE`].
 
 use crate::error::{Error, Result};
 use crate::slm::{Dimension, presets};
-use crate::tradeoff::{self, Axis, Mode, SweepOptions};
+use crate::studies::tradeoff::{self, Axis, Mode, SweepOptions};
 use crate::{output, scene};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;

@@ -2,6 +2,7 @@
 //! agreement table; `heapseg reference regenerate`: rewrite the stored references of
 //! the external engines from live runs.
 
+use crate::engines::Engine;
 use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::{ensure_dir, write_atomic, write_json};
@@ -21,8 +22,13 @@ pub struct VerifyArgs {
     #[arg(long, default_value_t = 2)]
     pub seeds: usize,
     /// Engines to compare (native is always the baseline).
-    #[arg(long, value_delimiter = ',', default_value = "native,liggghts,yade")]
-    pub engines: Vec<String>,
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "native,liggghts,yade"
+    )]
+    pub engines: Vec<Engine>,
     /// Run external engines live even when a matching stored reference exists.
     #[arg(long)]
     pub live: bool,
@@ -62,8 +68,13 @@ pub struct RegenerateArgs {
     pub scenes: Vec<String>,
     #[arg(long, default_value_t = 2)]
     pub seeds: usize,
-    #[arg(long, value_delimiter = ',', default_value = "liggghts,yade")]
-    pub engines: Vec<String>,
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "liggghts,yade"
+    )]
+    pub engines: Vec<Engine>,
     #[arg(long, default_value = "reference")]
     pub reference: PathBuf,
     #[arg(long, default_value = "verify-out")]
@@ -103,18 +114,6 @@ fn cases(names: &[String], set: &[Override]) -> Result<Vec<Case>> {
         .collect()
 }
 
-fn check_engines(engines: &[String]) -> Result<()> {
-    for e in engines {
-        if !crate::engines::ENGINE_NAMES.contains(&e.as_str()) {
-            return Err(Error::Input(format!(
-                "--engines {e}: unknown engine (valid: {})",
-                crate::engines::ENGINE_NAMES.join(", ")
-            )));
-        }
-    }
-    Ok(())
-}
-
 fn progress(len: u64) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
@@ -128,7 +127,6 @@ fn progress(len: u64) -> ProgressBar {
 }
 
 pub fn run(a: VerifyArgs) -> Result<()> {
-    check_engines(&a.engines)?;
     if a.seeds == 0 {
         return Err(Error::Input("--seeds must be at least 1".into()));
     }
@@ -140,13 +138,13 @@ pub fn run(a: VerifyArgs) -> Result<()> {
                 "--perturb {p}: expected ENGINE:KEY=VALUE, e.g. liggghts:run.seed=5"
             ))
         })?;
-        check_engines(&[e.to_string()])?;
+        let e = Engine::from_name(e)?;
         let ov = scene::parse_overrides(&[kv.to_string()])?.remove(0);
-        perturb.push((e.to_string(), ov));
+        perturb.push((e, ov));
     }
     let cases = cases(&a.scenes, &set)?;
-    let mut engines = vec!["native".to_string()];
-    engines.extend(a.engines.iter().filter(|e| *e != "native").cloned());
+    let mut engines = vec![Engine::Native];
+    engines.extend(a.engines.iter().filter(|e| e.is_external()).copied());
     let opts = VerifyOptions {
         engines: engines.clone(),
         seeds: a.seeds,
@@ -165,7 +163,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         let mut outs = Vec::new();
         for e in &engines {
             pb.set_message(format!("{} on {e}", case.label));
-            outs.push(verify::outcome(case, e, &opts, &mut || pb.inc(1)));
+            outs.push(verify::outcome(case, *e, &opts, &mut || pb.inc(1)));
         }
         all_rows.extend(verify::compare(&case.label, &outs));
         all_outcomes.push((case.label.clone(), outs));
@@ -179,7 +177,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     if let Some(dir) = &a.report {
         write_report(dir, &md, &all_outcomes)?;
         // DEM vs SLM: Q (and R) fitted to each segregation case (src/slm_fit.rs).
-        crate::slm_fit::append_verify_section(dir, &a.out, &cases, &all_outcomes)?;
+        crate::studies::slm_fit::append_verify_section(dir, &a.out, &cases, &all_outcomes)?;
         println!("report: {}", dir.join("report.md").display());
     }
     let bad = all_rows
@@ -236,13 +234,15 @@ fn print_summary(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) {
                     line.push_str(&format!("  packing {:.3}", s.packing_fraction.mean));
                     let (agree, dis, nc) = rows
                         .iter()
-                        .filter(|r| &r.case == case && r.engine == o.engine && o.engine != "native")
+                        .filter(|r| {
+                            &r.case == case && r.engine == o.engine && o.engine.is_external()
+                        })
                         .fold((0, 0, 0), |acc, r| match r.verdict {
                             Verdict::Agree => (acc.0 + 1, acc.1, acc.2),
                             Verdict::Disagree => (acc.0, acc.1 + 1, acc.2),
                             Verdict::NotCompared => (acc.0, acc.1, acc.2 + 1),
                         });
-                    if o.engine != "native" {
+                    if o.engine.is_external() {
                         line.push_str(&format!(
                             "  vs native: {agree} agree, {dis} disagree, {nc} not compared"
                         ));
@@ -314,7 +314,7 @@ fn write_report(
             let Some(s) = &o.summary else { continue };
             if let Some(mu) = case.split("-mu").nth(1).and_then(|m| m.parse::<f64>().ok()) {
                 by_engine
-                    .entry(o.engine.clone())
+                    .entry(o.engine.name().to_string())
                     .or_default()
                     .push((mu, s.angle_deg.mean));
             }
@@ -329,7 +329,7 @@ fn write_report(
                     _ => continue,
                 };
                 is_by_engine
-                    .entry(o.engine.clone())
+                    .entry(o.engine.name().to_string())
                     .or_default()
                     .push((mi, is.mean));
             }
@@ -342,7 +342,7 @@ fn write_report(
             .collect();
         series.push(Series::points(
             "Table 3 (report)",
-            super::calibrate::TABLE3.to_vec(),
+            crate::studies::calibrate::TABLE3.to_vec(),
         ));
         line_plot(
             dir.join("repose.svg"),
@@ -382,7 +382,6 @@ fn write_report(
 
 pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     let ReferenceCmd::Regenerate(a) = cmd;
-    check_engines(&a.engines)?;
     let cases = cases(&a.scenes, &[])?;
     let opts = VerifyOptions {
         engines: a.engines.clone(),
@@ -405,12 +404,12 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     for case in &cases {
         for e in &a.engines {
             pb.set_message(format!("{} on {e}", case.label));
-            let o = verify::outcome(case, e, &opts, &mut || pb.inc(1));
+            let o = verify::outcome(case, *e, &opts, &mut || pb.inc(1));
             match (o.source, o.summary) {
                 (Source::Live, Some(summary)) => {
                     let r = StoredReference {
                         case: case.label.clone(),
-                        engine: e.clone(),
+                        engine: *e,
                         engine_version: o.version,
                         scene_hash: case.scene.content_hash(),
                         seeds: o.seeds,

@@ -15,17 +15,17 @@
 //! The engine keeps the last [`Frame`] that passed the checks ([`Sim::last_good`]).
 
 use super::contact::history::ContactState;
-use super::contact::normal::effective_restitution;
 use super::contact::rolling::{RollingModel, cdt_torque};
 use super::contact::{self, ContactKin, ContactOut, ContactParams};
-use super::feed::{self, Insertion};
-use super::integrate::{CriticalSteps, checked_time_step};
 use super::neighbor::{self, Grid, PairList};
 use super::particles::{NewParticle, Particles};
 use super::walls::{WallDef, WallGeom};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, Particle};
 use crate::math::{Dim, V3, Vector};
+use crate::model::feed::{self, Insertion};
+use crate::model::hertz::effective_restitution;
+use crate::model::{CriticalSteps, Model};
 use crate::scene::{Scene, Tank};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -110,7 +110,7 @@ fn v3(a: [f64; 3]) -> V3 {
 
 impl<D: Dim> Sim<D> {
     /// Set up from a validated scene: parameters, walls, initial particles, the feed
-    /// schedule. Refuses a time step above the critical one (see [`super::integrate`]).
+    /// schedule. Refuses a time step above the critical one (see [`crate::model::plan`]).
     pub fn new(scene: &Scene) -> Result<Self> {
         if usize::from(scene.dimension) != D::DIM {
             return Err(Error::Input(format!(
@@ -119,7 +119,8 @@ impl<D: Dim> Sim<D> {
                 D::DIM
             )));
         }
-        let (dt, crit) = checked_time_step(scene)?;
+        let model = Model::new(scene)?;
+        let (dt, crit) = (model.plan.dt, model.plan.critical.clone());
         let ns = scene.species.len();
         let nw = scene.walls.len();
         if nw > 64 {
@@ -127,78 +128,27 @@ impl<D: Dim> Sim<D> {
                 "walls: {nw} walls; the native engine supports at most 64"
             )));
         }
-        let mat = |name: &str| {
-            scene
-                .material(name)
-                .ok_or_else(|| Error::Input(format!("material \"{name}\" is not defined")))
-        };
-        let mut beta_cache: Vec<(f64, crate::scene::RestitutionMode, f64)> = Vec::new();
-        let mut beta_of = |e: f64, mode| {
-            if let Some(b) = beta_cache.iter().find(|c| c.0 == e && c.1 == mode) {
-                return b.2;
-            }
-            let b = contact::normal::beta_for(e, mode);
-            beta_cache.push((e, mode, b));
-            b
-        };
         let mut params = Vec::with_capacity(ns * ns);
-        for si in &scene.species {
-            let mi_mat = mat(&si.material)?;
-            let mi = mi_mat.density * si.volume();
-            for sj in &scene.species {
-                let mj_mat = mat(&sj.material)?;
-                let mj = mj_mat.density * sj.volume();
-                let pair = scene.pair(&si.material, &sj.material).ok_or_else(|| {
-                    Error::Input(format!(
-                        "pairs: no entry for materials [\"{}\", \"{}\"]",
-                        si.material, sj.material
-                    ))
-                })?;
-                let beta = beta_of(pair.restitution, pair.restitution_mode);
-                params.push(ContactParams::new(
-                    si.radius(),
-                    mi,
-                    mi_mat,
-                    Some((sj.radius(), mj)),
-                    mj_mat,
-                    pair,
-                    beta,
-                ));
+        for i in 0..ns {
+            for j in 0..ns {
+                params.push(ContactParams::from_pair(model.pairs.species(i, j)));
             }
         }
         let mut wall_params = Vec::with_capacity(ns * nw);
-        let mut walls = Vec::with_capacity(nw);
-        for w in &scene.walls {
-            walls.push(WallDef {
+        for i in 0..ns {
+            for w in 0..nw {
+                wall_params.push(ContactParams::from_pair(model.pairs.wall(i, w)));
+            }
+        }
+        let walls: Vec<WallDef> = scene
+            .walls
+            .iter()
+            .map(|w| WallDef {
                 geom: WallGeom::from_scene(w),
                 velocity: v3(w.velocity()),
                 material: scene.material_index(w.material()).unwrap_or(0),
-            });
-        }
-        for si in &scene.species {
-            let mi_mat = mat(&si.material)?;
-            let mi = mi_mat.density * si.volume();
-            for w in &scene.walls {
-                let mw = mat(w.material())?;
-                let pair = scene.pair(&si.material, w.material()).ok_or_else(|| {
-                    Error::Input(format!(
-                        "pairs: no entry for materials [\"{}\", \"{}\"]",
-                        si.material,
-                        w.material()
-                    ))
-                })?;
-                let beta = beta_of(pair.restitution, pair.restitution_mode);
-                wall_params.push(ContactParams::new(
-                    si.radius(),
-                    mi,
-                    mi_mat,
-                    None,
-                    mw,
-                    pair,
-                    beta,
-                ));
-            }
-        }
+            })
+            .collect();
         let all = params.iter().chain(wall_params.iter());
         let models: Vec<RollingModel> = all.map(|c| c.rolling).collect();
         let any_cdt = models.contains(&RollingModel::Cdt);

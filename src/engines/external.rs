@@ -236,3 +236,28 @@ pub fn which(program: &str) -> Option<PathBuf> {
         .map(|d| d.join(program))
         .find(|c| c.is_file())
 }
+
+/// Format a float for STL/deck text: a representation that reads back bit-identical
+/// (Rust's shortest round-trip digits), plain unless the exponent form is more than two
+/// characters shorter.
+pub fn fmt_f64(x: f64) -> String {
+    let plain = format!("{x}");
+    let exp = format!("{x:e}");
+    if plain.len() <= exp.len() + 2 {
+        plain
+    } else {
+        exp
+    }
+}
+
+#[cfg(test)]
+mod fmt_tests {
+    use super::fmt_f64;
+
+    #[test]
+    fn floats_round_trip() {
+        for x in [0.002, 1e-7, 2e11, 0.000666666666666667, -0.0388675] {
+            assert_eq!(fmt_f64(x).parse::<f64>().unwrap(), x);
+        }
+    }
+}

@@ -1,17 +1,176 @@
-//! Engines: everything that turns a [`Scene`] into [`Frame`]s. The native DEM, and the
-//! bridges to LIGGGHTS and YADE, all return a [`RunResult`] and are written to disk by
-//! [`write_outputs`], so `DIR/final.csv` and `DIR/metrics.json` look the same whatever
-//! code produced them.
+//! Engines: everything that turns a [`Scene`] into [`Frame`]s. The native DEM
+//! ([`native`]), and the bridges to LIGGGHTS and YADE, all return a [`RunResult`] and are
+//! written to disk by [`write_outputs`], so `DIR/final.csv` and `DIR/metrics.json` look
+//! the same whatever code produced them.
+//!
+//! [`Engine`] is the one seam: per engine it owns running a scene, availability, reading
+//! its frames, exporting its input, the model differences it must declare and its
+//! throughput estimate. Nothing else matches engine names. A fourth engine is one new
+//! folder here and one new variant of [`Engine`].
 
 pub mod external;
 pub mod liggghts;
+pub mod native;
 pub mod yade;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::frame::Frame;
+use crate::model::Model;
 use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// The codes heapseg runs.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Engine {
+    /// heapseg's own DEM.
+    Native,
+    /// LIGGGHTS 3.8 (Debian `liggghts`).
+    Liggghts,
+    /// YADE 2023 (Debian `yade`).
+    Yade,
+}
+
+/// What [`Engine::export`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Export {
+    /// The main input file (relative to the output directory).
+    pub main_file: String,
+    /// Extra files beside it (meshes, feed schedule).
+    pub extra_files: usize,
+    pub warnings: Vec<String>,
+    /// How to run it by hand, from the output directory.
+    pub run_command: String,
+}
+
+impl Engine {
+    /// Every engine, native first.
+    pub const ALL: [Engine; 3] = [Engine::Native, Engine::Liggghts, Engine::Yade];
+
+    /// The name used on the command line, in metrics and in `reference/`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Native => "native",
+            Engine::Liggghts => "liggghts",
+            Engine::Yade => "yade",
+        }
+    }
+
+    /// The engine called `name`, or an input error listing the valid names.
+    pub fn from_name(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|e| e.name() == name)
+            .ok_or_else(|| {
+                Error::Input(format!(
+                    "engine \"{name}\": unknown (valid: {})",
+                    ENGINE_NAMES.join(", ")
+                ))
+            })
+    }
+
+    /// True for the codes heapseg runs as external programs.
+    pub fn is_external(self) -> bool {
+        self != Engine::Native
+    }
+
+    /// Is the engine installed here?
+    pub fn available(self) -> bool {
+        match self {
+            Engine::Native => true,
+            Engine::Liggghts => liggghts::available(),
+            Engine::Yade => yade::available(),
+        }
+    }
+
+    /// Run `scene`. The scene's [`Model`] is derived first, so a scene one engine would
+    /// refuse (a time step above the critical one, …) is refused by every engine with
+    /// the same message.
+    pub fn run(self, scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
+        Model::new(scene)?;
+        match self {
+            Engine::Native => native::run(scene, opts),
+            Engine::Liggghts => liggghts::run(scene, opts),
+            Engine::Yade => yade::run(scene, opts),
+        }
+    }
+
+    /// Read one frame this engine wrote: a heapseg CSV frame or run directory (native,
+    /// and YADE through heapseg's script), a LIGGGHTS `dump custom` (its last snapshot).
+    pub fn read_frame(self, path: &Path, scene: &Scene) -> Result<Frame> {
+        let csv = || {
+            Frame::read_csv(if path.is_dir() {
+                path.join("final.csv")
+            } else {
+                path.to_path_buf()
+            })
+        };
+        match self {
+            Engine::Native | Engine::Yade => csv(),
+            Engine::Liggghts => liggghts::read_last_frame(path, scene),
+        }
+    }
+
+    /// Write the engine's input for `scene` to `dir` (external engines only; `ranks`
+    /// lays a LIGGGHTS deck out for `mpirun -np ranks`).
+    pub fn export(self, scene: &Scene, dir: &Path, ranks: usize) -> Result<Export> {
+        Model::new(scene)?;
+        match self {
+            Engine::Native => Err(Error::Input(
+                "export native: the native engine has no input file; run it with `heapseg run`"
+                    .into(),
+            )),
+            Engine::Liggghts => liggghts::export(scene, dir, ranks),
+            Engine::Yade => yade::export(scene, dir),
+        }
+    }
+
+    /// Known model differences of this engine against the native model, for `scene`.
+    pub fn model_notes(self, scene: &Scene) -> Vec<String> {
+        match self {
+            Engine::Native => Vec::new(),
+            Engine::Liggghts => liggghts::model_notes(scene),
+            Engine::Yade => yade::model_notes(scene),
+        }
+    }
+
+    /// Typical particle-steps per second of one run on the 2-core CI machine class, used
+    /// only to decide whether a live run is affordable: native and LIGGGHTS about 6e6
+    /// (repose-slot-ci, tiny-repose), YADE 1.5e6 (repose-slot-ci, 908 particles × 105 k
+    /// steps in 60–80 s), from the wall times of `reference/*/*/summary.json`.
+    pub fn throughput_estimate(self) -> f64 {
+        match self {
+            Engine::Yade => 1.5e6,
+            Engine::Native | Engine::Liggghts => 6e6,
+        }
+    }
+}
+
+impl std::fmt::Display for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Engine {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Self::from_name(s)
+    }
+}
 
 /// Options every engine understands.
 #[derive(Debug, Clone)]
@@ -75,6 +234,17 @@ pub struct RunResult {
     pub metrics: RunMetrics,
 }
 
+/// Write the scene's walls (the shared meshes of [`crate::model::mesh`]) as
+/// `DIR/walls.vtp`, at their initial position.
+pub fn write_walls(dir: &Path, scene: &Scene) -> Result<()> {
+    let meshes = crate::model::mesh::wall_meshes_at(scene, 0.0);
+    crate::output::vtk::write_walls_vtp(
+        dir.join("walls.vtp"),
+        &format!("{} walls", scene.name),
+        &meshes,
+    )
+}
+
 /// Write `DIR/final.csv` and `DIR/metrics.json` (atomically) for any engine.
 pub fn write_outputs(dir: &Path, result: &RunResult) -> Result<()> {
     crate::output::ensure_dir(dir)?;
@@ -82,7 +252,7 @@ pub fn write_outputs(dir: &Path, result: &RunResult) -> Result<()> {
     crate::output::write_json(dir.join("metrics.json"), &result.metrics)
 }
 
-/// Names of the engines `heapseg run --engine` accepts.
+/// Names of the engines, in [`Engine::ALL`] order.
 pub const ENGINE_NAMES: &[&str] = &["native", "liggghts", "yade"];
 
 /// The tail (last `n` lines) of a text, for error messages from external codes.
@@ -92,9 +262,9 @@ pub fn tail_lines(text: &str, n: usize) -> String {
 }
 
 /// Helper for [`Scene`]-level facts engines all report.
-pub fn base_metrics(engine: &str, version: &str, scene: &Scene) -> RunMetrics {
+pub fn base_metrics(engine: Engine, version: &str, scene: &Scene) -> RunMetrics {
     RunMetrics {
-        engine: engine.to_string(),
+        engine: engine.name().to_string(),
         engine_version: version.to_string(),
         scene: scene.name.clone(),
         scene_hash: scene.content_hash(),

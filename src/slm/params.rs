@@ -39,6 +39,7 @@
 //! exhaustion_thickness = 1e-3   # switch-off thickness of Q and P, fraction of h_t
 //! ```
 
+pub use super::penetration::Correlation;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 
@@ -67,21 +68,6 @@ impl Dimension {
             Dimension::Three => 3,
         }
     }
-}
-
-/// Constants of the penetration-rate correlation, Eq. 76.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Correlation {
-    /// A = α δ (m^(3−p)/s).
-    pub a: f64,
-    /// B = sqrt(2(1−β)/(3δ)).
-    pub b: f64,
-    /// Exponent p of Eq. 62.
-    pub p: f64,
-    /// d_s / d_f.
-    pub size_ratio: f64,
-    /// d_f, diameter of the framing (coarse) particles, m.
-    pub coarse_diameter: f64,
 }
 
 /// The penetration rate: given, or from Eq. 76.

@@ -16,7 +16,22 @@
 //!   equivalent openings and cannot percolate: Q = 0 (Eq. 62 is only meant for
 //!   D_e > d_s; a fractional power of a negative number is undefined).
 
-use super::params::Correlation;
+use serde::{Deserialize, Serialize};
+
+/// Constants of the penetration-rate correlation, Eq. 76.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Correlation {
+    /// A = α δ (m^(3−p)/s).
+    pub a: f64,
+    /// B = sqrt(2(1−β)/(3δ)).
+    pub b: f64,
+    /// Exponent p of Eq. 62.
+    pub p: f64,
+    /// d_s / d_f.
+    pub size_ratio: f64,
+    /// d_f, diameter of the framing (coarse) particles, m.
+    pub coarse_diameter: f64,
+}
 
 /// Eq. 76: Q = (6 d_f^(p−2)/π)(A/K)(1 − M_i) F_V [B sqrt(K/(F_V(1 − M_i)) − 1) − d_s/d_f]^p.
 pub fn q_eq76(c: &Correlation, mi: f64, feed_rate: f64, k: f64) -> f64 {

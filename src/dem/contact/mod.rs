@@ -23,7 +23,8 @@ pub mod rolling;
 pub mod tangential;
 
 use crate::math::{Dim, Vector};
-use crate::scene::{Material, Pair, RollingModel};
+use crate::model::PairParams;
+use crate::scene::RollingModel;
 use history::ContactState;
 use normal::NormalLaw;
 use tangential::TangentialLaw;
@@ -55,55 +56,23 @@ pub struct ContactParams {
 }
 
 impl ContactParams {
-    /// Parameters for bodies of radii/masses (r_j = ∞, m_j = ∞ for a wall: pass `None`).
-    pub fn new(
-        ri: f64,
-        mi: f64,
-        mat_i: &Material,
-        other: Option<(f64, f64)>,
-        mat_j: &Material,
-        pair: &Pair,
-        beta: f64,
-    ) -> Self {
-        let ii = 0.4 * mi * ri * ri;
-        let (r_star, m_star, i_star) = match other {
-            Some((rj, mj)) => {
-                let ij = 0.4 * mj * rj * rj;
-                (
-                    ri * rj / (ri + rj),
-                    mi * mj / (mi + mj),
-                    ii * ij / (ii + ij),
-                )
-            }
-            None => (ri, mi, ii),
-        };
-        let e_star = normal::effective_youngs(
-            mat_i.youngs(),
-            mat_i.poisson_ratio,
-            mat_j.youngs(),
-            mat_j.poisson_ratio,
-        );
-        let g_star = normal::effective_shear(
-            mat_i.shear(),
-            mat_i.poisson_ratio,
-            mat_j.shear(),
-            mat_j.poisson_ratio,
-        );
-        let tangential = (pair.friction > 0.0)
-            .then(|| TangentialLaw::new(g_star, r_star, m_star, beta, pair.friction));
+    /// The native contact laws of one entry of the pair table.
+    pub fn from_pair(p: &PairParams) -> Self {
+        let tangential = (p.friction > 0.0)
+            .then(|| TangentialLaw::new(p.g_star, p.r_star, p.m_star, p.beta, p.friction));
         Self {
-            r_star,
-            m_star,
-            i_star,
-            e_star,
-            g_star,
-            normal: NormalLaw::new(e_star, r_star, m_star, beta),
+            r_star: p.r_star,
+            m_star: p.m_star,
+            i_star: p.i_star,
+            e_star: p.e_star,
+            g_star: p.g_star,
+            normal: NormalLaw::new(p.e_star, p.r_star, p.m_star, p.beta),
             tangential,
-            kt_sqrt: 8.0 * g_star * r_star.sqrt(),
-            rolling: pair.effective_rolling(),
-            mu_r: pair.rolling_friction,
-            restitution: pair.restitution,
-            beta,
+            kt_sqrt: 8.0 * p.g_star * p.r_star.sqrt(),
+            rolling: p.rolling,
+            mu_r: p.mu_r,
+            restitution: p.restitution,
+            beta: p.beta,
         }
     }
 }

@@ -27,3 +27,46 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
 pub fn available() -> bool {
     crate::engines::external::which(&liggghts_program()).is_some()
 }
+
+/// The last snapshot of a LIGGGHTS `dump custom` file as a Frame of `scene`.
+pub fn read_last_frame(path: &std::path::Path, scene: &Scene) -> Result<crate::frame::Frame> {
+    let frames = dump::read_dump(path)?;
+    let last = frames.last().ok_or_else(|| crate::error::Error::Parse {
+        file: path.display().to_string(),
+        line: 1,
+        message: "no snapshot in the dump".into(),
+    })?;
+    let dt = scene.time_step().unwrap_or(0.0);
+    last.to_frame(dt, scene.species.len(), &path.display().to_string())
+}
+
+/// Write the deck of `scene` (laid out for `ranks` MPI ranks) and its meshes to `dir`.
+pub fn export(
+    scene: &Scene,
+    dir: &std::path::Path,
+    ranks: usize,
+) -> Result<crate::engines::Export> {
+    let deck = generate(scene, &DeckOptions { ranks })?;
+    deck.write_to(dir)?;
+    Ok(crate::engines::Export {
+        main_file: deck::DECK_FILE.to_string(),
+        extra_files: deck.files.len(),
+        warnings: deck.warnings,
+        run_command: format!("liggghts -in {}", deck::DECK_FILE),
+    })
+}
+
+/// Known model differences of LIGGGHTS against the native model, for `scene`.
+pub fn model_notes(scene: &Scene) -> Vec<String> {
+    let own_cdt = scene
+        .pairs
+        .iter()
+        .any(|p| p.effective_rolling() == crate::scene::RollingModel::Cdt);
+    if own_cdt {
+        vec![
+            "LIGGGHTS has no own-ω CDT (Eq. 35); its cdt uses relative ω and the elastic Fn".into(),
+        ]
+    } else {
+        Vec::new()
+    }
+}

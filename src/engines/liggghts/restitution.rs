@@ -7,7 +7,7 @@
 //!
 //! - `restitution_mode = "edem"`: the scene's e goes to the deck unchanged.
 //! - `restitution_mode = "effective"`: the native engine's correction
-//!   ([`crate::dem::contact::normal::beta_for`], which inverts the universal Hertz–dashpot
+//!   ([`crate::model::hertz::beta_for`], which inverts the universal Hertz–dashpot
 //!   impact equation) gives the β for which a head-on impact rebounds with exactly e; the
 //!   deck passes the e whose Eq. 22 gives that β: e_in = exp(π β / √(1 − β²)).
 //!
@@ -15,7 +15,7 @@
 //! of the contact, and the rebound ratio at zero overlap then equals the input e (to 1e-8
 //! over e ∈ [0.01, 0.9] in our integration); with the clamp, e = 0.5 rebounds at 0.550.
 
-use crate::dem::contact::normal::beta_for;
+use crate::model::hertz::beta_for;
 use crate::scene::RestitutionMode;
 
 /// The e LIGGGHTS must be given so that its β equals `beta` (≤ 0).
@@ -38,7 +38,7 @@ pub fn deck_restitution(e: f64, mode: RestitutionMode) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dem::contact::normal::beta_edem;
+    use crate::model::hertz::beta_edem;
 
     #[test]
     fn beta_round_trips_through_the_input() {

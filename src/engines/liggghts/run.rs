@@ -10,7 +10,7 @@
 use super::deck::{self, Deck, DeckOptions};
 use super::dump;
 use crate::engines::external::External;
-use crate::engines::{RunMetrics, RunOptions, RunResult, base_metrics};
+use crate::engines::{Engine, RunMetrics, RunOptions, RunResult, base_metrics};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -255,7 +255,7 @@ fn write_frames(
     if opts.vtk {
         crate::output::vtk::write_pvd(opts.out.join("frames.pvd"), &pvd)?;
         if !scene.walls.is_empty() {
-            crate::output::vtk::write_walls_vtp(opts.out.join("walls.vtp"), scene, 0.0)?;
+            crate::engines::write_walls(&opts.out, scene)?;
         }
     }
     Ok(())
@@ -301,7 +301,7 @@ fn finish(
         &final_path.display().to_string(),
     )?;
     let version = parse_version(output).unwrap_or_else(|| "LIGGGHTS (unknown version)".into());
-    let mut m: RunMetrics = base_metrics("liggghts", &version, scene);
+    let mut m: RunMetrics = base_metrics(Engine::Liggghts, &version, scene);
     m.time_step_s = deck.dt;
     m.particles = frame.len();
     m.steps = last.timestep;

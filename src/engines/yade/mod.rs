@@ -32,3 +32,36 @@ pub fn available() -> bool {
 pub fn read_frame(path: impl AsRef<std::path::Path>) -> Result<Frame> {
     output::read_frame(path)
 }
+
+/// Write the script of `scene` and its side files (feed schedule) to `dir`.
+pub fn export(scene: &Scene, dir: &std::path::Path) -> Result<crate::engines::Export> {
+    let script = generate(scene, &ScriptOptions::default())?;
+    script.write_to(dir)?;
+    Ok(crate::engines::Export {
+        main_file: SCRIPT_FILE.to_string(),
+        extra_files: script.files.len(),
+        warnings: script.warnings,
+        run_command: format!("yade -n -x {SCRIPT_FILE}"),
+    })
+}
+
+/// Known model differences of YADE against the native model, for `scene`.
+pub fn model_notes(scene: &Scene) -> Vec<String> {
+    use crate::scene::RollingModel;
+    let mut notes = Vec::new();
+    if scene.materials_in_use().len() > 1 {
+        notes.push(
+            "YADE averages G and ν arithmetically for unlike materials (particle–wall)".into(),
+        );
+    }
+    notes.push("YADE takes the shear damping equal to the normal damping".into());
+    if scene.pairs.iter().any(|p| {
+        matches!(
+            p.effective_rolling(),
+            RollingModel::Cdt | RollingModel::CdtRelative
+        )
+    }) {
+        notes.push("YADE has no CDT rolling model".into());
+    }
+    notes
+}

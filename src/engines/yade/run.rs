@@ -18,7 +18,7 @@
 use super::output::{self, Progress};
 use super::script::{self, Script, ScriptOptions};
 use crate::engines::external::{External, TAIL_LINES};
-use crate::engines::{RunMetrics, RunOptions, RunResult, base_metrics, tail_lines};
+use crate::engines::{Engine, RunMetrics, RunOptions, RunResult, base_metrics, tail_lines};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -295,10 +295,10 @@ fn finish(
         crate::output::vtk::write_pvd(opts.out.join("frames.pvd"), &pvd)?;
     }
     if opts.vtk && !scene.walls.is_empty() {
-        crate::output::vtk::write_walls_vtp(opts.out.join("walls.vtp"), scene, 0.0)?;
+        crate::engines::write_walls(&opts.out, scene)?;
     }
     let version = output::parse_version(out).unwrap_or_else(|| "YADE (unknown version)".into());
-    let mut m: RunMetrics = base_metrics("yade", &version, scene);
+    let mut m: RunMetrics = base_metrics(Engine::Yade, &version, scene);
     m.time_step_s = script.dt;
     m.particles = yf.frame.len();
     m.steps = yf.step;

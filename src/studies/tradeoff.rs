@@ -39,7 +39,7 @@
 //!
 //! # Refused and failed settings
 //! A time step above the critical one is refused by the DEM before it runs
-//! ([`crate::dem::integrate::checked_time_step`]); so is a scene the validator rejects.
+//! ([`crate::model::plan::checked_time_step`]); so is a scene the validator rejects.
 //! Such a setting is a row "refused: <message>", never run and never forced; a run that
 //! goes unstable is a row "failed: <message>". Neither stops the sweep.
 //!
@@ -709,22 +709,26 @@ fn setting_scene(base: &Scene, s: &Setting) -> Result<std::result::Result<Scene,
 /// Run one setting's ensemble.
 fn measure(scene: &Scene, label: &str, opts: &SweepOptions, pb: &ProgressBar) -> Result<Measured> {
     let hash = scene.content_hash();
-    if let Err(e) = crate::dem::integrate::checked_time_step(scene) {
+    if let Err(e) = crate::model::plan::checked_time_step(scene) {
         pb.inc(opts.seeds as u64);
         return Ok(empty_measured(classify(e), hash));
     }
     let dir = opts.out.join("runs").join(slug(label));
     let start = pb.position();
-    let runs =
-        match ensemble::run_ensemble("native", scene, opts.seeds, &dir, opts.threads, &mut |_| {
-            pb.inc(1)
-        }) {
-            Ok(r) => r,
-            Err(e) => {
-                pb.set_position(start + opts.seeds as u64);
-                return Ok(empty_measured(classify(e), hash));
-            }
-        };
+    let runs = match crate::verify::ensemble::run_ensemble(
+        crate::engines::Engine::Native,
+        scene,
+        opts.seeds,
+        &dir,
+        opts.threads,
+        &mut |_| pb.inc(1),
+    ) {
+        Ok(r) => r,
+        Err(e) => {
+            pb.set_position(start + opts.seeds as u64);
+            return Ok(empty_measured(classify(e), hash));
+        }
+    };
     let sum = ensemble::summarize(&runs);
     let n = runs.len() as f64;
     let mut means = Vec::new();

@@ -19,10 +19,13 @@
 //! or stale and the engine is installed the engine runs live; otherwise the engine is
 //! reported unavailable. Every row says whether its numbers were live or stored.
 
-use crate::analysis::ensemble::{self, EnsembleSummary};
+pub mod ensemble;
+
+use crate::analysis::ensemble::{self as summary_of, EnsembleSummary};
 use crate::analysis::stats::MeanCi;
+use crate::engines::Engine;
 use crate::error::{Error, Result};
-use crate::scene::{self, Override, RollingModel, Scene};
+use crate::scene::{self, Override, Scene};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -90,7 +93,7 @@ pub enum Source {
 /// One engine's ensemble on one case.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EngineOutcome {
-    pub engine: String,
+    pub engine: Engine,
     pub version: String,
     pub source: Source,
     pub seeds: Vec<u64>,
@@ -109,7 +112,7 @@ pub struct EngineOutcome {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StoredReference {
     pub case: String,
-    pub engine: String,
+    pub engine: Engine,
     pub engine_version: String,
     pub scene_hash: String,
     pub seeds: Vec<u64>,
@@ -118,55 +121,13 @@ pub struct StoredReference {
     pub summary: EnsembleSummary,
 }
 
-/// Is `engine` installed here?
-pub fn engine_available(engine: &str) -> bool {
-    match engine {
-        "native" => true,
-        "liggghts" => crate::engines::liggghts::available(),
-        "yade" => crate::engines::yade::available(),
-        _ => false,
-    }
-}
-
-/// Known model differences of `engine` against the native model, for this scene.
-pub fn model_notes(engine: &str, scene: &Scene) -> Vec<String> {
-    let mut notes = Vec::new();
-    let rolling: Vec<RollingModel> = scene.pairs.iter().map(|p| p.effective_rolling()).collect();
-    match engine {
-        "liggghts" if rolling.contains(&RollingModel::Cdt) => {
-            notes.push(
-                "LIGGGHTS has no own-ω CDT (Eq. 35); its cdt uses relative ω and the elastic Fn"
-                    .into(),
-            );
-        }
-        "yade" => {
-            let mats = scene.materials_in_use();
-            if mats.len() > 1 {
-                notes.push(
-                    "YADE averages G and ν arithmetically for unlike materials (particle–wall)"
-                        .into(),
-                );
-            }
-            notes.push("YADE takes the shear damping equal to the normal damping".into());
-            if rolling
-                .iter()
-                .any(|r| matches!(r, RollingModel::Cdt | RollingModel::CdtRelative))
-            {
-                notes.push("YADE has no CDT rolling model".into());
-            }
-        }
-        _ => {}
-    }
-    notes
-}
-
 /// Path of a stored reference.
-pub fn reference_dir(root: &Path, case: &str, engine: &str) -> PathBuf {
-    root.join(case).join(engine)
+pub fn reference_dir(root: &Path, case: &str, engine: Engine) -> PathBuf {
+    root.join(case).join(engine.name())
 }
 
 /// Read a stored reference, if any.
-pub fn read_reference(root: &Path, case: &str, engine: &str) -> Result<Option<StoredReference>> {
+pub fn read_reference(root: &Path, case: &str, engine: Engine) -> Result<Option<StoredReference>> {
     let p = reference_dir(root, case, engine).join("summary.json");
     if !p.exists() {
         return Ok(None);
@@ -183,7 +144,7 @@ pub fn read_reference(root: &Path, case: &str, engine: &str) -> Result<Option<St
 
 /// Write a stored reference with its PROVENANCE file.
 pub fn write_reference(root: &Path, r: &StoredReference) -> Result<()> {
-    let dir = reference_dir(root, &r.case, &r.engine);
+    let dir = reference_dir(root, &r.case, r.engine);
     crate::output::write_json(dir.join("summary.json"), r)?;
     let prov = format!(
         "case: {}\nengine: {} {}\nscene hash: {}\nseeds: {:?}\ncommand: {}\ndate: {}\nmachine: {} ({} cores)\n",
@@ -205,7 +166,7 @@ pub fn write_reference(root: &Path, r: &StoredReference) -> Result<()> {
 /// Options of a verification.
 #[derive(Debug, Clone)]
 pub struct VerifyOptions {
-    pub engines: Vec<String>,
+    pub engines: Vec<Engine>,
     pub seeds: usize,
     /// Run external engines live even when a matching stored reference exists.
     pub live: bool,
@@ -215,28 +176,16 @@ pub struct VerifyOptions {
     pub out: PathBuf,
     pub threads: Option<usize>,
     /// Overrides applied to one engine only (to show that verify can fail).
-    pub perturb: Vec<(String, Override)>,
+    pub perturb: Vec<(Engine, Override)>,
     /// Longest live ensemble of an external engine (estimated seconds, see
     /// [`live_cost_estimate_s`]) that verify starts on its own; None = no limit.
     pub live_budget_s: Option<f64>,
 }
 
-/// Single-thread throughput in particle-steps per second (final particle count × steps
-/// over wall time), measured on the 2-core CI machine class with the CI-scale scenes
-/// (`reference/*/*/summary.json` wall times): native and LIGGGHTS about 6e6
-/// (repose-slot-ci, tiny-repose), YADE 1.5e6 (repose-slot-ci, 908 particles × 105 k
-/// steps in 60–80 s). Only used to decide whether a live run is affordable.
-pub fn throughput_estimate(engine: &str) -> f64 {
-    match engine {
-        "yade" => 1.5e6,
-        _ => 6e6,
-    }
-}
-
 /// Estimated wall time (s) of an ensemble of `seeds` runs of `scene` on `engine`: the
 /// particles the feed delivers (plus the initial ones) times the steps of the run, over
-/// [`throughput_estimate`]. An upper bound when the run settles early.
-pub fn live_cost_estimate_s(engine: &str, scene: &Scene, seeds: usize) -> Option<f64> {
+/// [`Engine::throughput_estimate`]. An upper bound when the run settles early.
+pub fn live_cost_estimate_s(engine: Engine, scene: &Scene, seeds: usize) -> Option<f64> {
     let dt = scene.time_step()?;
     let steps = scene.run.duration / dt;
     let mut n = scene.particles.len() as f64;
@@ -244,13 +193,13 @@ pub fn live_cost_estimate_s(engine: &str, scene: &Scene, seeds: usize) -> Option
         let r = f.number_rates(scene)?;
         n += (r.coarse + r.fine) * (f.stop_time(&scene.run) - f.start).max(0.0);
     }
-    Some(seeds as f64 * n * steps / throughput_estimate(engine))
+    Some(seeds as f64 * n * steps / engine.throughput_estimate())
 }
 
 /// Run (or load) one engine's ensemble for one case.
 pub fn outcome(
     case: &Case,
-    engine: &str,
+    engine: Engine,
     o: &VerifyOptions,
     each: &mut dyn FnMut(),
 ) -> EngineOutcome {
@@ -258,10 +207,10 @@ pub fn outcome(
     let pert: Vec<Override> = o
         .perturb
         .iter()
-        .filter(|(e, _)| e == engine)
+        .filter(|(e, _)| *e == engine)
         .map(|(_, ov)| ov.clone())
         .collect();
-    let mut notes = model_notes(engine, &scene);
+    let mut notes = engine.model_notes(&scene);
     if !pert.is_empty() {
         match scene::load_str(&scene.to_toml(), &case.label, &pert) {
             Ok(s) => {
@@ -279,14 +228,14 @@ pub fn outcome(
     }
     let seeds: Vec<u64> = (0..o.seeds as u64).map(|k| scene.run.seed + k).collect();
     let hash = scene.content_hash();
-    if engine != "native" && !o.live {
+    if engine.is_external() && !o.live {
         match read_reference(&o.reference_root, &case.label, engine) {
             Ok(Some(r)) if r.scene_hash == hash && r.seeds.len() >= o.seeds.min(r.seeds.len()) => {
                 for _ in 0..o.seeds {
                     each();
                 }
                 return EngineOutcome {
-                    engine: engine.into(),
+                    engine,
                     version: r.engine_version,
                     source: Source::Stored,
                     seeds: r.seeds,
@@ -300,14 +249,14 @@ pub fn outcome(
             Err(e) => notes.push(format!("stored reference unreadable: {e}")),
         }
     }
-    if !engine_available(engine) {
+    if !engine.available() {
         return unavailable(
             engine,
             notes,
             format!("{engine} is not installed and no matching stored reference exists"),
         );
     }
-    if engine != "native"
+    if engine.is_external()
         && let (Some(budget), Some(est)) = (
             o.live_budget_s,
             live_cost_estimate_s(engine, &scene, o.seeds),
@@ -326,17 +275,17 @@ pub fn outcome(
             ),
         );
     }
-    let dir = o.out.join(&case.label).join(engine);
+    let dir = o.out.join(&case.label).join(engine.name());
     match ensemble::run_ensemble(engine, &scene, o.seeds, &dir, o.threads, &mut |_| each()) {
         Ok(runs) => EngineOutcome {
-            engine: engine.into(),
+            engine,
             version: runs
                 .first()
                 .map(|r| r.run.engine_version.clone())
                 .unwrap_or_default(),
             source: Source::Live,
             seeds,
-            summary: Some(ensemble::summarize(&runs)),
+            summary: Some(summary_of::summarize(&runs)),
             notes,
             error: None,
             failed: false,
@@ -348,9 +297,9 @@ pub fn outcome(
     }
 }
 
-fn unavailable(engine: &str, notes: Vec<String>, why: String) -> EngineOutcome {
+fn unavailable(engine: Engine, notes: Vec<String>, why: String) -> EngineOutcome {
     EngineOutcome {
-        engine: engine.into(),
+        engine,
         version: String::new(),
         source: Source::Unavailable,
         seeds: Vec::new(),
@@ -375,7 +324,7 @@ pub enum Verdict {
 pub struct Row {
     pub case: String,
     pub metric: String,
-    pub engine: String,
+    pub engine: Engine,
     pub source: Source,
     pub value: Option<MeanCi>,
     pub native: Option<MeanCi>,
@@ -413,7 +362,7 @@ fn metrics_of(s: &EnsembleSummary) -> Vec<(String, Option<MeanCi>)> {
 pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
     let native = outcomes
         .iter()
-        .find(|o| o.engine == "native")
+        .find(|o| o.engine == Engine::Native)
         .and_then(|o| o.summary.as_ref());
     let native_metrics = native.map(metrics_of).unwrap_or_default();
     let mut rows = Vec::new();
@@ -429,7 +378,7 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
             rows.push(Row {
                 case: case.into(),
                 metric: "*".into(),
-                engine: o.engine.clone(),
+                engine: o.engine,
                 source: o.source.clone(),
                 value: None,
                 native: None,
@@ -445,7 +394,7 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
                 .iter()
                 .find(|(m, _)| *m == metric)
                 .and_then(|(_, v)| *v);
-            let (diff, tol, verdict) = if o.engine == "native" {
+            let (diff, tol, verdict) = if o.engine == Engine::Native {
                 (None, None, Verdict::NotCompared)
             } else {
                 match (val, nat) {
@@ -473,7 +422,7 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
             rows.push(Row {
                 case: case.into(),
                 metric,
-                engine: o.engine.clone(),
+                engine: o.engine,
                 source: o.source.clone(),
                 value: val,
                 native: nat,
@@ -508,7 +457,7 @@ pub fn table_markdown(rows: &[Row]) -> String {
         None => "—".into(),
     };
     for r in rows {
-        if r.engine == "native" {
+        if r.engine == Engine::Native {
             continue;
         }
         s.push_str(&format!(

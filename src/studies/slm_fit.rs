@@ -1298,7 +1298,10 @@ pub fn verify_section(
         let native = outcomes
             .iter()
             .find(|(c, _)| *c == case.label)
-            .and_then(|(_, o)| o.iter().find(|o| o.engine == "native"));
+            .and_then(|(_, o)| {
+                o.iter()
+                    .find(|o| o.engine == crate::engines::Engine::Native)
+            });
         let Some((native, summary)) = native.and_then(|o| Some((o, o.summary.as_ref()?))) else {
             skipped.push(format!("{}: no native DEM ensemble", case.label));
             continue;

@@ -1,0 +1,241 @@
+//! The pair table: every quantity a contact needs that depends only on the two bodies'
+//! species and materials, derived once from a validated scene (report Eqs. 14–38).
+//!
+//! - Per **material pair** in use ([`MaterialPair`]): E* (Eq. 19), G* (Mindlin), the
+//!   friction μ (Eq. 34), μr and the rolling model that runs (Eq. 35; none when μr = 0),
+//!   the input restitution and the β both dashpots use (Eq. 22, or the corrected β of
+//!   `restitution_mode = "effective"`, see [`super::hertz`]). The LIGGGHTS and YADE
+//!   generators write these.
+//! - Per **species pair** and per **(species, wall)** ([`PairParams`]): R* (Eq. 18, missing
+//!   from the report: R_i R_j / (R_i + R_j); R_i at a wall), m* (Eq. 21; m_i at a wall),
+//!   the reduced moment of inertia I* (I_i at a wall) and the material pair's values. The
+//!   native engine builds its contact laws from these; the critical steps
+//!   ([`super::plan`]) read them.
+//!
+//! **Planar scenes** are spheres with centres in a plane (the report's "2D" is a slot one
+//! particle wide, not discs), so their masses, moments of inertia (2/5 m R²) and contact
+//! parameters are those of 3D spheres: the same table serves both dimensions. Only the
+//! kinematics differ (in-plane motion, rotation about the plane normal), which is the
+//! engines' business ([`crate::math::Dim`]).
+
+use super::hertz::{beta_for, effective_shear, effective_youngs};
+use crate::error::{Error, Result};
+use crate::scene::{Material, RestitutionMode, RollingModel, Scene};
+
+/// Contact properties of one pair of materials.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaterialPair {
+    /// Material names as the scene's pair lists them.
+    pub a: String,
+    pub b: String,
+    /// E* of Eq. 19.
+    pub e_star: f64,
+    /// G* = 1 / ((2 − ν_a)/G_a + (2 − ν_b)/G_b).
+    pub g_star: f64,
+    /// Sliding friction μ.
+    pub friction: f64,
+    /// Rolling friction μr.
+    pub mu_r: f64,
+    /// The rolling model that runs (`None` when μr = 0).
+    pub rolling: RollingModel,
+    /// Input restitution and its mode.
+    pub restitution: f64,
+    pub restitution_mode: RestitutionMode,
+    /// β of both dashpots (≤ 0).
+    pub beta: f64,
+}
+
+impl MaterialPair {
+    /// True for the pair of materials `x`, `y` in either order.
+    pub fn matches(&self, x: &str, y: &str) -> bool {
+        (self.a == x && self.b == y) || (self.a == y && self.b == x)
+    }
+}
+
+/// Contact parameters of two bodies (species–species or species–wall).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairParams {
+    /// R* (Eq. 18; R_i at a wall).
+    pub r_star: f64,
+    /// m* (Eq. 21; m_i at a wall).
+    pub m_star: f64,
+    /// Reduced moment of inertia I_i I_j / (I_i + I_j) (I_i at a wall).
+    pub i_star: f64,
+    /// Index into [`PairTable::materials`].
+    pub material_pair: usize,
+    pub e_star: f64,
+    pub g_star: f64,
+    pub friction: f64,
+    pub mu_r: f64,
+    pub rolling: RollingModel,
+    pub restitution: f64,
+    pub beta: f64,
+}
+
+/// Every pair of the scene, derived once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairTable {
+    /// Number of species and of walls.
+    pub n_species: usize,
+    pub n_walls: usize,
+    /// Mass of one particle of each species (density × sphere volume), kg.
+    pub species_mass: Vec<f64>,
+    /// Material pairs in use (species–species and species–wall), in scene order of
+    /// first use.
+    pub materials: Vec<MaterialPair>,
+    /// Species pairs: index i · n_species + j.
+    species: Vec<PairParams>,
+    /// Species–wall pairs: index s · n_walls + w.
+    walls: Vec<PairParams>,
+}
+
+fn material<'a>(scene: &'a Scene, name: &str) -> Result<&'a Material> {
+    scene
+        .material(name)
+        .ok_or_else(|| Error::Input(format!("material \"{name}\" is not defined")))
+}
+
+impl PairTable {
+    /// Derive the table; a species or wall whose materials have no `pairs` entry is an
+    /// input error naming the two materials.
+    pub fn new(scene: &Scene) -> Result<Self> {
+        let mut materials: Vec<MaterialPair> = Vec::new();
+        let mut material_pair = |a: &str, b: &str| -> Result<usize> {
+            if let Some(k) = materials.iter().position(|m| m.matches(a, b)) {
+                return Ok(k);
+            }
+            let pair = scene.pair(a, b).ok_or_else(|| {
+                Error::Input(format!("pairs: no entry for materials [\"{a}\", \"{b}\"]"))
+            })?;
+            let (ma, mb) = (material(scene, a)?, material(scene, b)?);
+            // β of the "effective" mode costs a bisection over an ODE: reuse it.
+            let beta = materials
+                .iter()
+                .find(|m| {
+                    m.restitution == pair.restitution && m.restitution_mode == pair.restitution_mode
+                })
+                .map(|m| m.beta)
+                .unwrap_or_else(|| beta_for(pair.restitution, pair.restitution_mode));
+            materials.push(MaterialPair {
+                a: a.to_string(),
+                b: b.to_string(),
+                e_star: effective_youngs(
+                    ma.youngs(),
+                    ma.poisson_ratio,
+                    mb.youngs(),
+                    mb.poisson_ratio,
+                ),
+                g_star: effective_shear(ma.shear(), ma.poisson_ratio, mb.shear(), mb.poisson_ratio),
+                friction: pair.friction,
+                mu_r: pair.rolling_friction,
+                rolling: pair.effective_rolling(),
+                restitution: pair.restitution,
+                restitution_mode: pair.restitution_mode,
+                beta,
+            });
+            Ok(materials.len() - 1)
+        };
+        let mut species_mass = Vec::with_capacity(scene.species.len());
+        for s in &scene.species {
+            species_mass.push(material(scene, &s.material)?.density * s.volume());
+        }
+        let entry = |k: usize, mats: &[MaterialPair], r_star, m_star, i_star| {
+            let m = &mats[k];
+            PairParams {
+                r_star,
+                m_star,
+                i_star,
+                material_pair: k,
+                e_star: m.e_star,
+                g_star: m.g_star,
+                friction: m.friction,
+                mu_r: m.mu_r,
+                rolling: m.rolling,
+                restitution: m.restitution,
+                beta: m.beta,
+            }
+        };
+        let mut pair_index = Vec::new();
+        for si in &scene.species {
+            for sj in &scene.species {
+                pair_index.push(material_pair(&si.material, &sj.material)?);
+            }
+        }
+        let mut wall_index = Vec::new();
+        for si in &scene.species {
+            for w in &scene.walls {
+                wall_index.push(material_pair(&si.material, w.material())?);
+            }
+        }
+        let ns = scene.species.len();
+        let nw = scene.walls.len();
+        let mut species = Vec::with_capacity(ns * ns);
+        for (i, si) in scene.species.iter().enumerate() {
+            let (ri, mi) = (si.radius(), species_mass[i]);
+            let ii = 0.4 * mi * ri * ri;
+            for (j, sj) in scene.species.iter().enumerate() {
+                let (rj, mj) = (sj.radius(), species_mass[j]);
+                let ij = 0.4 * mj * rj * rj;
+                species.push(entry(
+                    pair_index[i * ns + j],
+                    &materials,
+                    ri * rj / (ri + rj),
+                    mi * mj / (mi + mj),
+                    ii * ij / (ii + ij),
+                ));
+            }
+        }
+        let mut walls = Vec::with_capacity(ns * nw);
+        for (i, si) in scene.species.iter().enumerate() {
+            let (ri, mi) = (si.radius(), species_mass[i]);
+            for w in 0..nw {
+                walls.push(entry(
+                    wall_index[i * nw + w],
+                    &materials,
+                    ri,
+                    mi,
+                    0.4 * mi * ri * ri,
+                ));
+            }
+        }
+        Ok(Self {
+            n_species: ns,
+            n_walls: nw,
+            species_mass,
+            materials,
+            species,
+            walls,
+        })
+    }
+
+    /// Species i with species j.
+    pub fn species(&self, i: usize, j: usize) -> &PairParams {
+        &self.species[i * self.n_species + j]
+    }
+
+    /// Species s with wall w.
+    pub fn wall(&self, s: usize, w: usize) -> &PairParams {
+        &self.walls[s * self.n_walls + w]
+    }
+
+    /// All species pairs (row-major) and then all species–wall pairs.
+    pub fn all(&self) -> impl Iterator<Item = &PairParams> {
+        self.species.iter().chain(self.walls.iter())
+    }
+
+    /// The material pair `x`, `y` (either order), if the scene uses it.
+    pub fn material(&self, x: &str, y: &str) -> Option<&MaterialPair> {
+        self.materials.iter().find(|m| m.matches(x, y))
+    }
+
+    /// The rolling models that run in some pair (no duplicates, `None` excluded).
+    pub fn rolling_models(&self) -> Vec<RollingModel> {
+        let mut v: Vec<RollingModel> = Vec::new();
+        for m in &self.materials {
+            if m.rolling != RollingModel::None && !v.contains(&m.rolling) {
+                v.push(m.rolling);
+            }
+        }
+        v
+    }
+}

@@ -1,0 +1,65 @@
+//! Calibration of the rolling friction against the angle of repose (the report's
+//! Table 3): one native ensemble per μr.
+
+use crate::analysis::ensemble::{self, SeedRun};
+use crate::engines::Engine;
+use crate::error::{Error, Result};
+use crate::scene::{self, Scene};
+use crate::verify::ensemble::run_ensemble;
+use std::path::Path;
+
+/// Table 3 of the report: (μr, angle of repose in degrees).
+pub const TABLE3: [(f64, f64); 5] = [
+    (0.1, 26.5),
+    (0.2, 29.5),
+    (0.3, 32.4),
+    (0.4, 35.9),
+    (0.5, 38.3),
+];
+
+/// Table 3's angle at `mu` (degrees), if the table has that μr.
+pub fn table3(mu: f64) -> Option<f64> {
+    TABLE3
+        .iter()
+        .find(|(m, _)| (m - mu).abs() < 1e-9)
+        .map(|p| p.1)
+}
+
+/// One point of the calibration curve.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CurvePoint {
+    pub mu_r: f64,
+    pub angle_deg: f64,
+    pub ci95_deg: f64,
+    pub runs: usize,
+    pub wall_time_s: f64,
+    /// Every seed's angle, degrees.
+    pub angles_deg: Vec<f64>,
+}
+
+/// Run the native ensemble of `base` at rolling friction `mu_r` (`each` after every
+/// run, for progress).
+pub fn angle_at(
+    base: &Scene,
+    mu_r: f64,
+    seeds: usize,
+    out: &Path,
+    threads: Option<usize>,
+    each: &mut dyn FnMut(),
+) -> Result<CurvePoint> {
+    let ov = ensemble::rolling_override(base, mu_r)
+        .ok_or_else(|| Error::Input(format!("scene {}: no species to calibrate", base.name)))?;
+    let s = scene::load_str(&base.to_toml(), &base.name, &[ov])?;
+    let dir = out.join(format!("mu_r-{mu_r}"));
+    let runs: Vec<SeedRun> =
+        run_ensemble(Engine::Native, &s, seeds, &dir, threads, &mut |_| each())?;
+    let sum = ensemble::summarize(&runs);
+    Ok(CurvePoint {
+        mu_r,
+        angle_deg: sum.angle_deg.mean,
+        ci95_deg: sum.angle_deg.ci95,
+        runs: runs.len(),
+        wall_time_s: sum.wall_time_s,
+        angles_deg: runs.iter().map(|r| r.heap.angle_of_repose_deg).collect(),
+    })
+}
