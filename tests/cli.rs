@@ -110,3 +110,47 @@ fn help_on_every_subcommand() {
             .stdout(predicate::str::contains("Usage"));
     }
 }
+
+/// One scene means the same on every engine: a time step above the critical one (0.4 of
+/// the Rayleigh time is above this scene's Hertz limit, 0.31) is refused with the same
+/// message by `scene check`, `run` on each engine and both exporters — and accepted by
+/// all of them with `run.force_time_step`.
+#[test]
+fn a_step_above_critical_is_refused_everywhere_with_one_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = ["--set", "run.time_step_fraction=0.4"];
+    let out = dir.path().join("o");
+    let out = out.to_str().unwrap();
+    let commands: Vec<Vec<&str>> = vec![
+        vec!["scene", "check", "repose-slot-ci"],
+        vec!["export", "liggghts", "repose-slot-ci", "--out", out],
+        vec!["export", "yade", "repose-slot-ci", "--out", out],
+        vec!["run", "repose-slot-ci", "--engine", "native", "--out", out],
+        vec!["run", "repose-slot-ci", "--engine", "liggghts", "--out", out],
+        vec!["run", "repose-slot-ci", "--engine", "yade", "--out", out],
+    ];
+    let mut messages = Vec::new();
+    for c in &commands {
+        let o = heapseg().args(c).args(set).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{c:?}");
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        let line = err
+            .lines()
+            .find(|l| l.contains("above the critical step"))
+            .unwrap_or_else(|| panic!("{c:?}: {err}"))
+            .trim_start_matches("error: ")
+            .to_string();
+        messages.push(line);
+    }
+    assert!(messages.windows(2).all(|w| w[0] == w[1]), "{messages:#?}");
+    assert!(!std::path::Path::new(out).exists(), "nothing written");
+    // forced: the check and both exporters accept it
+    for c in &commands[..3] {
+        heapseg()
+            .args(c)
+            .args(set)
+            .args(["--set", "run.force_time_step=true"])
+            .assert()
+            .success();
+    }
+}
