@@ -44,9 +44,22 @@ pub enum Error {
         message: String,
         log_tail: String,
     },
+    /// A verification that decided nothing wrong but could not decide everything
+    /// (some row inconclusive): exit code 3.
+    #[error("{0}")]
+    Inconclusive(String),
 }
 
 impl Error {
+    /// Exit code of the CLI: 2 bad input, 3 an undecided verification, 1 otherwise.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            e if e.is_input() => 2,
+            Error::Inconclusive(_) => 3,
+            _ => 1,
+        }
+    }
+
     /// True for errors caused by the user's input (exit code 2).
     pub fn is_input(&self) -> bool {
         matches!(

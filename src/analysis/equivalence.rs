@@ -489,19 +489,9 @@ pub fn welch(a: &[f64], b: &[f64]) -> Option<Welch> {
     if a.len() < 2 || b.len() < 2 || !a.iter().chain(b).all(|x| x.is_finite()) {
         return None;
     }
-    let (na, nb) = (a.len(), b.len());
     let (ma, sa) = mean_sd(a);
     let (mb, sb) = mean_sd(b);
-    let (va, vb) = (sa * sa / na as f64, sb * sb / nb as f64);
-    Some(Welch {
-        difference: ma - mb,
-        se: (va + vb).sqrt(),
-        dof: welch_dof(va, vb, na, nb),
-        n: [na, nb],
-        mean: [ma, mb],
-        sd: [sa, sb],
-        paired: false,
-    })
+    welch_from_stats((ma, sa, a.len()), (mb, sb, b.len()))
 }
 
 /// Paired comparison: the per-seed differences dᵢ = aᵢ − bᵢ (aᵢ and bᵢ from the same
@@ -725,12 +715,36 @@ pub struct Comparison {
 /// paired) are `NotCompared` with NaN numbers and no `seeds_to_decide`; an invalid
 /// margin gives `NotCompared` with the statistics still filled in.
 pub fn compare(a: &[f64], b: &[f64], margin: f64, paired: bool) -> Comparison {
-    let seeds = [a.len(), b.len()];
     let w = if paired {
         self::paired(a, b)
     } else {
         welch(a, b)
     };
+    comparison_of(w, [a.len(), b.len()], margin, paired)
+}
+
+/// Welch's comparison from summary statistics (mean, sample standard deviation, n) of
+/// each side, for stored references that keep only those. `None` unless both n ≥ 2 and
+/// all numbers are finite.
+pub fn welch_from_stats(a: (f64, f64, usize), b: (f64, f64, usize)) -> Option<Welch> {
+    let ((ma, sa, na), (mb, sb, nb)) = (a, b);
+    if na < 2 || nb < 2 || ![ma, sa, mb, sb].iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let (va, vb) = (sa * sa / na as f64, sb * sb / nb as f64);
+    Some(Welch {
+        difference: ma - mb,
+        se: (va + vb).sqrt(),
+        dof: welch_dof(va, vb, na, nb),
+        n: [na, nb],
+        mean: [ma, mb],
+        sd: [sa, sb],
+        paired: false,
+    })
+}
+
+/// The [`Comparison`] row of a computed (or not computable: `None`) difference.
+pub fn comparison_of(w: Option<Welch>, seeds: [usize; 2], margin: f64, paired: bool) -> Comparison {
     let Some(w) = w else {
         return Comparison {
             difference: f64::NAN,
@@ -758,7 +772,7 @@ pub fn compare(a: &[f64], b: &[f64], margin: f64, paired: bool) -> Comparison {
         seeds,
         seeds_to_decide,
         dof: w.dof,
-        paired,
+        paired: w.paired,
     }
 }
 

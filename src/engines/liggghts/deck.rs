@@ -55,6 +55,7 @@
 use super::mesh::{self, fmt_f64};
 use super::restitution;
 use crate::error::{Error, Result};
+use crate::model::Model;
 use crate::scene::{Feed, Region, RestitutionMode, RollingModel, Scene, Tank, Wall};
 use std::fmt::Write as _;
 
@@ -507,6 +508,8 @@ struct DeckBuilder<'a> {
     model: &'static str,
     dt: f64,
     steps: u64,
+    /// Steps between frames (`None`: only the final dump).
+    output_every: Option<u64>,
     procs: [usize; 3],
     /// random seeds (primes) for the feed's fixes
     seeds: Vec<u64>,
@@ -522,11 +525,10 @@ struct DeckBuilder<'a> {
 impl<'a> DeckBuilder<'a> {
     /// Check the scene and collect what every section needs (no deck text yet).
     fn new(scene: &'a Scene, opts: &'a DeckOptions) -> Result<Self> {
-        let dt = scene
-            .time_step()
-            .filter(|d| *d > 0.0 && d.is_finite())
-            .ok_or_else(|| Error::Input("run: the scene has no usable time step".into()))?;
-        let steps = (scene.run.duration / dt).round() as u64;
+        // The shared run plan: the step the native engine takes, checked against the
+        // critical one.
+        let plan = Model::new(scene)?.plan;
+        let (dt, steps) = (plan.dt, plan.steps);
         let types = Types::new(scene);
         let (rolling, own_cdt) = rolling_of(scene)?;
         let mut warnings: Vec<String> = Vec::new();
@@ -545,6 +547,7 @@ impl<'a> DeckBuilder<'a> {
             model: model_string(rolling),
             dt,
             steps,
+            output_every: plan.output_every,
             procs,
             seeds: primes_from(scene.run.seed, 8),
             out: String::new(),
@@ -949,39 +952,7 @@ impl<'a> DeckBuilder<'a> {
 
     /// The STL text of a wall's mesh (planes clipped to the domain, 1 % of rmin tolerance).
     fn wall_stl(&self, i: usize, wall: &Wall, name: &str) -> Result<String> {
-        let d = self.scene.domain;
-        let tol = 0.01 * (0.5 * self.dmin());
-        let tris = match wall {
-            Wall::Plane { point, normal, .. } => mesh::plane_in_box(*point, *normal, d.min, d.max),
-            Wall::Rectangle {
-                corner,
-                edge_a,
-                edge_b,
-                ..
-            } => mesh::parallelogram(*corner, *edge_a, *edge_b),
-            Wall::Cylinder {
-                base, axis, radius, ..
-            } => mesh::frustum(
-                *base,
-                *axis,
-                *radius,
-                *radius,
-                mesh::segments_for(*radius, tol),
-            ),
-            Wall::Cone {
-                base,
-                axis,
-                radius_base,
-                radius_top,
-                ..
-            } => mesh::frustum(
-                *base,
-                *axis,
-                *radius_base,
-                *radius_top,
-                mesh::segments_for(radius_base.max(*radius_top), tol),
-            ),
-        };
+        let tris = crate::model::mesh::wall_triangles(self.scene, wall);
         if tris.is_empty() {
             return Err(Error::Input(format!(
                 "walls[{i}] (`{name}`): the wall does not intersect the domain"
@@ -1155,11 +1126,7 @@ impl<'a> DeckBuilder<'a> {
         if scene.dimension == 2 {
             let _ = writeln!(self.out, "fix planar all setforce NULL 0.0 NULL");
         }
-        let out_steps = if scene.run.output_interval > 0.0 {
-            ((scene.run.output_interval / self.dt).round() as u64).max(1)
-        } else {
-            0
-        };
+        let out_steps = self.output_every.unwrap_or(0);
         let thermo_steps = if out_steps > 0 {
             out_steps.min((self.steps / 20).max(1))
         } else {
