@@ -126,7 +126,14 @@ fn a_step_above_critical_is_refused_everywhere_with_one_message() {
         vec!["export", "liggghts", "repose-slot-ci", "--out", out],
         vec!["export", "yade", "repose-slot-ci", "--out", out],
         vec!["run", "repose-slot-ci", "--engine", "native", "--out", out],
-        vec!["run", "repose-slot-ci", "--engine", "liggghts", "--out", out],
+        vec![
+            "run",
+            "repose-slot-ci",
+            "--engine",
+            "liggghts",
+            "--out",
+            out,
+        ],
         vec!["run", "repose-slot-ci", "--engine", "yade", "--out", out],
     ];
     let mut messages = Vec::new();

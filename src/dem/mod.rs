@@ -21,6 +21,3 @@ pub mod sim;
 pub mod walls;
 
 pub use sim::Sim;
-
-// TRANSITION (removed once the generators read the model): old path.
-pub use crate::model::feed;

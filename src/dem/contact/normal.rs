@@ -30,6 +30,3 @@ impl NormalLaw {
         (el, (el - damp).max(0.0))
     }
 }
-
-// TRANSITION (removed once the generators read the pair table): old paths.
-pub use crate::model::hertz::{beta_for, effective_shear, effective_youngs};

@@ -164,7 +164,7 @@ const DIFFERENCES: &str = r#"
   against the native engine's `cdt-relative`, not `cdt`.
 - **Normal force**: every `pair_style gran` and `wall/gran` has `limitForce on`.
 - **Restitution**: `edem` passes e unchanged; `effective` passes e_in = exp(πβ/√(1−β²))
-  with β the native engine's corrected β (`heapseg::dem::contact::normal::beta_for`).
+  with β the native engine's corrected β (`heapseg::model::hertz::beta_for`).
 - **Walls**: axis-aligned planes → `primitive xplane|yplane|zplane`; axis-aligned
   cylinders spanning the domain → `primitive x|y|zcylinder`; cones, rectangles, bounded or
   tilted cylinders and tilted planes (cut to the domain) → ASCII STL meshes written by

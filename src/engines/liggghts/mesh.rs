@@ -36,6 +36,3 @@ pub fn stl_ascii(name: &str, tris: &[Triangle]) -> String {
     let _ = writeln!(s, "endsolid {name}");
     s
 }
-
-// TRANSITION (removed once the generators read the shared wall meshes): old paths.
-pub use crate::model::mesh::{frustum, parallelogram, plane_in_box, segments_for};

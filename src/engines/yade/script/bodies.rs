@@ -3,8 +3,8 @@
 //! initial particles.
 
 use super::{Ctx, FACETS_FILE, axis_of, py, py_str, py3};
-use crate::engines::liggghts::mesh;
 use crate::error::{Error, Result};
+use crate::model::mesh::wall_triangles;
 use crate::scene::Wall;
 use std::fmt::Write as _;
 
@@ -75,12 +75,12 @@ enum WallBodies {
         sense: i32,
     },
     /// Facets (empty: the wall does not cut the domain).
-    Facets(Vec<mesh::Triangle>),
+    Facets(Vec<crate::model::mesh::Triangle>),
 }
 
 /// The YADE bodies of `wall`, adding its mapping row.
-fn wall_bodies(c: &mut Ctx, wall: &Wall, rmin: f64) -> WallBodies {
-    let domain = &c.scene.domain;
+fn wall_bodies(c: &mut Ctx, wall: &Wall) -> WallBodies {
+    let scene = c.scene;
     match wall {
         Wall::Plane { point, normal, .. } => {
             if let Some(k) = axis_of(*normal) {
@@ -99,40 +99,25 @@ fn wall_bodies(c: &mut Ctx, wall: &Wall, rmin: f64) -> WallBodies {
                 "walls (kind = \"plane\", tilted)",
                 "facets of the plane clipped to the domain",
             );
-            WallBodies::Facets(mesh::plane_in_box(*point, *normal, domain.min, domain.max))
+            WallBodies::Facets(wall_triangles(scene, wall))
         }
-        Wall::Rectangle {
-            corner,
-            edge_a,
-            edge_b,
-            ..
-        } => {
+        Wall::Rectangle { .. } => {
             c.map("walls (kind = \"rectangle\")", "2 facets");
-            WallBodies::Facets(mesh::parallelogram(*corner, *edge_a, *edge_b))
+            WallBodies::Facets(wall_triangles(scene, wall))
         }
-        Wall::Cylinder {
-            base, axis, radius, ..
-        } => {
-            let n = mesh::segments_for(*radius, 0.01 * rmin);
+        Wall::Cylinder { .. } => {
             c.map(
                 "walls (kind = \"cylinder\")",
                 "facets (vertex radius r·2/(1+cos(π/n)), faceting error ≤ 1 % of the smallest radius)",
             );
-            WallBodies::Facets(mesh::frustum(*base, *axis, *radius, *radius, n))
+            WallBodies::Facets(wall_triangles(scene, wall))
         }
-        Wall::Cone {
-            base,
-            axis,
-            radius_base,
-            radius_top,
-            ..
-        } => {
-            let n = mesh::segments_for(radius_base.max(*radius_top), 0.01 * rmin);
+        Wall::Cone { .. } => {
             c.map(
                 "walls (kind = \"cone\")",
                 "facets (vertex radius r·2/(1+cos(π/n)), faceting error ≤ 1 % of the smallest radius)",
             );
-            WallBodies::Facets(mesh::frustum(*base, *axis, *radius_base, *radius_top, n))
+            WallBodies::Facets(wall_triangles(scene, wall))
         }
     }
 }
@@ -147,14 +132,13 @@ fn side_num(x: f64) -> String {
 /// other walls, their triangles to [`FACETS_FILE`] plus a `utils.facet` loop each.
 pub(super) fn write_walls(c: &mut Ctx) {
     let scene = c.scene;
-    let rmin = c.rmin();
     let mut walls: Vec<(String, WallBodies)> = Vec::new();
     for (wi, wall) in scene.walls.iter().enumerate() {
         let label = wall
             .name()
             .map(|n| format!("walls[{wi}] `{n}` ({})", wall.kind()))
             .unwrap_or_else(|| format!("walls[{wi}] ({})", wall.kind()));
-        let bodies = wall_bodies(c, wall, rmin);
+        let bodies = wall_bodies(c, wall);
         if matches!(&bodies, WallBodies::Facets(t) if t.is_empty()) {
             c.warnings
                 .push(format!("{label}: does not cut the domain; left out"));

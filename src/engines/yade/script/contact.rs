@@ -3,7 +3,7 @@
 
 use super::materials::PairTables;
 use super::{Ctx, py};
-use crate::dem::contact::normal::effective_youngs;
+use crate::model::hertz::effective_youngs;
 use crate::scene::RollingModel;
 use std::fmt::Write as _;
 
@@ -61,7 +61,7 @@ fn rolling_defaults(c: &Ctx) -> Option<(f64, f64)> {
     let r = sp.radius();
     let rs = 0.5 * r;
     let es = effective_youngs(m.youngs(), m.poisson_ratio, m.youngs(), m.poisson_ratio);
-    let gs = crate::dem::contact::normal::effective_shear(
+    let gs = crate::model::hertz::effective_shear(
         m.shear(),
         m.poisson_ratio,
         m.shear(),
@@ -191,7 +191,7 @@ pub(super) fn write_rolling_fixup(c: &mut Ctx, walls_only: bool) {
                 p.rolling_friction
             };
             let es = effective_youngs(ma.youngs(), ma.poisson_ratio, mb.youngs(), mb.poisson_ratio);
-            let gs = crate::dem::contact::normal::effective_shear(
+            let gs = crate::model::hertz::effective_shear(
                 ma.shear(),
                 ma.poisson_ratio,
                 mb.shear(),

@@ -66,7 +66,7 @@ def heapseg_feed():
 /// tank constants, and the insertion runner; sets `c.feed_count` (also without a feed).
 pub(super) fn write_feed(c: &mut Ctx) -> Result<()> {
     let scene = c.scene;
-    let feed = crate::dem::feed::plan(scene)?;
+    let feed = crate::model::feed::plan(scene)?;
     let feed_count = feed.insertions.len();
     c.feed_count = feed_count;
     let Some(fd) = &scene.feed else {

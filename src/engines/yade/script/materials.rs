@@ -3,8 +3,8 @@
 //! the species table.
 
 use super::{Ctx, WallGeom, axis_of, compensated_wall, py, py_str, yade_beta};
-use crate::dem::contact::normal::beta_for;
 use crate::error::{Error, Result};
+use crate::model::hertz::beta_for;
 use crate::scene::{RestitutionMode, Wall};
 use std::fmt::Write as _;
 

@@ -19,7 +19,7 @@
 //!   average of G and ν of older YADE versions is *not* what 2023.02a does).
 //! - **Damping**: YADE's dashpot is c = 2 β_Y √(m* k) with k = 3/2 k_n √δ = S_n (and
 //!   S_t for the shear), EDEM's is 2 √(5/6) |β| √(m* S). So `betan = betas = √(5/6)·|β|`
-//!   with β from [`crate::dem::contact::normal::beta_for`] (EDEM form or the corrected
+//!   with β from [`crate::model::hertz::beta_for`] (EDEM form or the corrected
 //!   "effective" β), per material pair through a `MatchMaker`. YADE's `en` goes through
 //!   Thornton's fit instead (rebound = e, independent of the EDEM form); with
 //!   [`ScriptOptions::damping_via_en`] the script passes `en` for `effective` pairs.
@@ -42,7 +42,7 @@
 //!   grows with spin): the script runs `epsd` instead and says so in a warning.
 //! - **Planar scenes**: YADE has no planar mode; every sphere gets
 //!   `state.blockedDOFs = 'yXZ'` (no y motion, rotation about y only).
-//! - **Feed**: exactly [`crate::dem::feed::schedule`], written to [`FEED_FILE`]; a
+//! - **Feed**: exactly [`crate::model::feed::schedule`], written to [`FEED_FILE`]; a
 //!   `PyRunner` at the head of the engine list inserts each particle at the first step at
 //!   or after its time, advanced in free flight, shifted by the tank offset (the same
 //!   rule as the native engine: heap top = highest particle within the region's footprint
@@ -64,9 +64,8 @@ mod feed;
 mod materials;
 mod run_control;
 
-use crate::dem::contact::normal::effective_youngs;
-use crate::engines::liggghts::mesh;
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::model::hertz::effective_youngs;
 use crate::scene::Scene;
 use materials::Mat;
 use std::fmt::Write as _;
@@ -139,7 +138,7 @@ pub fn py(x: f64) -> String {
             "-float('inf')".into()
         };
     }
-    let s = mesh::fmt_f64(x);
+    let s = crate::engines::external::fmt_f64(x);
     if s.contains('.') || s.contains('e') || s.contains("inf") {
         s
     } else {
@@ -288,11 +287,9 @@ struct Ctx<'a> {
 impl<'a> Ctx<'a> {
     /// The context of `scene`'s script: time step and step count, nothing written yet.
     fn new(scene: &'a Scene, opts: &'a ScriptOptions) -> Result<Self> {
-        let dt = scene
-            .time_step()
-            .filter(|d| *d > 0.0 && d.is_finite())
-            .ok_or_else(|| Error::Input("run: the scene has no usable time step".into()))?;
-        let steps = (scene.run.duration / dt).round() as u64;
+        // The shared run plan: the native engine's step, checked against the critical one.
+        let plan = crate::model::Model::new(scene)?.plan;
+        let (dt, steps) = (plan.dt, plan.steps);
         Ok(Ctx {
             scene,
             opts,
@@ -463,8 +460,8 @@ mod tests {
             let eh = effective_youngs(ep, nup, ew, nuw);
             assert!((ey * c.sqrt() - eh).abs() < 1e-9 * eh);
             let g = |e: f64, n: f64| e / (2.0 * (1.0 + n));
-            let gy = crate::dem::contact::normal::effective_shear(g(ep, nup), nup, g(e2, nu2), nu2);
-            let gh = crate::dem::contact::normal::effective_shear(g(ep, nup), nup, g(ew, nuw), nuw);
+            let gy = crate::model::hertz::effective_shear(g(ep, nup), nup, g(e2, nu2), nu2);
+            let gh = crate::model::hertz::effective_shear(g(ep, nup), nup, g(ew, nuw), nuw);
             assert!((gy * c.sqrt() - gh).abs() < 1e-9 * gh);
         }
     }
