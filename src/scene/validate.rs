@@ -80,7 +80,22 @@ impl V {
 /// All problems of a parsed scene, each a complete message. Empty when valid.
 pub fn validate(s: &Scene) -> Vec<String> {
     let mut v = V { p: Vec::new() };
+    let dom_ok = check_top_level(&mut v, s);
+    check_materials(&mut v, s);
+    check_species(&mut v, s, dom_ok);
+    check_pairs(&mut v, s);
+    check_walls(&mut v, s);
+    check_particles(&mut v, s, dom_ok);
+    if let Some(f) = &s.feed {
+        validate_feed(&mut v, s, f, dom_ok);
+    }
+    check_run(&mut v, s);
+    check_analysis(&mut v, s);
+    v.p
+}
 
+/// Name, dimension, plane, domain and gravity; returns whether the domain bounds are finite.
+fn check_top_level(v: &mut V, s: &Scene) -> bool {
     v.name("name", &s.name);
     if s.dimension != 2 && s.dimension != 3 {
         v.push(format!(
@@ -119,8 +134,11 @@ pub fn validate(s: &Scene) -> Vec<String> {
             fmt3(s.gravity)
         ));
     }
+    dom_ok
+}
 
-    // Materials.
+/// Materials: names, density, elastic modulus and Poisson ratio.
+fn check_materials(v: &mut V, s: &Scene) {
     if s.materials.is_empty() {
         v.push("materials: at least one [[materials]] entry is required".into());
     }
@@ -155,8 +173,10 @@ pub fn validate(s: &Scene) -> Vec<String> {
             ));
         }
     }
+}
 
-    // Species.
+/// Species: names, diameter, material and fit in the domain.
+fn check_species(v: &mut V, s: &Scene, dom_ok: bool) {
     if s.species.is_empty() {
         v.push("species: at least one [[species]] entry is required".into());
     }
@@ -189,8 +209,10 @@ pub fn validate(s: &Scene) -> Vec<String> {
             }
         }
     }
+}
 
-    // Pairs.
+/// Material pairs: materials, uniqueness, restitution, friction, and pairs missing for touching materials.
+fn check_pairs(v: &mut V, s: &Scene) {
     for (i, p) in s.pairs.iter().enumerate() {
         let key = format!("pairs[{i}]");
         for (k, m) in p.materials.iter().enumerate() {
@@ -246,8 +268,10 @@ pub fn validate(s: &Scene) -> Vec<String> {
             }
         }
     }
+}
 
-    // Walls.
+/// Walls: material, velocity and the geometry of each kind.
+fn check_walls(v: &mut V, s: &Scene) {
     for (i, w) in s.walls.iter().enumerate() {
         let key = format!("walls[{i}]");
         if s.material(w.material()).is_none() {
@@ -307,8 +331,10 @@ pub fn validate(s: &Scene) -> Vec<String> {
             }
         }
     }
+}
 
-    // Initial particles.
+/// Initial particles: species, finite state, inside the domain, planar constraints and overlaps.
+fn check_particles(v: &mut V, s: &Scene, dom_ok: bool) {
     let planar_y = s.plane_y();
     for (i, p) in s.particles.iter().enumerate() {
         let key = format!("particles[{i}]");
@@ -362,13 +388,10 @@ pub fn validate(s: &Scene) -> Vec<String> {
             }
         }
     }
+}
 
-    // Feed.
-    if let Some(f) = &s.feed {
-        validate_feed(&mut v, s, f, dom_ok);
-    }
-
-    // Run control.
+/// Run control: duration, time step, output interval, settle criterion, skin, and that there are particles.
+fn check_run(v: &mut V, s: &Scene) {
     let r = &s.run;
     v.positive("run.duration", r.duration, "s");
     match (r.time_step, r.time_step_fraction) {
@@ -429,8 +452,10 @@ pub fn validate(s: &Scene) -> Vec<String> {
     if s.feed.is_none() && s.particles.is_empty() {
         v.push("scene has no particles: add a [feed] or [[particles]]".into());
     }
+}
 
-    // Analysis.
+/// Analysis: heap line and measurement boxes.
+fn check_analysis(v: &mut V, s: &Scene) {
     if let Some(a) = &s.analysis {
         let h = &a.heap_line;
         v.finite3("analysis.heap_line.origin", h.origin);
@@ -464,7 +489,6 @@ pub fn validate(s: &Scene) -> Vec<String> {
         v.positive("analysis.boxes.width", a.boxes.width, "m; report: 0.010");
         v.positive("analysis.boxes.depth", a.boxes.depth, "m; report: 0.006");
     }
-    v.p
 }
 
 fn unknown_material(key: &str, name: &str, s: &Scene) -> String {
@@ -479,8 +503,54 @@ fn unknown_material(key: &str, name: &str, s: &Scene) -> String {
     )
 }
 
+/// Feed: region, species, rates, timing, placement room and tank.
 fn validate_feed(v: &mut V, s: &Scene, f: &Feed, dom_ok: bool) {
     let r = f.region;
+    let reg_ok = check_feed_region(v, s, &r, dom_ok);
+    let coarse = check_feed_species(v, s, f);
+    check_feed_rates(v, f);
+    v.finite3("feed.velocity", f.velocity);
+    v.non_negative("feed.start", f.start, "s");
+    if let Some(stop) = f.stop {
+        if !(stop.is_finite() && stop > f.start) {
+            v.push(format!(
+                "feed.stop = {stop}: must be after feed.start = {}",
+                f.start
+            ));
+        } else if s.run.duration.is_finite() && stop > s.run.duration {
+            v.push(format!(
+                "feed.stop = {stop}: after the end of the run (run.duration = {}); shorten it or lengthen the run",
+                s.run.duration
+            ));
+        }
+    }
+    if s.run.duration.is_finite() && f.start >= s.run.duration && f.start.is_finite() {
+        v.push(format!(
+            "feed.start = {}: at or after the end of the run (run.duration = {})",
+            f.start, s.run.duration
+        ));
+    }
+    if let (Some(c), true) = (coarse, reg_ok) {
+        let thin: Vec<usize> = (0..3)
+            .filter(|&k| !(s.dimension == 2 && k == 1))
+            .filter(|&k| r.max[k] - r.min[k] < c.diameter)
+            .collect();
+        if thin.len() > 1 || (s.dimension == 2 && !thin.is_empty() && thin != [2]) {
+            v.push(format!(
+                "feed.region = {} – {}: narrower than one coarse diameter ({} m) in more than the vertical; particles cannot be placed",
+                fmt3(r.min),
+                fmt3(r.max),
+                c.diameter
+            ));
+        }
+    }
+    if let Some(t) = &f.tank {
+        check_feed_tank(v, t);
+    }
+}
+
+/// Feed region: finite, ordered, inside the domain and (planar) containing the plane; returns whether finite.
+fn check_feed_region(v: &mut V, s: &Scene, r: &Region, dom_ok: bool) -> bool {
     let reg_ok = v.finite3("feed.region.min", r.min) & v.finite3("feed.region.max", r.max);
     if reg_ok {
         for k in 0..3 {
@@ -510,6 +580,11 @@ fn validate_feed(v: &mut V, s: &Scene, f: &Feed, dom_ok: bool) {
             }
         }
     }
+    reg_ok
+}
+
+/// Feed species: coarse and fine exist, differ, and fine is smaller; returns the coarse species.
+fn check_feed_species<'a>(v: &mut V, s: &'a Scene, f: &Feed) -> Option<&'a Species> {
     let coarse = s.species_by_name(&f.coarse);
     if coarse.is_none() {
         v.push(unknown_species("feed.coarse", &f.coarse, s));
@@ -537,6 +612,11 @@ fn validate_feed(v: &mut V, s: &Scene, f: &Feed, dom_ok: bool) {
                 fi.name, fi.diameter, c.name, c.diameter
             ));
     }
+    coarse
+}
+
+/// Feed rates: mixing ratio and either a volume rate or per-species particle rates.
+fn check_feed_rates(v: &mut V, f: &Feed) {
     if let Some(m) = f.mixing_ratio {
         if !(m.is_finite() && m > 0.0 && m < 1.0) {
             v.push(format!("feed.mixing_ratio = {m}: must be in (0, 1)"));
@@ -579,58 +659,25 @@ fn validate_feed(v: &mut V, s: &Scene, f: &Feed, dom_ok: bool) {
             }
         }
     }
-    v.finite3("feed.velocity", f.velocity);
-    v.non_negative("feed.start", f.start, "s");
-    if let Some(stop) = f.stop {
-        if !(stop.is_finite() && stop > f.start) {
-            v.push(format!(
-                "feed.stop = {stop}: must be after feed.start = {}",
-                f.start
-            ));
-        } else if s.run.duration.is_finite() && stop > s.run.duration {
-            v.push(format!(
-                "feed.stop = {stop}: after the end of the run (run.duration = {}); shorten it or lengthen the run",
-                s.run.duration
-            ));
-        }
-    }
-    if s.run.duration.is_finite() && f.start >= s.run.duration && f.start.is_finite() {
+}
+
+/// Feed tank: clearances positive and ordered.
+fn check_feed_tank(v: &mut V, t: &Tank) {
+    let a = v.positive(
+        "feed.tank.clearance_min",
+        t.clearance_min,
+        "coarse diameters; report: 2",
+    );
+    let b = v.positive(
+        "feed.tank.clearance_max",
+        t.clearance_max,
+        "coarse diameters; report: 5",
+    );
+    if a && b && t.clearance_min > t.clearance_max {
         v.push(format!(
-            "feed.start = {}: at or after the end of the run (run.duration = {})",
-            f.start, s.run.duration
+            "feed.tank: clearance_min = {} > clearance_max = {}; need min ≤ max (report: 2 and 5)",
+            t.clearance_min, t.clearance_max
         ));
-    }
-    if let (Some(c), true) = (coarse, reg_ok) {
-        let thin: Vec<usize> = (0..3)
-            .filter(|&k| !(s.dimension == 2 && k == 1))
-            .filter(|&k| r.max[k] - r.min[k] < c.diameter)
-            .collect();
-        if thin.len() > 1 || (s.dimension == 2 && !thin.is_empty() && thin != [2]) {
-            v.push(format!(
-                "feed.region = {} – {}: narrower than one coarse diameter ({} m) in more than the vertical; particles cannot be placed",
-                fmt3(r.min),
-                fmt3(r.max),
-                c.diameter
-            ));
-        }
-    }
-    if let Some(t) = &f.tank {
-        let a = v.positive(
-            "feed.tank.clearance_min",
-            t.clearance_min,
-            "coarse diameters; report: 2",
-        );
-        let b = v.positive(
-            "feed.tank.clearance_max",
-            t.clearance_max,
-            "coarse diameters; report: 5",
-        );
-        if a && b && t.clearance_min > t.clearance_max {
-            v.push(format!(
-                "feed.tank: clearance_min = {} > clearance_max = {}; need min ≤ max (report: 2 and 5)",
-                t.clearance_min, t.clearance_max
-            ));
-        }
     }
 }
 
