@@ -3,11 +3,12 @@
 //!
 //! - The native ensemble is deterministic: its rounded summary is an insta snapshot
 //!   (a change is a reviewed event: `cargo insta review`, never auto-accepted in CI).
-//! - The same scene on both codes must be reported as agreeing (within the tolerance
-//!   from the ensemble spread), and `verify` exits 0.
+//! - The same scene on both codes must not be reported `different` (with 3 seeds it is
+//!   `equivalent` or `inconclusive` at the 2° margin; `verify` exits 0 or 3).
 //! - A deliberately mismatched model — LIGGGHTS run with sliding friction 0.1 instead
-//!   of 0.5 and no rolling friction between particles — must be reported as disagreeing,
-//!   and `verify` exits 1: the test that shows verify can fail.
+//!   of 0.5 and no rolling friction between particles — must be reported `different`
+//!   (the 90 % CI of the difference entirely outside ±2°), and `verify` exits 1: the test
+//!   that shows verify has the power to fail.
 //!
 //! The LIGGGHTS parts skip only when `liggghts` is absent and `CI` is unset.
 
@@ -31,7 +32,8 @@ fn engine_or_skip(engine: &str) -> bool {
 }
 
 /// `heapseg verify SCENE --engines native,ENGINE --seeds 3 --live [extra] --out OUT` must
-/// exit 0 with a live row for the angle and no disagreement.
+/// write a live row for the angle and call no row `different` (exit 0: all equivalent,
+/// or 3: something inconclusive).
 fn assert_live_agreement(engine: &str, out: &std::path::Path, extra: &[&str]) {
     let engines = format!("native,{engine}");
     let ok = Command::cargo_bin("heapseg")
@@ -52,16 +54,28 @@ fn assert_live_agreement(engine: &str, out: &std::path::Path, extra: &[&str]) {
         .unwrap();
     let stdout = String::from_utf8_lossy(&ok.stdout);
     println!("{stdout}");
-    assert_eq!(
-        ok.status.code(),
-        Some(0),
+    assert!(
+        matches!(ok.status.code(), Some(0) | Some(3)),
         "{stdout}\n{}",
         String::from_utf8_lossy(&ok.stderr)
     );
     let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
     let row = format!("| tiny-repose | angle_of_repose_deg | {engine} | Live |");
     assert!(table.contains(&row), "{table}");
-    assert!(!table.contains("DISAGREE"), "{table}");
+    assert!(!table.contains("DIFFERENT"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("verify.json")).unwrap()).unwrap();
+    let angle = json["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["metric"] == "angle_of_repose_deg")
+        .unwrap();
+    assert_eq!(angle["seeds"], serde_json::json!([3, 3]), "{angle}");
+    assert!(
+        angle["difference_ci90"][0].as_f64().unwrap()
+            < angle["difference_ci90"][1].as_f64().unwrap()
+    );
 }
 
 #[test]
@@ -127,9 +141,9 @@ fn same_scene_agrees_and_a_mismatched_model_disagrees() {
         ])
         .arg(&out)
         .args([
-            "--perturb",
+            "--engine-set",
             "liggghts:pairs.glass/glass.friction=0.1",
-            "--perturb",
+            "--engine-set",
             "liggghts:pairs.glass/glass.rolling_friction=0.0",
         ])
         .output()
@@ -139,10 +153,10 @@ fn same_scene_agrees_and_a_mismatched_model_disagrees() {
     assert_eq!(bad.status.code(), Some(1), "{stdout}");
     let table = std::fs::read_to_string(out.join("verify.md")).unwrap();
     // The angle moves by ~10° (native 32.6 ± 2.1°, perturbed 22.0 ± 1.4° when written)
-    // against a tolerance of ~2.5°: the angle row must disagree, and say why.
+    // against a margin of 2°: the angle row must be different, and say why.
     let rows: Vec<&str> = table
         .lines()
-        .filter(|l| l.contains("| liggghts |") && l.contains("**DISAGREE**"))
+        .filter(|l| l.contains("| liggghts |") && l.contains("**DIFFERENT**"))
         .collect();
     assert!(
         rows.iter().any(|r| r.contains("| angle_of_repose_deg |")),
@@ -196,18 +210,22 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         label: "tiny-repose".into(),
         scene: s.clone(),
     };
-    let o = verify::outcome(&case, Engine::Yade, &opts, &mut || {});
+    let o = verify::outcome(&case, Engine::Yade, &opts, &mut |_| {});
     assert_eq!(o.source, Source::Stored);
     let rows = verify::compare(
         "tiny-repose",
-        &[verify::outcome(&case, Engine::Native, &opts, &mut || {}), o],
+        &[
+            verify::outcome(&case, Engine::Native, &opts, &mut |_| {}),
+            o,
+        ],
+        &verify::Margins::default(),
     );
     // Stored = the same native numbers: every compared metric agrees exactly.
     for r in rows
         .iter()
-        .filter(|r| r.engine == Engine::Yade && r.difference.is_some())
+        .filter(|r| r.engine == Engine::Yade && r.comparison.difference.is_finite())
     {
-        assert_eq!(r.difference, Some(0.0), "{r:?}");
+        assert_eq!(r.comparison.difference, 0.0, "{r:?}");
     }
     // A changed scene makes the stored reference stale: it is not used.
     let changed = scene::load(
@@ -229,7 +247,7 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     };
     let est = verify::live_cost_estimate_s(Engine::Yade, &case2.scene, 1).unwrap();
     assert!(est > 1.0, "{est}");
-    let o2 = verify::outcome(&case2, Engine::Yade, &opts2, &mut || {});
+    let o2 = verify::outcome(&case2, Engine::Yade, &opts2, &mut |_| {});
     assert_ne!(o2.source, Source::Stored);
     if heapseg::engines::yade::available() {
         assert_eq!(o2.source, Source::Unavailable);

@@ -2,6 +2,7 @@
 //! agreement table; `heapseg reference regenerate`: rewrite the stored references of
 //! the external engines from live runs.
 
+use crate::analysis::ensemble::SeedRun;
 use crate::engines::Engine;
 use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
@@ -51,9 +52,18 @@ pub struct VerifyArgs {
     /// Override scene keys for all engines.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Change a key for one engine only, `ENGINE:KEY=VALUE` (shows that verify can fail).
-    #[arg(long, value_name = "ENGINE:KEY=VALUE")]
+    /// Change a key for one engine only, `ENGINE:KEY=VALUE` ("what if LIGGGHTS had
+    /// friction 0.4?"; shows that verify can fail).
+    #[arg(
+        long = "engine-set",
+        alias = "perturb",
+        value_name = "ENGINE:KEY=VALUE"
+    )]
     pub perturb: Vec<String>,
+    /// Equivalence margin of a metric, `METRIC=VALUE` (angle, segregation, fine,
+    /// packing; defaults 2°, 0.05, 0.03, 0.02).
+    #[arg(long = "margin", value_name = "METRIC=VALUE")]
+    pub margin: Vec<String>,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -135,12 +145,16 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     for p in &a.perturb {
         let (e, kv) = p.split_once(':').ok_or_else(|| {
             Error::Input(format!(
-                "--perturb {p}: expected ENGINE:KEY=VALUE, e.g. liggghts:run.seed=5"
+                "--engine-set {p}: expected ENGINE:KEY=VALUE, e.g. liggghts:pairs.glass/glass.friction=0.4"
             ))
         })?;
         let e = Engine::from_name(e)?;
         let ov = scene::parse_overrides(&[kv.to_string()])?.remove(0);
         perturb.push((e, ov));
+    }
+    let mut margins = verify::Margins::default();
+    for m in &a.margin {
+        margins.set(m)?;
     }
     let cases = cases(&a.scenes, &set)?;
     let mut engines = vec![Engine::Native];
@@ -163,15 +177,24 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         let mut outs = Vec::new();
         for e in &engines {
             pb.set_message(format!("{} on {e}", case.label));
-            outs.push(verify::outcome(case, *e, &opts, &mut || pb.inc(1)));
+            outs.push(verify::outcome(case, *e, &opts, &mut |r| {
+                finished_run(&pb, &case.label, *e, r)
+            }));
         }
-        all_rows.extend(verify::compare(&case.label, &outs));
+        all_rows.extend(verify::compare(&case.label, &outs, &margins));
         all_outcomes.push((case.label.clone(), outs));
     }
     pb.finish_and_clear();
     let md = verify::table_markdown(&all_rows);
     write_atomic(a.out.join("verify.md"), md.as_bytes())?;
-    write_json(a.out.join("verify.json"), &all_rows)?;
+    let json = serde_json::json!({
+        "rows": all_rows
+            .iter()
+            .filter(|r| r.engine.is_external())
+            .map(|r| r.json())
+            .collect::<Vec<_>>()
+    });
+    write_json(a.out.join("verify.json"), &json)?;
     write_json(a.out.join("outcomes.json"), &all_outcomes)?;
     print_summary(&all_rows, &all_outcomes);
     if let Some(dir) = &a.report {
@@ -180,10 +203,13 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         crate::studies::slm_fit::append_verify_section(dir, &a.out, &cases, &all_outcomes)?;
         println!("report: {}", dir.join("report.md").display());
     }
-    let bad = all_rows
-        .iter()
-        .filter(|r| r.verdict == Verdict::Disagree)
-        .count();
+    let count = |v: Verdict| {
+        all_rows
+            .iter()
+            .filter(|r| r.engine.is_external() && r.comparison.verdict == v)
+            .count()
+    };
+    let (bad, undecided) = (count(Verdict::Different), count(Verdict::Inconclusive));
     let failed: Vec<String> = all_outcomes
         .iter()
         .flat_map(|(c, outs)| {
@@ -198,7 +224,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
             failed.len(),
             failed.join(", "),
             if bad > 0 {
-                format!("; {bad} comparison(s) disagree")
+                format!("; {bad} comparison(s) different")
             } else {
                 String::new()
             }
@@ -206,7 +232,13 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     }
     if bad > 0 {
         return Err(Error::Run(format!(
-            "{bad} comparison(s) disagree; see {}",
+            "{bad} comparison(s) different (90 % CI of the difference outside its margin); see {}",
+            a.out.join("verify.md").display()
+        )));
+    }
+    if undecided > 0 {
+        return Err(Error::Inconclusive(format!(
+            "{undecided} comparison(s) inconclusive (the 90 % CI straddles the margin: more seeds decide; see the `seeds to decide` column of {})",
             a.out.join("verify.md").display()
         )));
     }
@@ -232,19 +264,23 @@ fn print_summary(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) {
                         line.push_str(&format!("  I_s {:.3} ± {:.3}", is.mean, is.ci95));
                     }
                     line.push_str(&format!("  packing {:.3}", s.packing_fraction.mean));
-                    let (agree, dis, nc) = rows
+                    let [eq, diff, inc, nc] = rows
                         .iter()
                         .filter(|r| {
                             &r.case == case && r.engine == o.engine && o.engine.is_external()
                         })
-                        .fold((0, 0, 0), |acc, r| match r.verdict {
-                            Verdict::Agree => (acc.0 + 1, acc.1, acc.2),
-                            Verdict::Disagree => (acc.0, acc.1 + 1, acc.2),
-                            Verdict::NotCompared => (acc.0, acc.1, acc.2 + 1),
+                        .fold([0; 4], |mut acc, r| {
+                            acc[match r.comparison.verdict {
+                                Verdict::Equivalent => 0,
+                                Verdict::Different => 1,
+                                Verdict::Inconclusive => 2,
+                                Verdict::NotCompared => 3,
+                            }] += 1;
+                            acc
                         });
                     if o.engine.is_external() {
                         line.push_str(&format!(
-                            "  vs native: {agree} agree, {dis} disagree, {nc} not compared"
+                            "  vs native: {eq} equivalent, {diff} different, {inc} inconclusive, {nc} not compared"
                         ));
                     }
                     println!("{line}");
@@ -271,7 +307,7 @@ fn write_report(
     ensure_dir(dir)?;
     let mut md = String::from("# heapseg cross-code verification\n\n");
     md.push_str("Each engine ran the same scene as an ensemble over seeds; every final frame was analysed by the same code. ");
-    md.push_str("Agreement: |difference| ≤ max(√(CI₁² + CI₂²), floor) — see `src/verify.rs`.\n\n");
+    md.push_str("Verdicts: `equivalent` when the 90 % CI of the difference (Welch) lies inside ±margin, `different` when it lies entirely outside, `inconclusive` otherwise — see `src/verify/mod.rs`.\n\n");
     // Profiles per case.
     for (case, outs) in outcomes {
         let series: Vec<Series> = outs
@@ -404,7 +440,9 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     for case in &cases {
         for e in &a.engines {
             pb.set_message(format!("{} on {e}", case.label));
-            let o = verify::outcome(case, *e, &opts, &mut || pb.inc(1));
+            let o = verify::outcome(case, *e, &opts, &mut |r| {
+                finished_run(&pb, &case.label, *e, r)
+            });
             match (o.source, o.summary) {
                 (Source::Live, Some(summary)) => {
                     let r = StoredReference {
@@ -436,6 +474,20 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     }
     pb.finish_and_clear();
     Ok(())
+}
+
+/// Advance the bar after one run; without a terminal, say which run finished (case,
+/// engine, seed, wall time, angle) so that a long verification is never silent.
+fn finished_run(pb: &ProgressBar, case: &str, engine: Engine, r: Option<&SeedRun>) {
+    pb.inc(1);
+    if let Some(r) = r
+        && pb.is_hidden()
+    {
+        eprintln!(
+            "finished: {case} {engine} seed {} in {:.1} s: angle {:.2}°, {} particles",
+            r.seed, r.run.wall_time_s, r.heap.angle_of_repose_deg, r.run.particles
+        );
+    }
 }
 
 /// A line for the user: above the progress bar on a terminal, on stderr otherwise (a

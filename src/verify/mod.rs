@@ -2,14 +2,22 @@
 //! as an ensemble over seeds, every final frame analysed by the same heap analysis, and
 //! the metrics compared with a tolerance from the ensemble spread.
 //!
-//! # Agreement rule
-//! For a metric with ensemble means m_a, m_b and 95 % confidence half-widths c_a, c_b,
-//! the two codes agree when |m_a − m_b| ≤ max(√(c_a² + c_b²), floor): the first term is
-//! the 95 % half-width of the difference of two independent means, the floor keeps a
-//! difference smaller than the analysis' own resolution from being called a
-//! disagreement. Floors: angle of repose 1.0°, segregation index 0.05, box fine fraction
-//! 0.02, packing fraction 0.02. A metric with fewer than 2 seeds on either side has no
-//! spread and is reported as "not compared" — a single chaotic DEM run proves nothing.
+//! # Verdicts: equivalence with a stated margin
+//! Each metric has a margin m: the largest difference between two codes' ensemble means
+//! that still counts as the same answer ([`DEFAULT_MARGINS`]: angle of repose 2°,
+//! segregation index 0.05, every box's fine fraction 0.03, packing fraction 0.02;
+//! `--margin METRIC=VALUE`). The difference of the means gets Welch's interval (Welch–
+//! Satterthwaite degrees of freedom; [`crate::analysis::equivalence`]) and:
+//! - `equivalent` when its 90 % CI lies inside ±m (two one-sided tests at 5 %);
+//! - `different` when its 90 % CI lies entirely outside ±m;
+//! - `inconclusive` otherwise, with the seeds per engine that would decide it at the
+//!   measured spread;
+//! - `not compared` with fewer than 2 seeds on a side, or no numbers.
+//!
+//! A wide interval can only make a row inconclusive, never equivalent: noise cannot pass
+//! a check. Per-seed pairing is not used: the engines share a seed's feed schedule, but
+//! whether that correlates their heaps (and narrows the interval) has not been measured
+//! yet, and Welch's unpaired interval is the conservative choice.
 //!
 //! # Stored references
 //! `reference/<case>/<engine>/summary.json` holds an ensemble summary with the hash of
@@ -21,7 +29,8 @@
 
 pub mod ensemble;
 
-use crate::analysis::ensemble::{self as summary_of, EnsembleSummary};
+use crate::analysis::ensemble::{self as summary_of, EnsembleSummary, SeedRun};
+use crate::analysis::equivalence::{Comparison, comparison_of, welch_from_stats};
 use crate::analysis::stats::MeanCi;
 use crate::engines::Engine;
 use crate::error::{Error, Result};
@@ -201,7 +210,7 @@ pub fn outcome(
     case: &Case,
     engine: Engine,
     o: &VerifyOptions,
-    each: &mut dyn FnMut(),
+    each: &mut dyn FnMut(Option<&SeedRun>),
 ) -> EngineOutcome {
     let mut scene = case.scene.clone();
     let pert: Vec<Override> = o
@@ -226,13 +235,12 @@ pub fn outcome(
             Err(e) => return unavailable(engine, notes, format!("bad --perturb: {e}")),
         }
     }
-    let seeds: Vec<u64> = (0..o.seeds as u64).map(|k| scene.run.seed + k).collect();
     let hash = scene.content_hash();
     if engine.is_external() && !o.live {
         match read_reference(&o.reference_root, &case.label, engine) {
             Ok(Some(r)) if r.scene_hash == hash && r.seeds.len() >= o.seeds.min(r.seeds.len()) => {
                 for _ in 0..o.seeds {
-                    each();
+                    each(None);
                 }
                 return EngineOutcome {
                     engine,
@@ -276,25 +284,67 @@ pub fn outcome(
         );
     }
     let dir = o.out.join(&case.label).join(engine.name());
-    match ensemble::run_ensemble(engine, &scene, o.seeds, &dir, o.threads, &mut |_| each()) {
-        Ok(runs) => EngineOutcome {
-            engine,
-            version: runs
-                .first()
-                .map(|r| r.run.engine_version.clone())
-                .unwrap_or_default(),
-            source: Source::Live,
-            seeds,
-            summary: Some(summary_of::summarize(&runs)),
-            notes,
-            error: None,
-            failed: false,
-        },
+    match ensemble::run_ensemble(engine, &scene, o.seeds, &dir, o.threads, &mut |r| {
+        each(Some(r))
+    }) {
+        Ok(runs) => {
+            // Nothing lost: a run whose final frame lacks particles that were fed (none
+            // of the slot scenes has an outlet) failed, and is not averaged in.
+            let (runs, lost) = account_particles(&scene, runs);
+            let failed = !lost.is_empty();
+            if runs.is_empty() {
+                return EngineOutcome {
+                    failed: true,
+                    ..unavailable(engine, notes, lost.join("; "))
+                };
+            }
+            notes.extend(lost);
+            EngineOutcome {
+                engine,
+                version: runs
+                    .first()
+                    .map(|r| r.run.engine_version.clone())
+                    .unwrap_or_default(),
+                source: Source::Live,
+                seeds: runs.iter().map(|r| r.seed).collect(),
+                summary: Some(summary_of::summarize(&runs)),
+                notes,
+                error: None,
+                failed,
+            }
+        }
         Err(e) => EngineOutcome {
             failed: true,
             ..unavailable(engine, notes, format!("run failed: {e}"))
         },
     }
+}
+
+/// Split an ensemble into the runs that kept every particle and messages for those that
+/// did not: the particles fed (initial ones plus the seed's feed schedule,
+/// [`crate::model::feed`]) against the particles in the final frame.
+pub fn account_particles(scene: &Scene, runs: Vec<SeedRun>) -> (Vec<SeedRun>, Vec<String>) {
+    let mut kept = Vec::new();
+    let mut lost = Vec::new();
+    for r in runs {
+        let mut s = scene.clone();
+        s.run.seed = r.seed;
+        let fed = s.particles.len()
+            + crate::model::feed::plan(&s)
+                .map(|p| p.insertions.len())
+                .unwrap_or(0);
+        let have = r.run.particles;
+        if have < fed {
+            lost.push(format!(
+                "seed {}: failed run, excluded: {fed} particles fed, {have} in the final frame, {} lost (outside the domain or never inserted)",
+                r.seed,
+                fed - have
+            ));
+        } else {
+            kept.push(r);
+        }
+    }
+    (kept, lost)
 }
 
 fn unavailable(engine: Engine, notes: Vec<String>, why: String) -> EngineOutcome {
@@ -310,16 +360,87 @@ fn unavailable(engine: Engine, notes: Vec<String>, why: String) -> EngineOutcome
     }
 }
 
-/// Verdict of one comparison.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Verdict {
-    Agree,
-    Disagree,
-    NotCompared,
+pub use crate::analysis::equivalence::Verdict;
+
+/// Default equivalence margins: the largest difference between two codes' ensemble
+/// means that still counts as the same answer.
+pub const DEFAULT_MARGINS: [(&str, f64); 4] = [
+    ("angle_of_repose_deg", 2.0),
+    ("segregation_index", 0.05),
+    ("fine_fraction", 0.03),
+    ("packing_fraction", 0.02),
+];
+
+/// Margins per metric family (`angle_of_repose_deg`, `segregation_index`,
+/// `fine_fraction` for every box, `packing_fraction`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Margins(pub Vec<(String, f64)>);
+
+impl Default for Margins {
+    fn default() -> Self {
+        Self(
+            DEFAULT_MARGINS
+                .iter()
+                .map(|(k, v)| (k.to_string(), *v))
+                .collect(),
+        )
+    }
 }
 
-/// One row of the agreement table: one metric, one engine against native.
+impl Margins {
+    /// The family a metric belongs to (`fine_fraction_box03` → `fine_fraction`).
+    pub fn family(metric: &str) -> &str {
+        if metric.starts_with("fine_fraction") {
+            "fine_fraction"
+        } else {
+            metric
+        }
+    }
+
+    /// The margin of `metric`.
+    pub fn of(&self, metric: &str) -> f64 {
+        let fam = Self::family(metric);
+        self.0
+            .iter()
+            .find(|(k, _)| k == fam)
+            .map(|m| m.1)
+            .unwrap_or(f64::NAN)
+    }
+
+    /// Apply `METRIC=VALUE` (METRIC: a family name or its short form `angle`,
+    /// `segregation`, `fine`, `packing`; VALUE > 0).
+    pub fn set(&mut self, spec: &str) -> Result<()> {
+        let bad = |why: &str| {
+            Error::Input(format!(
+                "--margin {spec}: {why} (valid: METRIC=VALUE with METRIC one of angle_of_repose_deg, segregation_index, fine_fraction, packing_fraction (or angle, segregation, fine, packing) and VALUE > 0)"
+            ))
+        };
+        let (k, v) = spec.split_once('=').ok_or_else(|| bad("no `=`"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| bad("the value is not a number"))?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad("the margin must be positive and finite"));
+        }
+        let k = match k.trim() {
+            "angle" => "angle_of_repose_deg",
+            "segregation" => "segregation_index",
+            "fine" => "fine_fraction",
+            "packing" => "packing_fraction",
+            other => other,
+        };
+        let slot = self
+            .0
+            .iter_mut()
+            .find(|(name, _)| name == k)
+            .ok_or_else(|| bad("unknown metric"))?;
+        slot.1 = v;
+        Ok(())
+    }
+}
+
+/// One row of the verification table: one metric, one engine against native.
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
     pub case: String,
@@ -328,19 +449,37 @@ pub struct Row {
     pub source: Source,
     pub value: Option<MeanCi>,
     pub native: Option<MeanCi>,
-    pub difference: Option<f64>,
-    pub tolerance: Option<f64>,
-    pub verdict: Verdict,
+    /// Engine minus native, with its 90 % and 95 % intervals, margin and verdict.
+    #[serde(flatten)]
+    pub comparison: Comparison,
     pub note: String,
 }
 
-/// Floors of the agreement rule (see module docs).
-pub fn floor_of(metric: &str) -> f64 {
-    match metric {
-        "angle_of_repose_deg" => 1.0,
-        "segregation_index" => 0.05,
-        // Packing fraction and every box's fine fraction.
-        _ => 0.02,
+impl Row {
+    /// The row in the `verify.json` schema.
+    pub fn json(&self) -> serde_json::Value {
+        let c = &self.comparison;
+        let num = |x: f64| {
+            if x.is_finite() {
+                serde_json::json!(x)
+            } else {
+                serde_json::Value::Null
+            }
+        };
+        serde_json::json!({
+            "case": self.case,
+            "metric": self.metric,
+            "engine": self.engine.name(),
+            "source": self.source,
+            "difference": num(c.difference),
+            "difference_ci90": [num(c.ci90[0]), num(c.ci90[1])],
+            "difference_ci95": [num(c.ci95[0]), num(c.ci95[1])],
+            "margin": num(c.margin),
+            "verdict": c.verdict.as_str(),
+            "seeds": [c.seeds[1], c.seeds[0]],
+            "seeds_to_decide": c.seeds_to_decide,
+            "note": self.note,
+        })
     }
 }
 
@@ -358,8 +497,28 @@ fn metrics_of(s: &EnsembleSummary) -> Vec<(String, Option<MeanCi>)> {
     v
 }
 
+/// Engine minus native for one metric: Welch's interval from the two ensembles' means,
+/// standard deviations and seed counts, and the equivalence verdict at `margin`
+/// ([`crate::analysis::equivalence`]). Fewer than 2 seeds on a side: not compared.
+pub fn compare_metric(value: Option<MeanCi>, native: Option<MeanCi>, margin: f64) -> Comparison {
+    let stats = |m: Option<MeanCi>| m.map(|m| (m.mean, m.sd, m.n));
+    let seeds = [
+        value.map(|m| m.n).unwrap_or(0),
+        native.map(|m| m.n).unwrap_or(0),
+    ];
+    let w = match (stats(value), stats(native)) {
+        (Some(a), Some(b)) => welch_from_stats(a, b),
+        _ => None,
+    };
+    comparison_of(w, seeds, margin, false)
+}
+
+fn not_compared(margin: f64) -> Comparison {
+    comparison_of(None, [0, 0], margin, false)
+}
+
 /// Compare every engine's outcome with the native one (and list native itself).
-pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
+pub fn compare(case: &str, outcomes: &[EngineOutcome], margins: &Margins) -> Vec<Row> {
     let native = outcomes
         .iter()
         .find(|o| o.engine == Engine::Native)
@@ -382,9 +541,7 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
                 source: o.source.clone(),
                 value: None,
                 native: None,
-                difference: None,
-                tolerance: None,
-                verdict: Verdict::NotCompared,
+                comparison: not_compared(f64::NAN),
                 note,
             });
             continue;
@@ -394,30 +551,11 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
                 .iter()
                 .find(|(m, _)| *m == metric)
                 .and_then(|(_, v)| *v);
-            let (diff, tol, verdict) = if o.engine == Engine::Native {
-                (None, None, Verdict::NotCompared)
+            let margin = margins.of(&metric);
+            let comparison = if o.engine == Engine::Native {
+                not_compared(margin)
             } else {
-                match (val, nat) {
-                    (Some(a), Some(b))
-                        if a.n >= 2 && b.n >= 2 && a.ci95.is_finite() && b.ci95.is_finite() =>
-                    {
-                        let d = a.mean - b.mean;
-                        let t = (a.ci95 * a.ci95 + b.ci95 * b.ci95)
-                            .sqrt()
-                            .max(floor_of(&metric));
-                        (
-                            Some(d),
-                            Some(t),
-                            if d.abs() <= t {
-                                Verdict::Agree
-                            } else {
-                                Verdict::Disagree
-                            },
-                        )
-                    }
-                    (Some(a), Some(b)) => (Some(a.mean - b.mean), None, Verdict::NotCompared),
-                    _ => (None, None, Verdict::NotCompared),
-                }
+                compare_metric(val, nat, margin)
             };
             rows.push(Row {
                 case: case.into(),
@@ -426,9 +564,7 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
                 source: o.source.clone(),
                 value: val,
                 native: nat,
-                difference: diff,
-                tolerance: tol,
-                verdict,
+                comparison,
                 note: note.clone(),
             });
         }
@@ -436,14 +572,16 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome]) -> Vec<Row> {
     rows
 }
 
-/// The agreement table as Markdown; values rounded so float noise does not churn
-/// snapshots (3 significant decimals for fractions, 2 for degrees).
+/// The verification table as Markdown; values rounded so float noise does not churn
+/// snapshots (3 decimals for fractions, 2 for degrees).
 pub fn table_markdown(rows: &[Row]) -> String {
     let mut s = String::from(
-        "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference | tolerance | verdict | notes |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference [90 % CI] | margin | verdict | seeds to decide | notes |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let fmt = |m: &str, v: f64| {
-        if m.starts_with("angle") {
+        if !v.is_finite() {
+            "—".to_string()
+        } else if m.starts_with("angle") {
             format!("{v:.2}")
         } else {
             format!("{v:.3}")
@@ -460,25 +598,40 @@ pub fn table_markdown(rows: &[Row]) -> String {
         if r.engine == Engine::Native {
             continue;
         }
+        let c = &r.comparison;
+        let diff = if c.difference.is_finite() {
+            format!(
+                "{} [{}, {}]",
+                fmt(&r.metric, c.difference),
+                fmt(&r.metric, c.ci90[0]),
+                fmt(&r.metric, c.ci90[1])
+            )
+        } else {
+            "—".into()
+        };
+        let verdict = match c.verdict {
+            Verdict::Equivalent => "equivalent",
+            Verdict::Different => "**DIFFERENT**",
+            Verdict::Inconclusive => "inconclusive",
+            Verdict::NotCompared => "not compared",
+        };
+        let decide = match (c.verdict, c.seeds_to_decide) {
+            (Verdict::Inconclusive, Some(n)) => format!("{n} per engine"),
+            (Verdict::Inconclusive, None) => "> 1000 (on the margin)".into(),
+            _ => "—".into(),
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {:?} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {:?} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.case,
             r.metric,
             r.engine,
             r.source,
             mc(&r.metric, &r.value),
             mc(&r.metric, &r.native),
-            r.difference
-                .map(|d| fmt(&r.metric, d))
-                .unwrap_or_else(|| "—".into()),
-            r.tolerance
-                .map(|d| fmt(&r.metric, d))
-                .unwrap_or_else(|| "—".into()),
-            match r.verdict {
-                Verdict::Agree => "agree",
-                Verdict::Disagree => "**DISAGREE**",
-                Verdict::NotCompared => "not compared",
-            },
+            diff,
+            fmt(&r.metric, c.margin),
+            verdict,
+            decide,
             r.note
         ));
     }
