@@ -16,6 +16,12 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Verdicts per metric: equivalent (90 % CI of the difference inside ±margin), \
+different (entirely outside), inconclusive (neither; the table says how many seeds would decide), \
+not compared (fewer than 2 seeds).\n\nExit codes: 0 every compared row equivalent; 1 any row \
+different or any run failed; 3 otherwise (something inconclusive); 2 bad input."
+)]
 pub struct VerifyArgs {
     /// Scenes (files or built-in names); default: the built-in CI-scale set.
     pub scenes: Vec<String>,
