@@ -1,6 +1,16 @@
-//! `heapseg bench dem`: native DEM throughput (particle-steps per second) on settled beds,
-//! 3D and planar, at several thread counts, with the ratios and the bytes per particle.
-//! Prints figures; asserts nothing about time.
+//! Benchmarks. They print figures side by side, measured in the same process one after
+//! the other; they assert nothing about time (the machines are shared and noisy).
+//!
+//! - `heapseg bench pour [SCENE]`: the workload users run — a pour with insertions, a
+//!   falling stream, list rebuilds and a growing heap (built-in `bench-pour`: 2500 × 2 mm
+//!   glass at 2000/s into a 10 mm × 25 cm slot) — on the native engine and, when it is
+//!   installed, on LIGGGHTS 3.8 through heapseg's own deck, interleaved repetition by
+//!   repetition. Prints µs per particle-step of every run, each code's fastest skin, the
+//!   LIGGGHTS/native ratio per repetition (median and range), the native 2-thread speed-up,
+//!   bytes per particle and the native stage breakdown.
+//! - `heapseg bench dem`: native DEM throughput (particle-steps per second) on settled
+//!   beds, 3D and planar, at several thread counts, with the ratios and the bytes per
+//!   particle.
 //!
 //! A bed is a lattice of touching glass spheres (E = 1e7 Pa, e = 0.5, μ = 0.5, CDT
 //! μr = 0.2) in a box under gravity — a simple cubic stack in 3D, a square stack in the
@@ -8,6 +18,7 @@
 //! about the coordination of a resting bed (six contacts in 3D, four in 2D).
 
 use crate::dem::Sim;
+use crate::engines::{Engine, RunOptions};
 use crate::error::{Error, Result};
 use crate::math::{D2, D3, Dim};
 use crate::scene::{InitialParticle, Scene, load_str};
@@ -23,6 +34,38 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// Native DEM throughput on settled beds.
     Dem(DemBenchArgs),
+    /// A pour (insertions, rebuilds, a growing heap) on native and LIGGGHTS, side by side.
+    Pour(PourBenchArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PourBenchArgs {
+    /// The pour scene: a file or a built-in name.
+    #[arg(default_value = "bench-pour")]
+    pub scene: String,
+    /// Override scene keys, `KEY=VALUE`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Engines to run (native and/or liggghts; an engine that is not installed is skipped
+    /// with a note).
+    #[arg(long, value_delimiter = ',', default_value = "native,liggghts")]
+    pub engines: Vec<Engine>,
+    /// Native thread counts (LIGGGHTS always runs on 1 rank).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    pub threads: Vec<usize>,
+    /// Neighbour skins to try, as fractions of the smallest diameter (`run.skin`); each
+    /// code is compared at its fastest.
+    #[arg(long, value_delimiter = ',', default_value = "0.25")]
+    pub skins: Vec<f64>,
+    /// Repetitions; the engines alternate within each.
+    #[arg(long, default_value_t = 3)]
+    pub reps: usize,
+    /// Simulated time, s (default: the scene's `run.duration`).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Also write every run as a row of `DIR/bench-pour.csv`.
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -47,6 +90,7 @@ pub struct DemBenchArgs {
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.what {
         BenchWhat::Dem(a) => dem(a),
+        BenchWhat::Pour(a) => pour(a),
     }
 }
 
@@ -173,6 +217,244 @@ fn dem(a: DemBenchArgs) -> Result<()> {
                 );
             }
         }
+    }
+    Ok(())
+}
+
+/// One timed pour.
+#[derive(Debug, Clone)]
+struct PourRun {
+    rep: usize,
+    engine: Engine,
+    threads: usize,
+    skin: f64,
+    particles: usize,
+    particle_steps: f64,
+    wall_s: f64,
+    us_per_particle_step: f64,
+    bytes_per_particle: Option<f64>,
+    stages: Option<serde_json::Value>,
+    rebuilds: Option<u64>,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn pour(a: PourBenchArgs) -> Result<()> {
+    if a.threads.is_empty() || a.threads.contains(&0) {
+        return Err(Error::Input(
+            "--threads: give one or more counts, each at least 1".into(),
+        ));
+    }
+    if a.reps == 0 {
+        return Err(Error::Input("--reps: must be at least 1".into()));
+    }
+    if a.skins.is_empty() || a.skins.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(Error::Input(
+            "--skins: give one or more positive fractions of the smallest diameter".into(),
+        ));
+    }
+    let mut engines = Vec::new();
+    for &e in &a.engines {
+        if e == Engine::Yade {
+            return Err(Error::Input(
+                "--engines: bench pour compares native and liggghts (yade is a Python-driven code; its speed is not a like-for-like figure)".into(),
+            ));
+        }
+        if !e.available() {
+            println!("note: {} is not installed; skipped", e.name());
+            continue;
+        }
+        if !engines.contains(&e) {
+            engines.push(e);
+        }
+    }
+    let ov = crate::scene::parse_overrides(&a.set)?;
+    let base = crate::scene::load_any(&a.scene, &ov)?;
+    let tmp = tempfile::tempdir().map_err(|e| Error::io(std::env::temp_dir(), e))?;
+    println!(
+        "bench pour: scene {} ({} logical CPUs); µs per particle-step, lower is faster",
+        base.name,
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    );
+    println!(
+        "rep  engine    threads  skin   particles  particle-steps  wall_s   µs/p-step  bytes/p  rebuilds  stages (s)"
+    );
+    let mut runs: Vec<PourRun> = Vec::new();
+    for rep in 0..a.reps {
+        for &skin in &a.skins {
+            let mut scene = base.clone();
+            scene.run.skin = Some(skin);
+            if let Some(d) = a.duration {
+                scene.run.duration = d;
+            }
+            for &engine in &engines {
+                let threads: Vec<usize> = if engine == Engine::Native {
+                    a.threads.clone()
+                } else {
+                    vec![1]
+                };
+                for t in threads {
+                    let dir = tmp
+                        .path()
+                        .join(format!("{}-{rep}-{t}-{skin}", engine.name()));
+                    let mut opts = RunOptions::new(&dir);
+                    opts.vtk = false;
+                    opts.threads = Some(t);
+                    opts.ranks = Some(1);
+                    let r = engine.run(&scene, &opts)?;
+                    let m = &r.metrics;
+                    let ps = m.particle_steps_per_s * m.wall_time_s;
+                    let run = PourRun {
+                        rep,
+                        engine,
+                        threads: t,
+                        skin,
+                        particles: m.particles,
+                        particle_steps: ps,
+                        wall_s: m.wall_time_s,
+                        us_per_particle_step: 1e6 / m.particle_steps_per_s.max(1e-30),
+                        bytes_per_particle: m
+                            .extra
+                            .get("bytes_per_particle")
+                            .and_then(|v| v.as_f64()),
+                        stages: m.extra.get("stage_times").cloned(),
+                        rebuilds: m.extra.get("rebuilds").and_then(|v| v.as_u64()),
+                    };
+                    let stages = run
+                        .stages
+                        .as_ref()
+                        .and_then(|s| s.as_object())
+                        .map(|o| {
+                            o.iter()
+                                .map(|(k, v)| {
+                                    format!(
+                                        "{} {:.1}",
+                                        k.trim_end_matches("_s"),
+                                        v.as_f64().unwrap_or(0.0)
+                                    )
+                                })
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        })
+                        .unwrap_or_default();
+                    println!(
+                        "{:>3}  {:<8}  {:>7}  {:<5}  {:>9}  {:>14.4e}  {:>7.2}  {:>9.4}  {:>7}  {:>8}  {}",
+                        rep,
+                        engine.name(),
+                        t,
+                        skin,
+                        run.particles,
+                        run.particle_steps,
+                        run.wall_s,
+                        run.us_per_particle_step,
+                        run.bytes_per_particle
+                            .map(|b| format!("{b:.0}"))
+                            .unwrap_or_else(|| "-".into()),
+                        run.rebuilds
+                            .map(|b| b.to_string())
+                            .unwrap_or_else(|| "-".into()),
+                        stages
+                    );
+                    runs.push(run);
+                }
+            }
+        }
+    }
+    // Summary: each code at its fastest skin (median over repetitions), 1 thread / 1 rank.
+    let best_skin = |engine: Engine, threads: usize| -> Option<(f64, f64)> {
+        a.skins
+            .iter()
+            .filter_map(|&s| {
+                let mut v: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| r.engine == engine && r.threads == threads && r.skin == s)
+                    .map(|r| r.us_per_particle_step)
+                    .collect();
+                (!v.is_empty()).then(|| (s, median(&mut v)))
+            })
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+    };
+    let per_rep = |engine: Engine, threads: usize, skin: f64, rep: usize| {
+        runs.iter()
+            .find(|r| r.engine == engine && r.threads == threads && r.skin == skin && r.rep == rep)
+            .map(|r| r.us_per_particle_step)
+    };
+    println!();
+    let t1 = a.threads[0];
+    let nat = best_skin(Engine::Native, t1);
+    if let Some((s, us)) = nat {
+        println!("native   {t1} thread(s): fastest skin {s}, median {us:.4} µs/particle-step");
+    }
+    let lig = best_skin(Engine::Liggghts, 1);
+    if let Some((s, us)) = lig {
+        println!("liggghts 1 rank:     fastest skin {s}, median {us:.4} µs/particle-step");
+    }
+    if let (Some((sn, _)), Some((sl, _))) = (nat, lig) {
+        let mut ratios: Vec<f64> = (0..a.reps)
+            .filter_map(|k| {
+                Some(per_rep(Engine::Liggghts, 1, sl, k)? / per_rep(Engine::Native, t1, sn, k)?)
+            })
+            .collect();
+        let (lo, hi) = (
+            ratios.iter().copied().fold(f64::INFINITY, f64::min),
+            ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        );
+        println!(
+            "speed ratio LIGGGHTS time / native time ({t1} thread vs 1 rank), per repetition: median {:.2}, range {:.2}–{:.2} ({} repetitions)",
+            median(&mut ratios),
+            lo,
+            hi,
+            a.reps
+        );
+    }
+    if let (Some((sn, _)), Some(&t2)) = (nat, a.threads.get(1)) {
+        let mut sp: Vec<f64> = (0..a.reps)
+            .filter_map(|k| {
+                Some(per_rep(Engine::Native, t1, sn, k)? / per_rep(Engine::Native, t2, sn, k)?)
+            })
+            .collect();
+        println!(
+            "native speed-up {t2} threads over {t1}: median {:.2} ({} repetitions, skin {sn})",
+            median(&mut sp),
+            a.reps
+        );
+    }
+    if let Some(dir) = &a.out {
+        crate::output::ensure_dir(dir)?;
+        let mut text = String::from(
+            "rep,engine,threads,skin,particles,particle_steps,wall_s,us_per_particle_step,bytes_per_particle,rebuilds\n",
+        );
+        for r in &runs {
+            text.push_str(&format!(
+                "{},{},{},{},{},{:.6e},{:.4},{:.6},{},{}\n",
+                r.rep,
+                r.engine.name(),
+                r.threads,
+                r.skin,
+                r.particles,
+                r.particle_steps,
+                r.wall_s,
+                r.us_per_particle_step,
+                r.bytes_per_particle
+                    .map(|b| format!("{b:.1}"))
+                    .unwrap_or_default(),
+                r.rebuilds.map(|b| b.to_string()).unwrap_or_default()
+            ));
+        }
+        crate::atomic::write_atomic(dir.join("bench-pour.csv"), text.as_bytes())?;
+        println!("wrote {}", dir.join("bench-pour.csv").display());
     }
     Ok(())
 }

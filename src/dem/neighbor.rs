@@ -1,5 +1,6 @@
-//! Neighbour search: a Verlet list with skin built from a cell list, particles sorted by
-//! cell for locality. Cost per build O(N); the list holds each pair once (i < j).
+//! Neighbour search and the contact lists: a Verlet list with skin built from a cell
+//! list, particles sorted by cell for locality, and the per-particle wall list. Cost per
+//! build O(N); the list holds each pair once.
 //!
 //! - Cells of size 2 R_max + skin over the particles' bounding box (enlarged when the
 //!   box would need more than 4N + 64 cells, so a few far-flung particles cannot blow up
@@ -7,43 +8,256 @@
 //! - A pair enters the list when its gap is below the skin. The list stays valid while
 //!   no particle has moved more than skin/2 since the build (and no moving wall more
 //!   than skin/2 minus the largest particle displacement); the engine rebuilds then.
-//! - Built in parallel over fixed chunks of particles and concatenated in chunk order, so
-//!   the list is the same whatever the thread count.
-//! - Pairs are stored by first particle (CSR, `first_start`); `second` lists every pair by
-//!   its second particle, in increasing pair order. Forces are computed once per pair and
-//!   gathered per particle in that fixed order — no racy scatter, bit-identical results
-//!   for any number of threads.
+//! - A particle inserted between builds is appended with its own pairs
+//!   ([`PairList::append_particle`]): found from the build's cells (±2 cells, which covers
+//!   particles displaced by up to skin/2 since the build) and among the particles appended
+//!   since — no rebuild per insertion.
+//! - Pairs are stored by first particle (CSR, `first_start`), so the pairs of a fixed
+//!   block ("chunk") of particles are contiguous. The force pass runs one chunk per task:
+//!   a pair whose both particles lie in the chunk adds its force to both directly; a pair
+//!   whose second particle lies in another chunk writes what that particle receives to a
+//!   [`CrossOut`] slot, gathered afterwards in pair order ([`PairList::cross_in`]). The
+//!   chunk size depends only on the particle count, never on the thread count, so every
+//!   sum is taken in the same order and results are bit-identical for any number of
+//!   threads.
+//! - Contact history is carried over a rebuild by the particles' old indices (the old
+//!   list is searched by first particle; no hashing).
 
-use super::contact::ContactOut;
 use super::contact::history::ContactState;
 use crate::math::{Dim, Vector};
 use rayon::prelude::*;
 
-/// One neighbour pair and its contact state and last forces.
+/// One neighbour pair and its contact state.
 #[derive(Debug, Clone, Copy)]
 pub struct PairSlot<D: Dim> {
     pub i: u32,
     pub j: u32,
     pub state: ContactState<D>,
-    pub out: ContactOut<D>,
 }
 
-/// The Verlet list.
+/// What a pair whose particles lie in different chunks hands to its second particle.
+#[derive(Debug, Clone, Copy)]
+pub struct CrossOut<D: Dim> {
+    /// Force on the first particle (the second receives −f).
+    pub f: D::V,
+    /// Torque on the second particle.
+    pub tj: D::A,
+    /// `cdt` magnitude μr |F_n| L_j for the second particle.
+    pub cdt_j: f64,
+    pub touching: bool,
+}
+
+impl<D: Dim> Default for CrossOut<D> {
+    fn default() -> Self {
+        Self {
+            f: D::V::zero(),
+            tj: D::A::zero(),
+            cdt_j: 0.0,
+            touching: false,
+        }
+    }
+}
+
+/// A (particle, wall) entry: the walls a particle may reach before the next rebuild.
+#[derive(Debug, Clone, Copy)]
+pub struct WallSlot<D: Dim> {
+    pub i: u32,
+    pub w: u32,
+    pub state: ContactState<D>,
+}
+
+/// The chunk size for `n` particles: a function of `n` only (see the module docs).
+pub fn chunk_size(n: usize) -> usize {
+    (n / 16).clamp(256, 4096)
+}
+
+/// The Verlet list, its cross-chunk bookkeeping and the wall list.
 #[derive(Debug, Clone, Default)]
 pub struct PairList<D: Dim> {
+    /// Sorted by first particle `i`.
     pub slots: Vec<PairSlot<D>>,
     /// Pairs with first particle i: `slots[first_start[i]..first_start[i + 1]]`.
     pub first_start: Vec<u32>,
-    /// Pair indices by second particle: `second[second_start[j]..second_start[j + 1]]`.
-    pub second: Vec<u32>,
-    pub second_start: Vec<u32>,
+    /// Particles per chunk.
+    pub chunk: usize,
+    /// Cross pairs of chunk c (numbered in pair order): `cross_start[c]..cross_start[c+1]`.
+    pub cross_start: Vec<u32>,
+    /// Cross-pair outputs, one per cross pair.
+    pub cross_out: Vec<CrossOut<D>>,
+    /// Cross pairs by second particle j, in increasing order:
+    /// `cross_in[cross_in_start[j]..cross_in_start[j + 1]]`.
+    pub cross_in: Vec<u32>,
+    pub cross_in_start: Vec<u32>,
+    /// Wall entries sorted by particle: `walls[wall_start[i]..wall_start[i + 1]]`.
+    pub walls: Vec<WallSlot<D>>,
+    pub wall_start: Vec<u32>,
+    /// The cell search of the last build (for particles appended since).
+    pub search: Option<Search>,
+}
+
+/// The cells of the last build: particles `cell_start[c]..cell_start[c+1]` (indices at the
+/// build, sorted by cell) lie in cell c; particles from `built` on were appended since.
+#[derive(Debug, Clone)]
+pub struct Search {
+    pub grid: Grid,
+    pub cell_start: Vec<u32>,
+    pub built: usize,
 }
 
 impl<D: Dim> PairList<D> {
     pub fn bytes(&self) -> usize {
-        self.slots.capacity() * std::mem::size_of::<PairSlot<D>>()
-            + (self.first_start.capacity() + self.second.capacity() + self.second_start.capacity())
+        use std::mem::size_of;
+        self.slots.capacity() * size_of::<PairSlot<D>>()
+            + self.cross_out.capacity() * size_of::<CrossOut<D>>()
+            + self.walls.capacity() * size_of::<WallSlot<D>>()
+            + (self.first_start.capacity()
+                + self.cross_start.capacity()
+                + self.cross_in.capacity()
+                + self.cross_in_start.capacity()
+                + self.wall_start.capacity())
                 * 4
+            + self
+                .search
+                .as_ref()
+                .map(|s| s.cell_start.capacity() * 4)
+                .unwrap_or(0)
+    }
+
+    /// Particles the list covers.
+    pub fn len(&self) -> usize {
+        self.first_start.len().saturating_sub(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of chunks.
+    pub fn chunks(&self) -> usize {
+        self.len().div_ceil(self.chunk.max(1))
+    }
+
+    /// Pair range of particles `lo..hi`.
+    pub fn pair_range(&self, lo: usize, hi: usize) -> std::ops::Range<usize> {
+        self.first_start[lo] as usize..self.first_start[hi] as usize
+    }
+
+    /// Recount the cross pairs (after a build or an append): which pairs cross a chunk
+    /// boundary, their numbering per chunk and the per-particle gather lists.
+    pub fn index_cross(&mut self) {
+        let n = self.len();
+        let chunk = self.chunk.max(1);
+        let chunks = self.chunks();
+        self.cross_start.clear();
+        self.cross_start.resize(chunks + 1, 0);
+        let mut in_count = vec![0u32; n + 1];
+        for c in 0..chunks {
+            let lo = c * chunk;
+            let hi = (lo + chunk).min(n);
+            let mut k = 0u32;
+            for s in &self.slots[self.pair_range(lo, hi)] {
+                let j = s.j as usize;
+                if j < lo || j >= hi {
+                    k += 1;
+                    in_count[j + 1] += 1;
+                }
+            }
+            self.cross_start[c + 1] = self.cross_start[c] + k;
+        }
+        for k in 1..=n {
+            in_count[k] += in_count[k - 1];
+        }
+        let total = self.cross_start[chunks] as usize;
+        let mut fill = in_count.clone();
+        self.cross_in.clear();
+        self.cross_in.resize(total, 0);
+        let mut x = 0u32;
+        for c in 0..chunks {
+            let lo = c * chunk;
+            let hi = (lo + chunk).min(n);
+            for s in &self.slots[self.pair_range(lo, hi)] {
+                let j = s.j as usize;
+                if j < lo || j >= hi {
+                    self.cross_in[fill[j] as usize] = x;
+                    fill[j] += 1;
+                    x += 1;
+                }
+            }
+        }
+        self.cross_in_start = in_count;
+        self.cross_out.clear();
+        self.cross_out.resize(total, CrossOut::default());
+    }
+
+    /// Append particle `i` = the last of `pos` (inserted since the build): its pairs with
+    /// every particle within `radius_i + radius_j + skin` now, and its wall entries
+    /// (`walls_of` lists the walls within reach). Call [`PairList::index_cross`] after the
+    /// last append of a step.
+    pub fn append_particle(&mut self, pos: &[D::V], radius: &[f64], skin: f64, walls_of: &[u32]) {
+        let i = pos.len() - 1;
+        debug_assert_eq!(self.len(), i);
+        let x = pos[i];
+        let ri = radius[i];
+        let mut found: Vec<u32> = Vec::new();
+        near_particles::<D>(self.search.as_ref(), pos, x, i, |j| {
+            let c = ri + radius[j] + skin;
+            if (pos[j] - x).norm_sq() < c * c {
+                found.push(j as u32);
+            }
+        });
+        for j in found {
+            self.slots.push(PairSlot {
+                i: i as u32,
+                j,
+                state: ContactState::default(),
+            });
+        }
+        self.first_start.push(self.slots.len() as u32);
+        for &w in walls_of {
+            self.walls.push(WallSlot {
+                i: i as u32,
+                w,
+                state: ContactState::default(),
+            });
+        }
+        self.wall_start.push(self.walls.len() as u32);
+    }
+}
+
+/// Visit every particle (index < `limit`) that may lie within 2 R_max + skin of `x` now:
+/// those of the build's cells within ±2 cells of x's cell (particles have moved at most
+/// skin/2 since the build) and every particle appended since. Deterministic order.
+pub fn near_particles<D: Dim>(
+    search: Option<&Search>,
+    pos: &[D::V],
+    x: D::V,
+    limit: usize,
+    mut visit: impl FnMut(usize),
+) {
+    let built = match search {
+        Some(s) => {
+            let c = s.grid.cell_coords::<D>(&x);
+            let mut range = [[0usize; 2]; 3];
+            for (k, r) in range.iter_mut().enumerate().take(D::DIM) {
+                *r = [c[k].saturating_sub(2), (c[k] + 2).min(s.grid.dims[k] - 1)];
+            }
+            for cz in range[2][0]..=range[2][1] {
+                for cy in range[1][0]..=range[1][1] {
+                    for cx in range[0][0]..=range[0][1] {
+                        let cell = s.grid.linear([cx, cy, cz]);
+                        let (a, b) = (s.cell_start[cell] as usize, s.cell_start[cell + 1] as usize);
+                        for j in a..b.min(limit) {
+                            visit(j);
+                        }
+                    }
+                }
+            }
+            s.built
+        }
+        None => 0,
+    };
+    for j in built..limit.min(pos.len()) {
+        visit(j);
     }
 }
 
@@ -115,6 +329,7 @@ impl Grid {
 pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> Vec<u32> {
     let keys: Vec<usize> = pos
         .par_iter()
+        .with_min_len(1024)
         .map(|p| grid.linear(grid.cell_coords::<D>(p)))
         .collect();
     let mut count = vec![0u32; grid.cells() + 1];
@@ -132,19 +347,23 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> Vec<u32> {
     perm
 }
 
-const CHUNK: usize = 512;
-
 /// Build the pair list for particles already sorted by cell on `grid`. `keep` gives the
-/// state to carry over into a new pair (i, j) (by ids, see the engine).
+/// state to carry over into a new pair (i, j). Walls are added by the engine
+/// ([`PairList::walls`]); the cross-chunk index is built here.
 pub fn build_pairs<D: Dim>(
-    grid: &Grid,
+    grid: Grid,
     pos: &[D::V],
     radius: &[f64],
     skin: f64,
     keep: impl Fn(usize, usize) -> ContactState<D> + Sync,
 ) -> PairList<D> {
+    const BLOCK: usize = 512;
     let n = pos.len();
-    let coords: Vec<[usize; 3]> = pos.par_iter().map(|p| grid.cell_coords::<D>(p)).collect();
+    let coords: Vec<[usize; 3]> = pos
+        .par_iter()
+        .with_min_len(1024)
+        .map(|p| grid.cell_coords::<D>(p))
+        .collect();
     let mut cell_start = vec![0u32; grid.cells() + 1];
     for c in &coords {
         cell_start[grid.linear(*c) + 1] += 1;
@@ -152,70 +371,78 @@ pub fn build_pairs<D: Dim>(
     for c in 1..cell_start.len() {
         cell_start[c] += cell_start[c - 1];
     }
-    let chunks: Vec<Vec<PairSlot<D>>> = (0..n.div_ceil(CHUNK))
+    let blocks: Vec<(Vec<PairSlot<D>>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
-        .map(|ch| {
+        .map(|b| {
             let mut out = Vec::new();
-            let lo = ch * CHUNK;
-            let hi = (lo + CHUNK).min(n);
+            let lo = b * BLOCK;
+            let hi = (lo + BLOCK).min(n);
+            let mut counts = Vec::with_capacity(hi - lo);
             for i in lo..hi {
+                let before = out.len();
                 let ci = coords[i];
                 let mut range = [[0usize; 2]; 3];
-                for k in 0..3 {
-                    if k < D::DIM {
-                        range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
-                    }
+                for k in 0..D::DIM {
+                    range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
                 }
+                let (pi, ri) = (pos[i], radius[i]);
                 for cz in range[2][0]..=range[2][1] {
                     for cy in range[1][0]..=range[1][1] {
-                        for cx in range[0][0]..=range[0][1] {
-                            let cell = grid.linear([cx, cy, cz]);
-                            let (a, b) = (cell_start[cell] as usize, cell_start[cell + 1] as usize);
-                            for j in a.max(i + 1)..b.max(i + 1) {
-                                let cut = radius[i] + radius[j] + skin;
-                                if (pos[i] - pos[j]).norm_sq() < cut * cut {
-                                    out.push(PairSlot {
-                                        i: i as u32,
-                                        j: j as u32,
-                                        state: keep(i, j),
-                                        out: ContactOut::default(),
-                                    });
-                                }
+                        let row = grid.linear([0, cy, cz]);
+                        let a = cell_start[row + range[0][0]] as usize;
+                        let b = cell_start[row + range[0][1] + 1] as usize;
+                        for j in a.max(i + 1)..b.max(i + 1) {
+                            let cut = ri + radius[j] + skin;
+                            if (pi - pos[j]).norm_sq() < cut * cut {
+                                out.push(PairSlot {
+                                    i: i as u32,
+                                    j: j as u32,
+                                    state: keep(i, j),
+                                });
                             }
                         }
                     }
                 }
+                counts.push((out.len() - before) as u32);
             }
-            out
+            (out, counts)
         })
         .collect();
-    let total: usize = chunks.iter().map(|c| c.len()).sum();
+    let total: usize = blocks.iter().map(|c| c.0.len()).sum();
     let mut slots = Vec::with_capacity(total);
-    for c in chunks {
+    let mut first_start = Vec::with_capacity(n + 1);
+    first_start.push(0u32);
+    for (c, counts) in blocks {
         slots.extend(c);
+        for k in counts {
+            let last = *first_start.last().unwrap_or(&0);
+            first_start.push(last + k);
+        }
     }
-    // Pairs are in increasing i (cells visited in order per i, i increasing).
-    let mut first_start = vec![0u32; n + 1];
-    let mut second_start = vec![0u32; n + 1];
-    for s in &slots {
-        first_start[s.i as usize + 1] += 1;
-        second_start[s.j as usize + 1] += 1;
-    }
-    for k in 1..=n {
-        first_start[k] += first_start[k - 1];
-        second_start[k] += second_start[k - 1];
-    }
-    let mut fill = second_start.clone();
-    let mut second = vec![0u32; slots.len()];
-    for (p, s) in slots.iter().enumerate() {
-        let j = s.j as usize;
-        second[fill[j] as usize] = p as u32;
-        fill[j] += 1;
-    }
-    PairList {
+    let mut list = PairList {
         slots,
         first_start,
-        second,
-        second_start,
+        chunk: chunk_size(n),
+        search: Some(Search {
+            grid,
+            cell_start,
+            built: n,
+        }),
+        ..Default::default()
+    };
+    list.index_cross();
+    list
+}
+
+/// Split `s` into consecutive parts ending at `ends` (increasing, the last = `s.len()`).
+pub fn split_parts<T>(mut s: &mut [T], ends: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    let mut at = 0usize;
+    for e in ends {
+        let (a, b) = std::mem::take(&mut s).split_at_mut(e - at);
+        out.push(a);
+        s = b;
+        at = e;
     }
+    out
 }

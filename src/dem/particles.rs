@@ -1,6 +1,5 @@
 //! Structure-of-arrays particle state.
 
-use super::contact::history::ContactState;
 use crate::math::{Dim, Vector};
 
 /// All particles, one array per quantity. Index order changes at every neighbour-list
@@ -28,13 +27,10 @@ pub struct Particles<D: Dim> {
     /// In contact during the last force evaluation: with a rest-speed filter, finds the heap
     /// top under the feed tank.
     pub touched: Vec<bool>,
-    /// Bit w: wall w may be within reach until the next rebuild.
-    pub wall_mask: Vec<u64>,
-    /// Per (particle, wall) contact state, `stride` per particle.
-    pub wall_state: Vec<ContactState<D>>,
-    /// Wall states per particle: the number of walls, at least 1 (so per-particle chunks
-    /// exist even without walls).
-    pub stride: usize,
+    /// Scratch: Σ μr |F_n| L over the particle's contacts (`cdt` only; else empty).
+    pub cdt: Vec<f64>,
+    /// Whether `cdt` is kept (a scene with a `cdt` rolling model).
+    pub with_cdt: bool,
 }
 
 /// A new particle.
@@ -50,8 +46,8 @@ pub struct NewParticle<D: Dim> {
 }
 
 impl<D: Dim> Particles<D> {
-    pub fn new(n_walls: usize) -> Self {
-        let stride = n_walls.max(1);
+    /// Empty; `cdt`: keep the CDT scratch array.
+    pub fn new(cdt: bool) -> Self {
         Self {
             id: Vec::new(),
             species: Vec::new(),
@@ -69,9 +65,8 @@ impl<D: Dim> Particles<D> {
             torque: Vec::new(),
             pos_at_build: Vec::new(),
             touched: Vec::new(),
-            wall_mask: Vec::new(),
-            wall_state: Vec::new(),
-            stride,
+            cdt: Vec::new(),
+            with_cdt: cdt,
         }
     }
 
@@ -100,9 +95,8 @@ impl<D: Dim> Particles<D> {
         self.torque.push(D::A::zero());
         self.pos_at_build.push(p.pos);
         self.touched.push(false);
-        self.wall_mask.push(u64::MAX);
-        for _ in 0..self.stride {
-            self.wall_state.push(ContactState::default());
+        if self.with_cdt {
+            self.cdt.push(0.0);
         }
     }
 
@@ -128,14 +122,10 @@ impl<D: Dim> Particles<D> {
         take(&mut self.torque, perm);
         take(&mut self.pos_at_build, perm);
         take(&mut self.touched, perm);
-        take(&mut self.wall_mask, perm);
-        let nw = self.stride;
-        let mut ws = Vec::with_capacity(perm.len() * nw);
-        for &k in perm {
-            let k = k as usize;
-            ws.extend_from_slice(&self.wall_state[k * nw..(k + 1) * nw]);
+        if self.with_cdt {
+            // scratch: recomputed by every force pass
+            self.cdt.resize(perm.len(), 0.0);
         }
-        self.wall_state = ws;
     }
 
     /// Bytes held per particle by these arrays (capacity, not length).
@@ -154,7 +144,6 @@ impl<D: Dim> Particles<D> {
                 * v
             + (self.omega.capacity() + self.wpred.capacity() + self.torque.capacity()) * a
             + self.touched.capacity()
-            + self.wall_mask.capacity() * 8
-            + self.wall_state.capacity() * size_of::<ContactState<D>>()
+            + self.cdt.capacity() * 8
     }
 }

@@ -16,8 +16,8 @@
 
 use super::contact::history::ContactState;
 use super::contact::rolling::{RollingModel, cdt_torque};
-use super::contact::{self, ContactKin, ContactOut, ContactParams};
-use super::neighbor::{self, Grid, PairList};
+use super::contact::{self, ContactKin, ContactParams};
+use super::neighbor::{self, CrossOut, Grid, PairList, WallSlot};
 use super::particles::{NewParticle, Particles};
 use super::walls::{WallDef, WallGeom};
 use crate::error::{Error, Result};
@@ -28,13 +28,17 @@ use crate::model::hertz::effective_restitution;
 use crate::model::{CriticalSteps, Model};
 use crate::scene::{Scene, Tank};
 use rayon::prelude::*;
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 /// Overlap limit as a fraction of the smaller radius.
 pub const MAX_OVERLAP: f64 = 0.3;
 /// Steps between energy checks.
 pub const CHECK_EVERY: u64 = 64;
+/// Per-particle loops run in pieces of at least this many particles (below it, the cost
+/// of handing work to another thread exceeds the work).
+const MIN_LEN: usize = 1024;
+/// A feed particle whose place stays taken this long after its scheduled time is dropped, s.
+pub const RETRY_LIMIT: f64 = 0.5;
 
 /// Wall-clock time per stage.
 #[derive(Debug, Clone, Default)]
@@ -82,13 +86,16 @@ pub struct Sim<D: Dim> {
     skin: f64,
     cell_min: f64,
     plane_y: f64,
-    any_rolling: bool,
     any_cdt: bool,
     needs_w_mid: bool,
     moving_walls: bool,
     wall_disp_at_build: f64,
     feed: Vec<Insertion>,
+    /// Next schedule entry to try.
     feed_next: usize,
+    /// Schedule entries blocked at their first try, waiting at the feed region.
+    pending: Vec<usize>,
+    inserted: usize,
     feed_postponed: usize,
     feed_dropped: usize,
     insert_retries: u64,
@@ -123,11 +130,6 @@ impl<D: Dim> Sim<D> {
         let (dt, crit) = (model.plan.dt, model.plan.critical.clone());
         let ns = scene.species.len();
         let nw = scene.walls.len();
-        if nw > 64 {
-            return Err(Error::Input(format!(
-                "walls: {nw} walls; the native engine supports at most 64"
-            )));
-        }
         let mut params = Vec::with_capacity(ns * ns);
         for i in 0..ns {
             for j in 0..ns {
@@ -154,7 +156,6 @@ impl<D: Dim> Sim<D> {
         let any_cdt = models.contains(&RollingModel::Cdt);
         let needs_w_mid =
             models.contains(&RollingModel::Epsd) || models.contains(&RollingModel::CdtRelative);
-        let any_rolling = any_cdt || needs_w_mid;
         let d_min = scene
             .species
             .iter()
@@ -198,7 +199,7 @@ impl<D: Dim> Sim<D> {
         let moving_walls = walls.iter().any(|w| w.moving());
         let mut sim = Sim {
             scene: scene.clone(),
-            p: Particles::new(nw),
+            p: Particles::new(any_cdt),
             pairs: PairList::default(),
             params,
             wall_params,
@@ -214,13 +215,14 @@ impl<D: Dim> Sim<D> {
             skin,
             cell_min: d_max + skin,
             plane_y: scene.plane_y(),
-            any_rolling,
             any_cdt,
             needs_w_mid,
             moving_walls,
             wall_disp_at_build: 0.0,
             feed: plan.insertions,
             feed_next: 0,
+            pending: Vec::new(),
+            inserted: 0,
             feed_postponed: plan.postponed,
             feed_dropped: plan.dropped,
             insert_retries: 0,
@@ -332,7 +334,7 @@ impl<D: Dim> Sim<D> {
     pub fn feed_stats(&self) -> (usize, usize, usize, usize, u64, usize) {
         (
             self.feed.len(),
-            self.feed_next,
+            self.inserted,
             self.feed_postponed,
             self.feed_dropped,
             self.insert_retries,
@@ -431,6 +433,7 @@ impl<D: Dim> Sim<D> {
                 .zip(omega.par_iter_mut())
                 .zip(wpred.par_iter_mut())
                 .enumerate()
+                .with_min_len(MIN_LEN)
                 .map(|(i, ((((x, v), vp), w), wp))| {
                     let a = force[i] * inv_mass[i];
                     *v += a * h;
@@ -447,18 +450,19 @@ impl<D: Dim> Sim<D> {
         let t1 = Instant::now();
         self.timers.integrate += t1 - t0;
 
-        // 2. Feed.
-        let inserted = self.insert_due()?;
-        let t2 = Instant::now();
-        self.timers.feed += t2 - t1;
-
-        // 3. Neighbour list.
+        // 2. Neighbour list (before the feed: an inserted particle finds its neighbours in
+        //    the current build's cells, valid while no particle has moved skin/2).
         let wall_disp = self.max_wall_speed() * self.time - self.wall_disp_at_build;
         let md = max_disp2.sqrt();
-        if inserted || 2.0 * md > self.skin || md + wall_disp > 0.5 * self.skin {
+        if 2.0 * md > self.skin || md + wall_disp > 0.5 * self.skin {
             self.rebuild();
         }
-        self.timers.neighbor += t2.elapsed();
+        let t2 = Instant::now();
+        self.timers.neighbor += t2 - t1;
+
+        // 3. Feed.
+        self.insert_due()?;
+        self.timers.feed += t2.elapsed();
 
         // 4. Forces.
         self.compute_forces()?;
@@ -480,6 +484,7 @@ impl<D: Dim> Sim<D> {
             vel.par_iter_mut()
                 .zip(omega.par_iter_mut())
                 .enumerate()
+                .with_min_len(MIN_LEN)
                 .map(|(i, (v, w))| {
                     *v += force[i] * (inv_mass[i] * h);
                     *w += torque[i] * (inv_inertia[i] * h);
@@ -558,52 +563,94 @@ impl<D: Dim> Sim<D> {
         Ok(())
     }
 
-    /// Insert every scheduled particle that is due. Returns whether any was inserted.
+    /// Insert every scheduled particle that is due, and retry those that were blocked.
+    /// Returns whether any was inserted.
+    ///
+    /// A particle whose place is taken (by a particle or a wall) waits at the feed region
+    /// and is tried again at the next step at its feed position and velocity (not along a
+    /// free-fall path from its scheduled time, which after a while lies inside the heap or
+    /// below the floor); later particles are not held up by it. It is dropped (counted in
+    /// `feed_dropped_at_insertion`) when still blocked [`RETRY_LIMIT`] after its time.
+    /// Inserted particles join the pair list without a rebuild
+    /// ([`PairList::append_particle`]).
     fn insert_due(&mut self) -> Result<bool> {
         let t = self.time;
-        if self.feed_next >= self.feed.len() || self.feed[self.feed_next].time > t + 1e-12 * t {
+        let due = |sim: &Self| {
+            sim.feed_next < sim.feed.len() && sim.feed[sim.feed_next].time <= t + 1e-12 * t
+        };
+        if !due(self) && self.pending.is_empty() {
             return Ok(false);
         }
         if let Some((tank, dc)) = self.tank {
             self.update_tank(tank, dc);
         }
-        let mut any = false;
+        let mut queue: Vec<(usize, bool)> = std::mem::take(&mut self.pending)
+            .into_iter()
+            .map(|k| (k, true))
+            .collect();
+        while due(self) {
+            queue.push((self.feed_next, false));
+            self.feed_next += 1;
+        }
         let g = self.scene.gravity;
-        while self.feed_next < self.feed.len() && self.feed[self.feed_next].time <= t + 1e-12 * t {
-            let ins = self.feed[self.feed_next];
-            // Free flight from the scheduled time to now.
-            let s = t - ins.time;
+        let mut any = false;
+        for (k, retry) in queue {
+            let ins = self.feed[k];
+            // First try: free flight from the scheduled time to now (less than a step).
+            let s = if retry { 0.0 } else { t - ins.time };
             let mut pos = [0.0; 3];
             let mut vel = [0.0; 3];
-            for k in 0..3 {
-                pos[k] = ins.position[k] + ins.velocity[k] * s + 0.5 * g[k] * s * s;
-                vel[k] = ins.velocity[k] + g[k] * s;
+            for c in 0..3 {
+                pos[c] = ins.position[c] + ins.velocity[c] * s + 0.5 * g[c] * s * s;
+                vel[c] = ins.velocity[c] + g[c] * s;
             }
             pos[2] += self.tank_offset;
             let r = self.scene.species[ins.species].radius();
-            let x = D::from3(pos);
-            let p = &self.p;
-            let blocked = (0..p.len()).any(|j| {
-                let c = r + p.radius[j];
-                (p.pos[j] - x).norm_sq() < c * c
-            });
-            if blocked {
-                // Retry at the next step; give up after 0.5 s.
+            if self.place_taken(D::from3(pos), r) {
                 self.insert_retries += 1;
-                if s > 0.5 {
+                if t - ins.time > RETRY_LIMIT {
                     self.insert_dropped += 1;
-                    self.feed_next += 1;
-                    continue;
+                } else {
+                    self.pending.push(k);
                 }
-                break;
+                continue;
             }
             let np = self.new_particle(ins.species, pos, vel, [0.0; 3])?;
             self.energy_in += self.energy_of(&np);
             self.p.push(np);
-            self.feed_next += 1;
+            let x = v3(pos);
+            let reach = r + self.skin;
+            let walls_of: Vec<u32> = (0..self.walls.len())
+                .filter(|&w| self.walls[w].contact_at(x, t, reach).is_some())
+                .map(|w| w as u32)
+                .collect();
+            self.pairs
+                .append_particle(&self.p.pos, &self.p.radius, self.skin, &walls_of);
+            self.inserted += 1;
             any = true;
         }
+        if any {
+            self.pairs.index_cross();
+        }
         Ok(any)
+    }
+
+    /// Whether a sphere of radius `r` at `x` would overlap a particle or a wall.
+    fn place_taken(&self, x: D::V, r: f64) -> bool {
+        let p = &self.p;
+        let mut hit = false;
+        neighbor::near_particles::<D>(self.pairs.search.as_ref(), &p.pos, x, p.len(), |j| {
+            let c = r + p.radius[j];
+            hit |= (p.pos[j] - x).norm_sq() < c * c;
+        });
+        if hit {
+            return true;
+        }
+        let x3 = v3(D::to3(x, self.plane_y));
+        self.walls.iter().any(|w| {
+            w.contact_at(x3, self.time, r)
+                .is_some_and(|(d, n3)| D::from3([n3.x, n3.y, n3.z]).norm() > 1e-9 && d < r)
+        })
     }
 
     /// Move the feed region up so its bottom stays clearance_min..clearance_max coarse
@@ -640,30 +687,19 @@ impl<D: Dim> Sim<D> {
         }
     }
 
-    /// Rebuild: remove particles outside the domain, sort by cell, rebuild the pair
-    /// list carrying contact state over by particle ids, refresh the wall masks.
+    /// Rebuild: remove particles outside the domain, sort by cell, rebuild the pair and
+    /// wall lists carrying contact state over by the particles' old indices.
     fn rebuild(&mut self) {
         self.rebuilds += 1;
-        // Carry-over of pair state, keyed by (smaller id, larger id).
-        let mut carry: HashMap<(u64, u64), ContactState<D>> = HashMap::new();
-        for s in &self.pairs.slots {
-            if s.state.touching {
-                let (a, b) = (self.p.id[s.i as usize], self.p.id[s.j as usize]);
-                if a < b {
-                    carry.insert((a, b), s.state);
-                } else {
-                    carry.insert((b, a), s.state.flipped());
-                }
-            }
-        }
+        let n_old = self.p.len();
         // Remove particles outside the domain.
         let dom = self.scene.domain;
-        let keep: Vec<u32> = (0..self.p.len())
+        let keep: Vec<u32> = (0..n_old)
             .filter(|&i| dom.contains(D::to3(self.p.pos[i], self.plane_y)))
             .map(|i| i as u32)
             .collect();
-        if keep.len() < self.p.len() {
-            let mut gone = vec![true; self.p.len()];
+        let mut old_of_new: Vec<u32> = if keep.len() < n_old {
+            let mut gone = vec![true; n_old];
             for &k in &keep {
                 gone[k as usize] = false;
             }
@@ -681,113 +717,340 @@ impl<D: Dim> Sim<D> {
                     self.energy_in -= self.energy_of(&np);
                 }
             }
-            self.removed += self.p.len() - keep.len();
+            self.removed += n_old - keep.len();
             self.p.permute(&keep);
-        }
+            keep
+        } else {
+            (0..n_old as u32).collect()
+        };
         let grid = Grid::new::<D>(&self.p.pos, self.cell_min);
         let perm = neighbor::sort_by_cell::<D>(&grid, &self.p.pos);
         self.p.permute(&perm);
-        let ids = &self.p.id;
-        let keep_state = |i: usize, j: usize| {
-            let (a, b) = (ids[i], ids[j]);
-            if a < b {
-                carry.get(&(a, b)).copied().unwrap_or_default()
-            } else {
-                carry.get(&(b, a)).map(|s| s.flipped()).unwrap_or_default()
-            }
+        old_of_new = perm.iter().map(|&k| old_of_new[k as usize]).collect();
+        let old = std::mem::take(&mut self.pairs);
+        let old_has = old.first_start.len() == n_old + 1;
+        let find = |oi: usize, oj: usize| -> Option<ContactState<D>> {
+            old.slots[old.first_start[oi] as usize..old.first_start[oi + 1] as usize]
+                .iter()
+                .find(|s| s.j as usize == oj)
+                .map(|s| s.state)
         };
-        self.pairs =
-            neighbor::build_pairs::<D>(&grid, &self.p.pos, &self.p.radius, self.skin, keep_state);
-        // Wall masks.
-        let reach_extra = self.skin;
+        let keep_state = |i: usize, j: usize| {
+            if !old_has {
+                return ContactState::default();
+            }
+            let (oi, oj) = (old_of_new[i] as usize, old_of_new[j] as usize);
+            find(oi, oj)
+                .or_else(|| find(oj, oi).map(ContactState::flipped))
+                .unwrap_or_default()
+        };
+        let mut list =
+            neighbor::build_pairs::<D>(grid, &self.p.pos, &self.p.radius, self.skin, keep_state);
+        // Wall lists: the walls each particle may reach before the next rebuild.
         let walls = &self.walls;
         let t = self.time;
         let plane_y = self.plane_y;
-        let Particles {
-            pos,
-            radius,
-            wall_mask,
-            pos_at_build,
-            ..
-        } = &mut self.p;
-        wall_mask
-            .par_iter_mut()
-            .zip(pos_at_build.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (m, pb))| {
-                let x = v3(D::to3(pos[i], plane_y));
-                let mut bits = 0u64;
-                for (w, wall) in walls.iter().enumerate() {
-                    if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
-                        bits |= 1 << w;
+        let reach_extra = self.skin;
+        let old_walls = |oi: usize, w: u32| -> ContactState<D> {
+            if !old_has || old.wall_start.len() != n_old + 1 {
+                return ContactState::default();
+            }
+            old.walls[old.wall_start[oi] as usize..old.wall_start[oi + 1] as usize]
+                .iter()
+                .find(|s| s.w == w)
+                .map(|s| s.state)
+                .unwrap_or_default()
+        };
+        const BLOCK: usize = 512;
+        let n = self.p.len();
+        let (pos, radius) = (&self.p.pos, &self.p.radius);
+        let blocks: Vec<(Vec<WallSlot<D>>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let lo = b * BLOCK;
+                let hi = (lo + BLOCK).min(n);
+                let mut out = Vec::new();
+                let mut counts = Vec::with_capacity(hi - lo);
+                for i in lo..hi {
+                    let before = out.len();
+                    let x = v3(D::to3(pos[i], plane_y));
+                    for (w, wall) in walls.iter().enumerate() {
+                        if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
+                            out.push(WallSlot {
+                                i: i as u32,
+                                w: w as u32,
+                                state: old_walls(old_of_new[i] as usize, w as u32),
+                            });
+                        }
                     }
+                    counts.push((out.len() - before) as u32);
                 }
-                *m = bits;
-                *pb = pos[i];
-            });
+                (out, counts)
+            })
+            .collect();
+        list.wall_start = Vec::with_capacity(n + 1);
+        list.wall_start.push(0);
+        for (ws, counts) in blocks {
+            list.walls.extend(ws);
+            for c in counts {
+                let last = *list.wall_start.last().unwrap_or(&0);
+                list.wall_start.push(last + c);
+            }
+        }
+        self.pairs = list;
+        self.p.pos_at_build.copy_from_slice(&self.p.pos);
         self.wall_disp_at_build = self.max_wall_speed() * self.time;
     }
 
-    /// Pair forces, then the per-particle gather (walls, gravity, CDT).
+    /// The force pass, one chunk of particles per task (see [`crate::dem::neighbor`]):
+    /// gravity, the chunk's pairs in pair order, its wall contacts; then per particle the
+    /// contributions of pairs from other chunks (in pair order) and the CDT torque.
     fn compute_forces(&mut self) -> Result<()> {
         let t0 = Instant::now();
         let dt = self.dt;
         let ns = self.ns;
         let need_mid = self.needs_w_mid;
-        let worst = {
-            let p = &self.p;
+        let any_cdt = self.any_cdt;
+        let gravity = self.gravity;
+        let time = self.time;
+        let plane_y = self.plane_y;
+        let n = self.p.len();
+        let (worst, worst_wall) = {
             let params = &self.params;
-            self.pairs
-                .slots
-                .par_iter_mut()
+            let wall_params = &self.wall_params;
+            let walls = &self.walls;
+            let nw = walls.len();
+            let PairList {
+                slots,
+                first_start,
+                chunk,
+                cross_start,
+                cross_out,
+                walls: wall_slots,
+                wall_start,
+                ..
+            } = &mut self.pairs;
+            let chunk = (*chunk).max(1);
+            let nchunks = n.div_ceil(chunk);
+            let first_start = &*first_start;
+            let ends = |v: &[u32]| -> Vec<usize> {
+                (1..=nchunks)
+                    .map(|c| v[(c * chunk).min(n)] as usize)
+                    .collect()
+            };
+            let slot_parts = neighbor::split_parts(slots, ends(first_start).into_iter());
+            let wall_parts = neighbor::split_parts(wall_slots, ends(wall_start).into_iter());
+            let cross_parts =
+                neighbor::split_parts(cross_out, (1..=nchunks).map(|c| cross_start[c] as usize));
+            let Particles {
+                pos,
+                vel,
+                omega,
+                vpred,
+                wpred,
+                force,
+                torque,
+                mass,
+                radius,
+                species,
+                touched,
+                cdt,
+                ..
+            } = &mut self.p;
+            let cdt_parts: Vec<&mut [f64]> = if any_cdt {
+                neighbor::split_parts(cdt, (1..=nchunks).map(|c| (c * chunk).min(n)))
+            } else {
+                (0..nchunks).map(|_| <&mut [f64]>::default()).collect()
+            };
+            let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
+            let (mass, radius, species) = (&*mass, &*radius, &*species);
+            let results: Vec<((f64, usize), (f64, usize))> = force
+                .par_chunks_mut(chunk)
+                .zip(torque.par_chunks_mut(chunk))
+                .zip(touched.par_chunks_mut(chunk))
+                .zip(slot_parts.into_par_iter())
+                .zip(wall_parts.into_par_iter())
+                .zip(cross_parts.into_par_iter())
+                .zip(cdt_parts.into_par_iter())
                 .enumerate()
-                .map(|(k, s)| {
-                    let (i, j) = (s.i as usize, s.j as usize);
-                    let d = p.pos[i] - p.pos[j];
-                    let (ri, rj) = (p.radius[i], p.radius[j]);
-                    let dist2 = d.norm_sq();
-                    let sum = ri + rj;
-                    if dist2 >= sum * sum {
-                        if s.state.touching {
-                            s.state.reset();
-                        }
-                        s.out = ContactOut::default();
-                        return (0.0, usize::MAX);
+                .map(|(c, ((((((fc, tc), uc), sc), wc), xc), cc))| {
+                    let lo = c * chunk;
+                    let hi = lo + fc.len();
+                    let p0 = first_start[lo] as usize;
+                    for (k, f) in fc.iter_mut().enumerate() {
+                        *f = gravity * mass[lo + k];
                     }
-                    let dist = dist2.sqrt();
-                    let delta = sum - dist;
-                    let n = d * (1.0 / dist);
-                    let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                    let cp = &params[p.species[i] as usize * ns + p.species[j] as usize];
-                    let arm = p.omega[i] * li + p.omega[j] * lj;
-                    let arm_p = p.wpred[i] * li + p.wpred[j] * lj;
-                    let kin = ContactKin::<D> {
-                        n,
-                        delta,
-                        li,
-                        lj,
-                        v_mid: p.vel[i] - p.vel[j] - D::cross_av(arm, n),
-                        v_pred: p.vpred[i] - p.vpred[j] - D::cross_av(arm_p, n),
-                        w_rel_mid: if need_mid {
-                            p.omega[i] - p.omega[j]
-                        } else {
-                            D::A::zero()
-                        },
-                    };
-                    s.out = contact::evaluate(cp, &kin, &mut s.state, dt);
-                    (delta / ri.min(rj), k)
-                })
-                .reduce(
-                    || (0.0, usize::MAX),
-                    |a, b| {
-                        if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
-                            a
-                        } else {
-                            b
+                    tc.fill(D::A::zero());
+                    uc.fill(false);
+                    cc.fill(0.0);
+                    let mut worst = (0.0f64, usize::MAX);
+                    let mut x = 0usize;
+                    for (q, s) in sc.iter_mut().enumerate() {
+                        let (i, j) = (s.i as usize, s.j as usize);
+                        let cross = j < lo || j >= hi;
+                        let d = pos[i] - pos[j];
+                        let (ri, rj) = (radius[i], radius[j]);
+                        let dist2 = d.norm_sq();
+                        let sum = ri + rj;
+                        if dist2 >= sum * sum {
+                            if s.state.touching {
+                                s.state.reset();
+                            }
+                            if cross {
+                                xc[x] = CrossOut::default();
+                                x += 1;
+                            }
+                            continue;
                         }
-                    },
-                )
+                        let dist = dist2.sqrt();
+                        let delta = sum - dist;
+                        let nrm = d * (1.0 / dist);
+                        let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+                        let cp = &params[species[i] as usize * ns + species[j] as usize];
+                        let arm = omega[i] * li + omega[j] * lj;
+                        let arm_p = wpred[i] * li + wpred[j] * lj;
+                        let kin = ContactKin::<D> {
+                            n: nrm,
+                            delta,
+                            li,
+                            lj,
+                            v_mid: vel[i] - vel[j] - D::cross_av(arm, nrm),
+                            v_pred: vpred[i] - vpred[j] - D::cross_av(arm_p, nrm),
+                            w_rel_mid: if need_mid {
+                                omega[i] - omega[j]
+                            } else {
+                                D::A::zero()
+                            },
+                        };
+                        let out = contact::evaluate(cp, &kin, &mut s.state, dt);
+                        let ov = delta / ri.min(rj);
+                        if ov > worst.0 {
+                            worst = (ov, p0 + q);
+                        }
+                        let a = i - lo;
+                        fc[a] += out.f;
+                        tc[a] += out.ti;
+                        uc[a] = true;
+                        if any_cdt {
+                            cc[a] += out.cdt_i;
+                        }
+                        if cross {
+                            xc[x] = CrossOut {
+                                f: out.f,
+                                tj: out.tj,
+                                cdt_j: out.cdt_j,
+                                touching: true,
+                            };
+                            x += 1;
+                        } else {
+                            let b = j - lo;
+                            fc[b] -= out.f;
+                            tc[b] += out.tj;
+                            uc[b] = true;
+                            if any_cdt {
+                                cc[b] += out.cdt_j;
+                            }
+                        }
+                    }
+                    let mut worst_w = (0.0f64, usize::MAX);
+                    for s in wc.iter_mut() {
+                        let (i, w) = (s.i as usize, s.w as usize);
+                        let wall = &walls[w];
+                        let r = radius[i];
+                        let x3 = v3(D::to3(pos[i], plane_y));
+                        let hit = wall.contact_at(x3, time, r).and_then(|(d, n3)| {
+                            let nv = D::from3([n3.x, n3.y, n3.z]);
+                            let l = nv.norm();
+                            (l > 1e-9).then(|| (d, nv * (1.0 / l)))
+                        });
+                        let Some((d, nrm)) = hit else {
+                            if s.state.touching {
+                                s.state.reset();
+                            }
+                            continue;
+                        };
+                        let delta = r - d;
+                        let ov = delta / r;
+                        if ov > worst_w.0 {
+                            worst_w = (ov, i);
+                        }
+                        let li = d.max(0.0);
+                        let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
+                        let cp = &wall_params[species[i] as usize * nw + w];
+                        let kin = ContactKin::<D> {
+                            n: nrm,
+                            delta,
+                            li,
+                            lj: 0.0,
+                            v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
+                            v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
+                            w_rel_mid: omega[i],
+                        };
+                        let out = contact::evaluate(cp, &kin, &mut s.state, dt);
+                        let a = i - lo;
+                        fc[a] += out.f;
+                        tc[a] += out.ti;
+                        uc[a] = true;
+                        if any_cdt {
+                            cc[a] += out.cdt_i;
+                        }
+                    }
+                    (worst, worst_w)
+                })
+                .collect();
+            let pick = |a: (f64, usize), b: (f64, usize)| {
+                if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
+                    a
+                } else {
+                    b
+                }
+            };
+            results.into_iter().fold(
+                ((0.0, usize::MAX), (0.0, usize::MAX)),
+                |(wa, wb), (pa, pb)| (pick(wa, pa), pick(wb, pb)),
+            )
         };
+        // Contributions of pairs from other chunks, then the CDT torque.
+        if !self.pairs.cross_out.is_empty() || any_cdt {
+            let PairList {
+                cross_out,
+                cross_in,
+                cross_in_start,
+                ..
+            } = &self.pairs;
+            let Particles {
+                omega,
+                force,
+                torque,
+                inertia,
+                touched,
+                cdt,
+                ..
+            } = &mut self.p;
+            let (omega, inertia, cdt) = (&*omega, &*inertia, &*cdt);
+            force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .zip(touched.par_iter_mut())
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(i, ((f, t), u))| {
+                    let mut cd = if any_cdt { cdt[i] } else { 0.0 };
+                    for &k in &cross_in[cross_in_start[i] as usize..cross_in_start[i + 1] as usize]
+                    {
+                        let c = &cross_out[k as usize];
+                        if c.touching {
+                            *f -= c.f;
+                            *t += c.tj;
+                            cd += c.cdt_j;
+                            *u = true;
+                        }
+                    }
+                    if any_cdt && cd > 0.0 {
+                        *t += cdt_torque::<D>(cd, omega[i], *t, inertia[i], dt);
+                    }
+                });
+        }
         let t1 = Instant::now();
         self.timers.pairs += t1 - t0;
         if worst.0 > MAX_OVERLAP {
@@ -807,124 +1070,6 @@ impl<D: Dim> Sim<D> {
                 self.crit.critical()
             )));
         }
-        // Gather.
-        let worst_wall = {
-            let pairs = &self.pairs;
-            let walls = &self.walls;
-            let wall_params = &self.wall_params;
-            let nw = walls.len();
-            let stride = self.p.stride;
-            let gravity = self.gravity;
-            let time = self.time;
-            let plane_y = self.plane_y;
-            let any_cdt = self.any_cdt;
-            let any_rolling = self.any_rolling;
-            let Particles {
-                pos,
-                vel,
-                omega,
-                vpred,
-                wpred,
-                force,
-                torque,
-                mass,
-                inertia,
-                radius,
-                species,
-                touched,
-                wall_mask,
-                wall_state,
-                ..
-            } = &mut self.p;
-            force
-                .par_iter_mut()
-                .zip(torque.par_iter_mut())
-                .zip(touched.par_iter_mut())
-                .zip(wall_state.par_chunks_mut(stride))
-                .enumerate()
-                .map(|(i, (((f, tq), touch), ws))| {
-                    let mut fi = gravity * mass[i];
-                    let mut ti = D::A::zero();
-                    let mut cdt = 0.0;
-                    let mut contacts = false;
-                    for s in &pairs.slots
-                        [pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize]
-                    {
-                        fi += s.out.f;
-                        ti += s.out.ti;
-                        cdt += s.out.cdt_i;
-                        contacts |= s.state.touching;
-                    }
-                    for &k in &pairs.second
-                        [pairs.second_start[i] as usize..pairs.second_start[i + 1] as usize]
-                    {
-                        let s = &pairs.slots[k as usize];
-                        fi -= s.out.f;
-                        ti += s.out.tj;
-                        cdt += s.out.cdt_j;
-                        contacts |= s.state.touching;
-                    }
-                    let mut worst = 0.0f64;
-                    if nw > 0 && wall_mask[i] != 0 {
-                        let x = v3(D::to3(pos[i], plane_y));
-                        let r = radius[i];
-                        for (w, wall) in walls.iter().enumerate() {
-                            if wall_mask[i] & (1 << w) == 0 {
-                                continue;
-                            }
-                            let st = &mut ws[w];
-                            let hit = wall.contact_at(x, time, r).and_then(|(d, n3)| {
-                                let n = D::from3([n3.x, n3.y, n3.z]);
-                                let l = n.norm();
-                                (l > 1e-9).then(|| (d, n * (1.0 / l)))
-                            });
-                            let Some((d, n)) = hit else {
-                                if st.touching {
-                                    st.reset();
-                                }
-                                continue;
-                            };
-                            let delta = r - d;
-                            worst = worst.max(delta / r);
-                            let li = d.max(0.0);
-                            let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
-                            let cp = &wall_params[species[i] as usize * nw + w];
-                            let kin = ContactKin::<D> {
-                                n,
-                                delta,
-                                li,
-                                lj: 0.0,
-                                v_mid: vel[i] - vw - D::cross_av(omega[i] * li, n),
-                                v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, n),
-                                w_rel_mid: omega[i],
-                            };
-                            let out = contact::evaluate(cp, &kin, st, dt);
-                            fi += out.f;
-                            ti += out.ti;
-                            cdt += out.cdt_i;
-                            contacts = true;
-                        }
-                    }
-                    if any_rolling && any_cdt && cdt > 0.0 {
-                        ti += cdt_torque::<D>(cdt, omega[i], ti, inertia[i], dt);
-                    }
-                    *f = fi;
-                    *tq = ti;
-                    *touch = contacts;
-                    (worst, i)
-                })
-                .reduce(
-                    || (0.0, usize::MAX),
-                    |a, b| {
-                        if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
-                            a
-                        } else {
-                            b
-                        }
-                    },
-                )
-        };
-        self.timers.gather += t1.elapsed();
         if worst_wall.0 > MAX_OVERLAP {
             let i = worst_wall.1;
             return Err(Error::Run(format!(

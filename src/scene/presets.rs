@@ -43,6 +43,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         "conical-hopper-ci",
         include_str!("../../reference/scenes/conical-hopper-ci.toml"),
     ),
+    (
+        "bench-pour",
+        include_str!("../../reference/scenes/bench-pour.toml"),
+    ),
 ];
 
 /// The TOML text of a built-in scene.

@@ -120,7 +120,7 @@ impl<D: Dim> Default for ContactOut<D> {
 }
 
 /// Evaluate one contact: Hertz normal, Mindlin tangential with Coulomb, rolling.
-#[inline]
+#[inline(always)]
 pub fn evaluate<D: Dim>(
     p: &ContactParams,
     k: &ContactKin<D>,
@@ -130,8 +130,9 @@ pub fn evaluate<D: Dim>(
     let new_contact = !state.touching;
     state.touching = true;
     let sq = k.delta.sqrt();
+    let qd = sq.sqrt();
     let vn_pred = k.v_pred.dot(&k.n);
-    let (fn_el, fn_tot) = p.normal.force(k.delta, sq, vn_pred);
+    let (fn_el, fn_tot) = p.normal.force(k.delta, sq, qd, vn_pred);
     let mut out = ContactOut::<D> {
         f: k.n * fn_tot,
         ..Default::default()
@@ -143,8 +144,10 @@ pub fn evaluate<D: Dim>(
             k.n,
             k.delta,
             sq,
+            qd,
             k.v_mid,
             k.v_pred,
+            vn_pred,
             fn_tot,
             dt,
         );

@@ -22,11 +22,12 @@ impl NormalLaw {
     }
 
     /// (elastic part k_n δ^{3/2}, total normal force ≥ 0) for overlap `delta` > 0,
-    /// `sqrt_delta` = √δ, and normal relative velocity `vn` (negative when approaching).
-    #[inline]
-    pub fn force(&self, delta: f64, sqrt_delta: f64, vn: f64) -> (f64, f64) {
+    /// `sqrt_delta` = √δ, `quarter_delta` = δ^{1/4}, and normal relative velocity `vn`
+    /// (negative when approaching).
+    #[inline(always)]
+    pub fn force(&self, delta: f64, sqrt_delta: f64, quarter_delta: f64, vn: f64) -> (f64, f64) {
         let el = self.kn * delta * sqrt_delta;
-        let damp = self.gn * sqrt_delta.sqrt() * vn;
+        let damp = self.gn * quarter_delta * vn;
         (el, (el - damp).max(0.0))
     }
 }

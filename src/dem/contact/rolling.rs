@@ -58,7 +58,7 @@ pub fn cdt_torque<D: Dim>(t_sum: f64, w_mid: D::A, t_other: D::A, inertia: f64, 
 
 /// `cdt-relative` torque on i (on j it is the negative): −μr F_el R* ω̂_r with the
 /// torsion part removed, capped at I* |ω_r| / Δt; `w_rel` is the half-step ω_i − ω_j.
-#[inline]
+#[inline(always)]
 pub fn cdt_relative_torque<D: Dim>(
     mu_r: f64,
     fn_elastic: f64,
@@ -80,7 +80,7 @@ pub fn cdt_relative_torque<D: Dim>(
 /// place; `w_rel_mid` the half-step relative angular velocity; `kt_sqrt` = 8 G* √R* so that
 /// k_r = kt_sqrt √δ R*²; `new_contact` resets the spring.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 pub fn epsd_torque<D: Dim>(
     hist: &mut D::A,
     new_contact: bool,

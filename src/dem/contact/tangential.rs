@@ -47,10 +47,11 @@ impl TangentialLaw {
 
     /// Tangential force on i. `disp` is the stored displacement (updated in place),
     /// `new_contact` whether this is the contact's first step, `n` the unit normal (j → i),
-    /// `v_mid` / `v_pred` the contact-point relative velocities (i relative to j) at the half
-    /// step and predicted at the end of the step, `vn_mid` = v_mid · n, `fn_total` ≥ 0.
+    /// `sqrt_delta` = √δ and `quarter_delta` = δ^{1/4}, `v_mid` / `v_pred` the contact-point
+    /// relative velocities (i relative to j) at the half step and predicted at the end of
+    /// the step, `vn_pred` = v_pred · n, `fn_total` ≥ 0.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn force<D: Dim>(
         &self,
         disp: &mut D::V,
@@ -58,16 +59,19 @@ impl TangentialLaw {
         n: D::V,
         delta: f64,
         sqrt_delta: f64,
+        quarter_delta: f64,
         v_mid: D::V,
         v_pred: D::V,
+        vn_pred: f64,
         fn_total: f64,
         dt: f64,
     ) -> D::V {
-        let vt_mid = v_mid - n * v_mid.dot(&n);
-        let vt_pred = v_pred - n * v_pred.dot(&n);
+        let vn_mid = v_mid.dot(&n);
+        let vt_mid = v_mid - n * vn_mid;
+        let vt_pred = v_pred - n * vn_pred;
         if new_contact {
             // Eq. 30: only the part of the step since first touch.
-            let vn = v_mid.dot(&n).abs();
+            let vn = vn_mid.abs();
             let frac = if vn > 0.0 { (delta / vn).min(dt) } else { dt };
             *disp = vt_mid * frac;
         } else {
@@ -80,7 +84,7 @@ impl TangentialLaw {
             *disp = d + vt_mid * dt;
         }
         let k = self.kt * sqrt_delta;
-        let g = self.gt * sqrt_delta.sqrt();
+        let g = self.gt * quarter_delta;
         let mut ft = -(*disp * k) - vt_pred * g;
         let limit = self.mu * fn_total;
         let f2 = ft.norm_sq();
