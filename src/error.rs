@@ -79,3 +79,31 @@ impl Error {
 
 /// Result with heapseg's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// Read a text input file (a scene, a frame, a dump). A file that is not UTF-8 text is
+/// bad input ([`Error::Parse`], exit code 2) naming the line and byte of the first
+/// invalid byte, not an I/O failure; only a file that cannot be read at all is
+/// [`Error::Io`].
+pub fn read_text(path: impl AsRef<std::path::Path>) -> Result<String> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    text_from_bytes(path, bytes)
+}
+
+/// `bytes` read from `path` as UTF-8 text, or the [`Error::Parse`] of [`read_text`].
+pub fn text_from_bytes(path: &std::path::Path, bytes: Vec<u8>) -> Result<String> {
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        let col = at - bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1) + 1;
+        Error::Parse {
+            file: path.display().to_string(),
+            line,
+            message: format!(
+                "not UTF-8 text (byte 0x{:02x} at column {col}); expected a text file (is this a binary file?)",
+                bytes[at]
+            ),
+        }
+    })
+}

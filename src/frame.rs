@@ -113,7 +113,7 @@ impl Frame {
     /// columns in any order, `wx,wy,wz` optional).
     pub fn read_csv(path: impl AsRef<Path>) -> Result<Frame> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::error::read_text(path)?;
         Self::parse_csv(&text, &path.display().to_string())
     }
 

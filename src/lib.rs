@@ -20,16 +20,20 @@
 //! 5. [`analysis`] — reads Frames, whatever made them: heap line, boxes, angle of
 //!    repose, segregation index (Eqs. 94–95), ensemble statistics, equivalence tests.
 //!    It never runs an engine.
-//! 6. [`engines`] — the [`engines::Engine`] seam: running a scene, availability, frame
-//!    readers, input export, declared model differences; the native entry point and the
+//! 6. [`formats`] — reading the particle files other scripts wrote (a user's own
+//!    LIGGGHTS dumps, YADE exports, VTK, any table): format detection, parsers, the
+//!    assumptions made for what a file lacks. Above [`engines`] so that it reuses the
+//!    bridges' parsers of heapseg's own outputs.
+//! 7. [`engines`] — the [`engines::Engine`] seam: running a scene, availability,
+//!    input export, declared model differences; the native entry point and the
 //!    LIGGGHTS and YADE bridges.
-//! 7. [`dem`] — the native DEM's contact laws, walls, neighbour list and step pipeline.
+//! 8. [`dem`] — the native DEM's contact laws, walls, neighbour list and step pipeline.
 //!    It never imports [`engines`].
-//! 8. [`model`] — what every engine must agree on, derived once from a validated scene:
+//! 9. [`model`] — what every engine must agree on, derived once from a validated scene:
 //!    pair table, Hertz–dashpot formulas, run plan and critical steps, feed schedule,
 //!    wall meshes.
-//! 9. [`scene`] — the scene file: types, loading, validation, presets.
-//! 10. [`output`], [`frame`], [`math`], [`atomic`], [`error`] — VTK and plots, the
+//! 10. [`scene`] — the scene file: types, loading, validation, presets.
+//! 11. [`output`], [`frame`], [`math`], [`atomic`], [`error`] — VTK and plots, the
 //!     particle snapshot, the `Dim` trait, atomic writes, typed errors (in that order,
 //!     each above the next).
 
@@ -39,6 +43,7 @@ pub mod cli;
 pub mod dem;
 pub mod engines;
 pub mod error;
+pub mod formats;
 pub mod frame;
 pub mod math;
 pub mod model;

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 /// Top-level modules of `src/`, bottom first. Each may import only those before it.
 const LAYERS: &[&str] = &[
-    "error", "atomic", "math", "frame", "output", "scene", "model", "dem", "engines", "analysis",
-    "slm", "verify", "studies", "cli",
+    "error", "atomic", "math", "frame", "output", "scene", "model", "dem", "engines", "formats",
+    "analysis", "slm", "verify", "studies", "cli",
 ];
 
 fn rank(module: &str) -> Option<usize> {

@@ -414,6 +414,13 @@ pub struct HeapMetrics {
     pub boxes: Vec<SampleBox>,
     pub box_width_m: f64,
     pub box_depth_m: f64,
+    /// The format the frame was read from (set by whoever read it; `analyze` does).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub input_format: Option<String>,
+    /// What the reader assumed for what the file lacks (no velocities: the heap taken as
+    /// settled; no species: radius classes; …).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 /// Sort the frame into the sampling boxes of one flank.
@@ -594,5 +601,7 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
         boxes: combined,
         box_width_m: set.width,
         box_depth_m: set.depth,
+        input_format: None,
+        notes: Vec::new(),
     })
 }

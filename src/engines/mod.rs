@@ -3,9 +3,9 @@
 //! written to disk by [`write_outputs`], so `DIR/final.csv` and `DIR/metrics.json` look
 //! the same whatever code produced them.
 //!
-//! [`Engine`] is the one seam: per engine it owns running a scene, availability, reading
-//! its frames, exporting its input, the model differences it must declare and its
-//! throughput estimate. Nothing else matches engine names. A fourth engine is one new
+//! [`Engine`] is the one seam: per engine it owns running a scene, availability,
+//! exporting its input, the model differences it must declare and its throughput
+//! estimate (reading frames, heapseg's and anyone else's, is [`crate::formats`]). Nothing else matches engine names. A fourth engine is one new
 //! folder here and one new variant of [`Engine`].
 
 pub mod external;
@@ -105,22 +105,6 @@ impl Engine {
             Engine::Native => native::run(scene, opts),
             Engine::Liggghts => liggghts::run(scene, opts),
             Engine::Yade => yade::run(scene, opts),
-        }
-    }
-
-    /// Read one frame this engine wrote: a heapseg CSV frame or run directory (native,
-    /// and YADE through heapseg's script), a LIGGGHTS `dump custom` (its last snapshot).
-    pub fn read_frame(self, path: &Path, scene: &Scene) -> Result<Frame> {
-        let csv = || {
-            Frame::read_csv(if path.is_dir() {
-                path.join("final.csv")
-            } else {
-                path.to_path_buf()
-            })
-        };
-        match self {
-            Engine::Native | Engine::Yade => csv(),
-            Engine::Liggghts => liggghts::read_last_frame(path, scene),
         }
     }
 

@@ -41,7 +41,7 @@ pub fn parse_overrides(items: &[String]) -> Result<Vec<Override>> {
 /// Load, override and validate a scene file.
 pub fn load(path: impl AsRef<Path>, overrides: &[Override]) -> Result<Scene> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     load_str(&text, &path.display().to_string(), overrides)
 }
 

@@ -141,7 +141,7 @@ pub fn read_reference(root: &Path, case: &str, engine: Engine) -> Result<Option<
     if !p.exists() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+    let text = crate::error::read_text(&p)?;
     serde_json::from_str(&text)
         .map(Some)
         .map_err(|e| Error::Parse {

@@ -86,7 +86,7 @@ impl DumpFrame {
 /// Read and parse a dump file.
 pub fn read_dump(path: impl AsRef<Path>) -> Result<Vec<DumpFrame>> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     parse_dump(&text, &path.display().to_string())
 }
 

@@ -37,7 +37,7 @@ pub fn read_frame(path: impl AsRef<Path>) -> Result<Frame> {
 /// Read a frame file; `n_species` (when given) bounds the species column.
 pub fn read_yade_frame(path: impl AsRef<Path>, n_species: Option<usize>) -> Result<YadeFrame> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     parse_frame(&text, &path.display().to_string(), n_species)
 }
 
