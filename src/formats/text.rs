@@ -73,7 +73,6 @@ pub fn parse_yade(text: &str, file: &str) -> Result<(RawFrame, String)> {
     .collect();
     let attrs = fmt == "x_y_z_r_attrs";
     let mut particles = Vec::new();
-    let mut has_kind = false;
     for (ln, line) in lines {
         if line.is_empty() {
             continue;
@@ -143,7 +142,6 @@ pub fn parse_yade(text: &str, file: &str) -> Result<(RawFrame, String)> {
             v => v.map(|v| v as u64),
         };
         let kind = int("matId")?;
-        has_kind |= kind.is_some();
         let velocity = match (num("vx")?, num("vy")?, num("vz")?) {
             (Some(a), Some(b), Some(c)) => Some([a, b, c]),
             _ => None,
@@ -157,7 +155,6 @@ pub fn parse_yade(text: &str, file: &str) -> Result<(RawFrame, String)> {
             omega: None,
         });
     }
-    let _ = has_kind;
     Ok((
         RawFrame {
             time: None,
@@ -200,7 +197,8 @@ pub fn parse_table(text: &str, file: &str, cols: &ColumnMap) -> Result<RawFrame>
     } else {
         let w = split(first);
         let numeric = cols.entries.iter().all(|(_, c)| match c {
-            ColumnRef::Index(i) => w.get(*i).is_some_and(|s| s.parse::<f64>().is_ok()),
+            // a column the row lacks is an error of that row, not a header sign
+            ColumnRef::Index(i) => w.get(*i).is_none_or(|s| s.parse::<f64>().is_ok()),
             ColumnRef::Name(_) => false,
         });
         if !numeric {
