@@ -246,3 +246,126 @@ fn malformed_csv_frames_name_the_line() {
         assert!(e.contains(want), "expected {want:?} in {e:?}");
     }
 }
+
+/// Read every frame a `frames.pvd` lists with VTK's XML reader, counting the errors and
+/// warnings VTK reports; returns (time, point count, error count) per frame.
+fn read_series(pvd: &std::path::Path) -> Vec<(f64, usize, usize)> {
+    let script = format!(
+        r#"
+import json, os, vtk
+import xml.etree.ElementTree as ET
+pvd = {pvd:?}
+ds = ET.parse(pvd).getroot().find("Collection").findall("DataSet")
+out = []
+for d in ds:
+    errors = []
+    r = vtk.vtkXMLUnstructuredGridReader()
+    r.AddObserver("ErrorEvent", lambda o, e: errors.append(e))
+    r.AddObserver("WarningEvent", lambda o, e: errors.append(e))
+    r.SetFileName(os.path.join(os.path.dirname(pvd), d.get("file")))
+    r.Update()
+    g = r.GetOutput()
+    names = [g.GetPointData().GetArrayName(i) for i in range(g.GetPointData().GetNumberOfArrays())]
+    ok = all(n in names for n in ["radius", "species", "id", "velocity"])
+    out.append([float(d.get("timestep")), g.GetNumberOfPoints(), len(errors) + (0 if ok else 1)])
+print(json.dumps(out))
+"#,
+        pvd = pvd.display().to_string()
+    );
+    run_py(&script)
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r[0].as_f64().unwrap(),
+                r[1].as_u64().unwrap() as usize,
+                r[2].as_u64().unwrap() as usize,
+            )
+        })
+        .collect()
+}
+
+fn run_native(dir: &std::path::Path, sets: &[&str]) {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/readers/scene.toml");
+    let mut cmd = assert_cmd::Command::cargo_bin("heapseg").unwrap();
+    cmd.args(["run", scene, "--out"]).arg(dir);
+    for s in ["run.duration=0.08", "feed.stop=0.06"].iter().chain(sets) {
+        cmd.args(["--set", s]);
+    }
+    cmd.assert().success();
+}
+
+#[test]
+fn an_empty_frame_is_a_valid_vtu() {
+    if !require_vtk() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    write_frame_vtu(dir.path().join("empty.vtu"), &Frame::new(0.0)).unwrap();
+    write_frame_vtu(dir.path().join("full.vtu"), &sample_frame()).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("empty.vtu")).unwrap();
+    assert!(text.contains(r#"<Piece NumberOfPoints="0" NumberOfCells="0">"#));
+    write_pvd(
+        dir.path().join("frames.pvd"),
+        &[(0.0, "empty.vtu".into()), (0.5, "full.vtu".into())],
+    )
+    .unwrap();
+    assert_eq!(
+        read_series(&dir.path().join("frames.pvd")),
+        [(0.0, 0, 0), (0.5, 7, 0)]
+    );
+    // and heapseg reads it back as an empty frame
+    let scene = heapseg::scene::load_any("conical-hopper-ci", &[]).unwrap();
+    let l =
+        heapseg::formats::read(&dir.path().join("empty.vtu"), &scene, &Default::default()).unwrap();
+    assert_eq!(l.frame.len(), 0);
+}
+
+#[test]
+fn every_frame_of_a_run_is_read_by_vtk_including_the_empty_first_one() {
+    if !require_vtk() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    run_native(dir.path(), &["run.output_interval=0.02"]);
+    let series = read_series(&dir.path().join("frames.pvd"));
+    assert!(series.len() >= 5, "{series:?}");
+    assert_eq!(series[0].1, 0, "the pour starts empty: {series:?}");
+    for (k, (t, n, errors)) in series.iter().enumerate() {
+        assert_eq!(*errors, 0, "frame {k} (t = {t}): VTK reported errors");
+        let csv = Frame::read_csv(dir.path().join(format!("frames/frame_{k:05}.csv"))).unwrap();
+        assert_eq!(*n, csv.len(), "frame {k}");
+        assert_eq!(*t, csv.time, "frame {k}");
+    }
+    let fin = Frame::read_csv(dir.path().join("final.csv")).unwrap();
+    assert!(fin.len() > 0);
+    assert_eq!(series.last().unwrap().1, fin.len());
+}
+
+#[test]
+fn with_output_interval_zero_the_final_frame_is_still_written_as_vtk() {
+    if !require_vtk() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    run_native(dir.path(), &["run.output_interval=0"]);
+    let fin = Frame::read_csv(dir.path().join("final.csv")).unwrap();
+    assert!(fin.len() > 0);
+    let series = read_series(&dir.path().join("frames.pvd"));
+    assert_eq!(series, [(fin.time, fin.len(), 0)]);
+    // --no-vtk: none
+    let dir = tempfile::tempdir().unwrap();
+    run_native(dir.path(), &["run.output_interval=0"]);
+    let nov = tempfile::tempdir().unwrap();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/readers/scene.toml");
+    assert_cmd::Command::cargo_bin("heapseg")
+        .unwrap()
+        .args(["run", scene, "--no-vtk", "--out"])
+        .arg(nov.path())
+        .args(["--set", "run.duration=0.08", "--set", "feed.stop=0.06"])
+        .assert()
+        .success();
+    assert!(!nov.path().join("frames.pvd").exists());
+    assert!(!nov.path().join("frames/final.vtu").exists());
+}

@@ -45,6 +45,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     };
     let result = args.engine.run(&scene, &opts)?;
     engines::write_outputs(&args.out, &result)?;
+    engines::write_final_vtk(&opts, &result)?;
     let m = &result.metrics;
     println!(
         "{}: {} on {}: {} particles, {} steps, {:.4} s simulated in {:.2} s wall ({:.3e} particle-steps/s); stop: {}; wrote {}",

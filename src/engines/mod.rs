@@ -236,6 +236,30 @@ pub fn write_outputs(dir: &Path, result: &RunResult) -> Result<()> {
     crate::output::write_json(dir.join("metrics.json"), &result.metrics)
 }
 
+/// With VTK on, make sure the final frame is in the `.vtu` series: when
+/// `DIR/frames.pvd` (if any) lists no frame at the final time (e.g. `run.output_interval
+/// = 0`, where the engines write no periodic frames), write `DIR/frames/final.vtu` and
+/// add it to `frames.pvd` (creating it). Does nothing with `opts.vtk` off.
+pub fn write_final_vtk(opts: &RunOptions, result: &RunResult) -> Result<()> {
+    if !opts.vtk {
+        return Ok(());
+    }
+    let pvd = opts.out.join("frames.pvd");
+    let mut entries = crate::output::vtk::read_pvd(&pvd)?;
+    let t = result.final_frame.time;
+    if entries
+        .iter()
+        .any(|(et, f)| *et == t && opts.out.join(f).exists())
+    {
+        return Ok(());
+    }
+    let name = "frames/final.vtu".to_string();
+    crate::output::vtk::write_frame_vtu(opts.out.join(&name), &result.final_frame)?;
+    entries.retain(|(_, f)| *f != name);
+    entries.push((t, name));
+    crate::output::vtk::write_pvd(pvd, &entries)
+}
+
 /// Names of the engines, in [`Engine::ALL`] order.
 pub const ENGINE_NAMES: &[&str] = &["native", "liggghts", "yade"];
 

@@ -4,7 +4,11 @@
 //! XML polydata (`.vtp`) so ParaView shows the vessel.
 //!
 //! vtkio is pinned to `=0.7.0-rc2`: 0.6's compressed XML cannot be read by VTK (see
-//! DESIGN.md). Data are ZLib-compressed binary; coordinates are Float64.
+//! DESIGN.md). Data are ZLib-compressed binary; coordinates are Float64. A frame without
+//! particles (the first frame of a pour, at t = 0) is written by hand as an ascii piece
+//! with `NumberOfPoints="0" NumberOfCells="0"` and the same (empty) arrays: vtkio leaves
+//! those attributes out of an empty piece, which VTK and ParaView refuse ("Piece 0 is
+//! missing its NumberOfPoints attribute").
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;
@@ -33,10 +37,47 @@ fn write_vtk(path: &Path, data: DataSet, title: &str) -> Result<()> {
     super::write_atomic(path, &bytes)
 }
 
-/// Write one frame as `.vtu`.
+/// The `.vtu` of a frame without particles: a valid piece of 0 points and 0 cells with
+/// the arrays of a non-empty frame (`omega` is absent, as for frames without ω).
+fn empty_frame_vtu(frame: &Frame) -> String {
+    let arr = |ty: &str, name: &str, comps: usize| {
+        let c = if comps > 1 {
+            format!(" NumberOfComponents=\"{comps}\"")
+        } else {
+            String::new()
+        };
+        format!(
+            "        <DataArray type=\"{ty}\" Name=\"{name}\"{c} format=\"ascii\">\n        </DataArray>\n"
+        )
+    };
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
+    );
+    s.push_str(&format!(
+        "  <!-- heapseg frame t={:?}: no particles -->\n  <UnstructuredGrid>\n    <Piece NumberOfPoints=\"0\" NumberOfCells=\"0\">\n      <PointData Scalars=\"radius\" Vectors=\"velocity\">\n",
+        frame.time
+    ));
+    s.push_str(&arr("Float64", "radius", 1));
+    s.push_str(&arr("Int32", "species", 1));
+    s.push_str(&arr("Int64", "id", 1));
+    s.push_str(&arr("Float64", "velocity", 3));
+    s.push_str("      </PointData>\n      <Points>\n");
+    s.push_str(&arr("Float64", "Points", 3));
+    s.push_str("      </Points>\n      <Cells>\n");
+    s.push_str(&arr("Int64", "connectivity", 1));
+    s.push_str(&arr("Int64", "offsets", 1));
+    s.push_str(&arr("UInt8", "types", 1));
+    s.push_str("      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
+    s
+}
+
+/// Write one frame as `.vtu` (an empty frame too: see the module docs).
 pub fn write_frame_vtu(path: impl AsRef<Path>, frame: &Frame) -> Result<()> {
     let path = path.as_ref();
     let n = frame.particles.len();
+    if n == 0 {
+        return super::write_atomic(path, empty_frame_vtu(frame).as_bytes());
+    }
     let mut points = Vec::with_capacity(3 * n);
     let mut vel = Vec::with_capacity(3 * n);
     let mut radius = Vec::with_capacity(n);
@@ -102,6 +143,43 @@ pub fn write_pvd(path: impl AsRef<Path>, entries: &[(f64, String)]) -> Result<()
     }
     s.push_str("  </Collection>\n</VTKFile>\n");
     super::write_atomic(path, s.as_bytes())
+}
+
+/// The `(time, file)` entries of a `.pvd` written by [`write_pvd`] (an empty list when
+/// the file does not exist).
+pub fn read_pvd(path: impl AsRef<Path>) -> Result<Vec<(f64, String)>> {
+    let path = path.as_ref();
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = crate::error::read_text(path)?;
+    let attr = |line: &str, key: &str| -> Option<String> {
+        let start = line.find(&format!("{key}=\""))? + key.len() + 2;
+        let end = line[start..].find('"')? + start;
+        Some(
+            line[start..end]
+                .replace("&lt;", "<")
+                .replace("&quot;", "\"")
+                .replace("&amp;", "&"),
+        )
+    };
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if !line.trim_start().starts_with("<DataSet") {
+            continue;
+        }
+        let bad = |m: &str| Error::Parse {
+            file: path.display().to_string(),
+            line: i + 1,
+            message: m.to_string(),
+        };
+        let t: f64 = attr(line, "timestep")
+            .and_then(|t| t.parse().ok())
+            .ok_or_else(|| bad("DataSet without a numeric timestep"))?;
+        let f = attr(line, "file").ok_or_else(|| bad("DataSet without a file"))?;
+        out.push((t, f));
+    }
+    Ok(out)
 }
 
 /// Write wall meshes (one triangle list per wall, e.g. from
