@@ -390,7 +390,7 @@ fn analyze_names_the_format_and_notes_on_screen_and_in_metrics() {
         let stdout = String::from_utf8_lossy(&a.get_output().stdout).to_string();
         assert!(stdout.contains(&format!("read as {name}")), "{f}: {stdout}");
         assert!(
-            stdout.contains(&format!("note: ")) && stdout.contains(note),
+            stdout.contains("note: ") && stdout.contains(note),
             "{f}: {stdout}"
         );
         let m: serde_json::Value =

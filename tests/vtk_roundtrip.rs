@@ -339,7 +339,7 @@ fn every_frame_of_a_run_is_read_by_vtk_including_the_empty_first_one() {
         assert_eq!(*t, csv.time, "frame {k}");
     }
     let fin = Frame::read_csv(dir.path().join("final.csv")).unwrap();
-    assert!(fin.len() > 0);
+    assert!(!fin.is_empty());
     assert_eq!(series.last().unwrap().1, fin.len());
 }
 
@@ -351,12 +351,10 @@ fn with_output_interval_zero_the_final_frame_is_still_written_as_vtk() {
     let dir = tempfile::tempdir().unwrap();
     run_native(dir.path(), &["run.output_interval=0"]);
     let fin = Frame::read_csv(dir.path().join("final.csv")).unwrap();
-    assert!(fin.len() > 0);
+    assert!(!fin.is_empty());
     let series = read_series(&dir.path().join("frames.pvd"));
     assert_eq!(series, [(fin.time, fin.len(), 0)]);
     // --no-vtk: none
-    let dir = tempfile::tempdir().unwrap();
-    run_native(dir.path(), &["run.output_interval=0"]);
     let nov = tempfile::tempdir().unwrap();
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/readers/scene.toml");
     assert_cmd::Command::cargo_bin("heapseg")

@@ -395,9 +395,10 @@ pub fn read(path: &Path, scene: &Scene, opts: &ReadOptions) -> Result<Loaded> {
         Format::Csv => {
             single("a table")?;
             let cols = opts.columns.as_ref().ok_or_else(|| {
-                Error::Input(format!(
+                Error::Input(
                     "--format csv needs --columns naming which column is which, e.g. --columns x=0,y=1,z=2,r=3 (0-based indices) or --columns x=X,y=Y,z=Z,d=diameter (header names)"
-                ))
+                        .to_string(),
+                )
             })?;
             let raw = text::parse_table(&text, &file, cols)?;
             (raw, "table with --columns".to_string(), None)
