@@ -367,3 +367,70 @@ fn with_output_interval_zero_the_final_frame_is_still_written_as_vtk() {
     assert!(!nov.path().join("frames.pvd").exists());
     assert!(!nov.path().join("frames/final.vtu").exists());
 }
+
+/// Every frame the LIGGGHTS and YADE bridges write (with periodic output and with only
+/// the final frame) is read by VTK without errors, with the point count of the CSV frame
+/// of the same name (`final.vtu`: of `final.csv`).
+#[test]
+fn frames_of_liggghts_and_yade_runs_are_read_by_vtk() {
+    if !require_vtk() {
+        return;
+    }
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/readers/scene.toml");
+    for engine in ["liggghts", "yade"] {
+        if which(engine).is_none() {
+            if std::env::var_os("CI").is_some() {
+                panic!("CI is set but {engine} is not installed");
+            }
+            eprintln!("skipping {engine}: not installed");
+            continue;
+        }
+        for interval in ["0.02", "0"] {
+            let dir = tempfile::tempdir().unwrap();
+            assert_cmd::Command::cargo_bin("heapseg")
+                .unwrap()
+                .args(["run", scene, "--engine", engine, "--out"])
+                .arg(dir.path())
+                .args(["--set", "run.duration=0.08", "--set", "feed.stop=0.06"])
+                .args(["--set", &format!("run.output_interval={interval}")])
+                .assert()
+                .success();
+            let pvd = dir.path().join("frames.pvd");
+            let text = std::fs::read_to_string(&pvd).unwrap();
+            let files: Vec<String> = text
+                .lines()
+                .filter_map(|l| {
+                    let s = l.find("file=\"")? + 6;
+                    Some(l[s..s + l[s..].find('"')?].to_string())
+                })
+                .collect();
+            let series = read_series(&pvd);
+            assert_eq!(series.len(), files.len());
+            if interval == "0" {
+                assert_eq!(series.len(), 1, "{engine}: {files:?}");
+            } else {
+                assert!(series.len() >= 4, "{engine}: {files:?}");
+            }
+            for ((t, n, errors), f) in series.iter().zip(&files) {
+                assert_eq!(*errors, 0, "{engine} {f}: VTK reported errors");
+                let csv = if f == "frames/final.vtu" {
+                    dir.path().join("final.csv")
+                } else {
+                    dir.path().join(f.replace(".vtu", ".csv"))
+                };
+                let c = Frame::read_csv(&csv).unwrap();
+                assert_eq!((*t, *n), (c.time, c.len()), "{engine} {f}");
+            }
+            let fin = Frame::read_csv(dir.path().join("final.csv")).unwrap();
+            assert_eq!(series.last().unwrap().1, fin.len(), "{engine}");
+        }
+    }
+}
+
+fn which(program: &str) -> Option<std::path::PathBuf> {
+    std::env::var_os("PATH").and_then(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join(program))
+            .find(|f| f.is_file())
+    })
+}
