@@ -511,3 +511,60 @@ fn bad_input_exits_2_naming_file_and_line() {
     let e = stderr_of(analyze(&data("liggghts/pour.dump"), &["--frame", "7"]).0);
     assert!(e.contains("holds 3 snapshot"), "{e}");
 }
+
+#[test]
+fn reference_import_stores_a_reference_with_provenance() {
+    let root = tempfile::tempdir().unwrap();
+    let sc = scene();
+    let runs = [
+        data("liggghts/unwrapped.dump"),
+        data("liggghts/pour_100000.vtu"),
+    ];
+    heapseg()
+        .args(["reference", "import"])
+        .arg(data("scene.toml"))
+        .args(["--engine", "liggghts", "--reference"])
+        .arg(root.path())
+        .args(&runs)
+        .assert()
+        .success();
+    let r =
+        heapseg::verify::read_reference(root.path(), &sc.name, heapseg::engines::Engine::Liggghts)
+            .unwrap()
+            .expect("stored");
+    assert_eq!(r.seeds, [1, 2]);
+    assert_eq!(r.scene_hash, sc.content_hash());
+    // the version from the log beside the dump
+    assert_eq!(r.engine_version, "LIGGGHTS-PUBLIC 3.8.0");
+    // both files hold the same heap: the mean is the heap's own angle
+    let direct = heapseg::analysis::heap::analyze(&auto("liggghts/unwrapped.dump").frame, &sc)
+        .unwrap()
+        .angle_of_repose_deg;
+    assert!((r.summary.angle_deg.mean - direct).abs() < 0.05);
+    assert_eq!(r.summary.angle_deg.n, 2);
+    let prov =
+        std::fs::read_to_string(root.path().join(&sc.name).join("liggghts/PROVENANCE")).unwrap();
+    for want in [
+        "imported: 2 run(s)",
+        "unwrapped.dump",
+        "pour_100000.vtu",
+        "in.pour (sha256 ",
+    ] {
+        assert!(prov.contains(want), "{want} missing from {prov}");
+    }
+    assert!(!prov.contains("log.liggghts (sha256"), "{prov}");
+    // a directory with several particle files is ambiguous: exit 2 naming them
+    let e = stderr_of(
+        heapseg()
+            .args(["reference", "import"])
+            .arg(data("scene.toml"))
+            .args(["--engine", "liggghts", "--reference"])
+            .arg(root.path())
+            .arg(data("liggghts"))
+            .assert(),
+    );
+    assert!(
+        e.contains("particle files") && e.contains("pour.dump"),
+        "{e}"
+    );
+}

@@ -76,6 +76,25 @@ pub struct VerifyArgs {
 pub enum ReferenceCmd {
     /// Rewrite stored references of external engines from live runs.
     Regenerate(RegenerateArgs),
+    /// Turn a user's own finished runs (one final dump or export per seed, any format
+    /// `analyze` reads) into the stored reference of CASE on ENGINE, which `verify` then
+    /// compares as its own.
+    Import(ImportArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ImportArgs {
+    /// The case (a label of the built-in set, a scene file or name) the runs are of.
+    pub case: String,
+    /// The code that made them.
+    #[arg(long, value_enum)]
+    pub engine: Engine,
+    /// One per seed: a particle file, or a run directory holding exactly one (its log
+    /// and input script, when there, go into the provenance).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    #[arg(long, default_value = "reference")]
+    pub reference: PathBuf,
 }
 
 #[derive(Debug, clap::Args)]
@@ -423,7 +442,10 @@ fn write_report(
 }
 
 pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
-    let ReferenceCmd::Regenerate(a) = cmd;
+    let a = match cmd {
+        ReferenceCmd::Regenerate(a) => a,
+        ReferenceCmd::Import(a) => return import(a),
+    };
     let cases = cases(&a.scenes, &[])?;
     let opts = VerifyOptions {
         engines: a.engines.clone(),
@@ -504,4 +526,229 @@ fn say(pb: &ProgressBar, msg: String) {
     } else {
         pb.println(msg);
     }
+}
+
+/// The particle file of one imported run: `path` itself, or the one file in the
+/// directory (or its `post/`) whose format heapseg recognises.
+fn run_file(path: &std::path::Path) -> Result<PathBuf> {
+    if !path.is_dir() {
+        if !path.exists() {
+            return Err(Error::Input(format!(
+                "{}: no such file or directory",
+                path.display()
+            )));
+        }
+        return Ok(path.to_path_buf());
+    }
+    let mut found = Vec::new();
+    for d in [path.to_path_buf(), path.join("post")] {
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if !p.is_file() {
+                continue;
+            }
+            let mut head = vec![0u8; 256];
+            let n = std::fs::File::open(&p)
+                .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+                .unwrap_or(0);
+            let head = String::from_utf8_lossy(&head[..n]);
+            if crate::formats::detect(&head).is_some() {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        0 => Err(Error::Input(format!(
+            "{}: holds no particle file heapseg recognises (dump custom, VTK, YADE export, heapseg CSV); give the file itself",
+            path.display()
+        ))),
+        _ => Err(Error::Input(format!(
+            "{}: holds {} particle files ({}); give the final one of the run itself",
+            path.display(),
+            found.len(),
+            found
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))),
+    }
+}
+
+/// The engine version a log beside the run states, and the input script there (name and
+/// SHA-256), for the provenance.
+fn run_context(dir: &std::path::Path, engine: Engine) -> (Option<String>, Vec<String>) {
+    use sha2::Digest;
+    let mut version = None;
+    let mut scripts = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return (None, scripts);
+    };
+    let mut files: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_file())
+        .collect();
+    files.sort();
+    for p in files {
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let is_script = match engine {
+            Engine::Liggghts => name.starts_with("in.") || name.ends_with(".in"),
+            Engine::Yade => name.ends_with(".py"),
+            Engine::Native => name.ends_with(".toml"),
+        };
+        let Ok(bytes) = std::fs::read(&p) else {
+            continue;
+        };
+        if is_script {
+            let h = sha2::Sha256::digest(&bytes);
+            let hex: String = h.iter().map(|b| format!("{b:02x}")).collect();
+            scripts.push(format!("{} (sha256 {hex})", p.display()));
+        }
+        if version.is_none() && (name.contains("log") || name.ends_with(".txt")) {
+            let text = String::from_utf8_lossy(&bytes);
+            version = text.lines().find_map(|l| {
+                let l = l.trim();
+                if let Some(r) = l.strip_prefix("LIGGGHTS (Version ") {
+                    return r
+                        .split(',')
+                        .next()
+                        .map(|v| v.trim_end_matches(')').to_string());
+                }
+                l.strip_prefix("Yade version:")
+                    .or_else(|| l.strip_prefix("Welcome to Yade"))
+                    .map(|v| v.trim().to_string())
+                    .filter(|v| !v.is_empty())
+            });
+        }
+    }
+    (version, scripts)
+}
+
+fn import(a: ImportArgs) -> Result<()> {
+    if a.engine == Engine::Native {
+        return Err(Error::Input(
+            "reference import --engine native: references are of external codes (liggghts, yade)"
+                .into(),
+        ));
+    }
+    let case = cases(std::slice::from_ref(&a.case), &[])?.remove(0);
+    let mut runs = Vec::new();
+    let mut imported = Vec::new();
+    let mut versions = Vec::new();
+    for (k, r) in a.runs.iter().enumerate() {
+        let file = run_file(r)?;
+        let dir = if r.is_dir() {
+            r.clone()
+        } else {
+            file.parent().map(PathBuf::from).unwrap_or_default()
+        };
+        let (version, scripts) = run_context(&dir, a.engine);
+        let loaded = crate::formats::read(&file, &case.scene, &Default::default())?;
+        let mut heap = crate::analysis::heap::analyze(&loaded.frame, &case.scene).map_err(|e| {
+            Error::Input(format!("{}: cannot analyse the heap: {e}", file.display()))
+        })?;
+        heap.input_format = Some(format!("{} [{}]", loaded.format.name(), loaded.detail));
+        heap.notes = loaded.notes.clone();
+        println!(
+            "{}: {} [{}], {} particles, angle {:.2}°",
+            file.display(),
+            loaded.format.name(),
+            loaded.detail,
+            loaded.frame.len(),
+            heap.angle_of_repose_deg
+        );
+        for n in &loaded.notes {
+            println!("  note: {n}");
+        }
+        let v = version
+            .clone()
+            .unwrap_or_else(|| format!("{} (version not found in a log)", a.engine));
+        versions.push(v.clone());
+        let mut run = crate::engines::base_metrics(a.engine, &v, &case.scene);
+        run.particles = loaded.frame.len();
+        run.sim_time_s = loaded.frame.time;
+        run.stop_reason = "imported".into();
+        imported.push(format!(
+            "run {}: {} read as {} [{}]{}{}",
+            k + 1,
+            file.display(),
+            loaded.format.name(),
+            loaded.detail,
+            if scripts.is_empty() {
+                String::new()
+            } else {
+                format!("; input: {}", scripts.join(", "))
+            },
+            if loaded.notes.is_empty() {
+                String::new()
+            } else {
+                format!("; notes: {}", loaded.notes.join("; "))
+            }
+        ));
+        runs.push(SeedRun {
+            seed: k as u64 + 1,
+            run,
+            heap,
+        });
+    }
+    versions.sort();
+    versions.dedup();
+    let date = std::process::Command::new("date")
+        .arg("-u")
+        .arg("+%Y-%m-%dT%H:%M:%SZ")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    let r = StoredReference {
+        case: case.label.clone(),
+        engine: a.engine,
+        engine_version: versions.join(" / "),
+        scene_hash: case.scene.content_hash(),
+        seeds: runs.iter().map(|r| r.seed).collect(),
+        command: format!(
+            "heapseg reference import {} --engine {} {}",
+            case.label,
+            a.engine,
+            a.runs
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
+        ),
+        date,
+        summary: crate::analysis::ensemble::summarize(&runs),
+    };
+    verify::write_reference(&a.reference, &r)?;
+    // the provenance of an import: what came from where
+    let dir = verify::reference_dir(&a.reference, &case.label, a.engine);
+    let prov_path = dir.join("PROVENANCE");
+    let mut prov = crate::error::read_text(&prov_path)?;
+    prov.push_str(&format!(
+        "imported: {} run(s) made outside heapseg, compared with the heapseg scene of the hash above\n",
+        runs.len()
+    ));
+    for line in &imported {
+        prov.push_str(&format!("  {line}\n"));
+    }
+    write_atomic(&prov_path, prov.as_bytes())?;
+    println!(
+        "{} / {}: stored {} imported run(s) in {} (angle {:.2} ± {:.2}°)",
+        case.label,
+        a.engine,
+        runs.len(),
+        dir.display(),
+        r.summary.angle_deg.mean,
+        r.summary.angle_deg.ci95
+    );
+    Ok(())
 }
