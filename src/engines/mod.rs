@@ -3,9 +3,9 @@
 //! written to disk by [`write_outputs`], so `DIR/final.csv` and `DIR/metrics.json` look
 //! the same whatever code produced them.
 //!
-//! [`Engine`] is the one seam: per engine it owns running a scene, availability, reading
-//! its frames, exporting its input, the model differences it must declare and its
-//! throughput estimate. Nothing else matches engine names. A fourth engine is one new
+//! [`Engine`] is the one seam: per engine it owns running a scene, availability,
+//! exporting its input, the model differences it must declare and its throughput
+//! estimate (reading frames, heapseg's and anyone else's, is [`crate::formats`]). Nothing else matches engine names. A fourth engine is one new
 //! folder here and one new variant of [`Engine`].
 
 pub mod external;
@@ -105,22 +105,6 @@ impl Engine {
             Engine::Native => native::run(scene, opts),
             Engine::Liggghts => liggghts::run(scene, opts),
             Engine::Yade => yade::run(scene, opts),
-        }
-    }
-
-    /// Read one frame this engine wrote: a heapseg CSV frame or run directory (native,
-    /// and YADE through heapseg's script), a LIGGGHTS `dump custom` (its last snapshot).
-    pub fn read_frame(self, path: &Path, scene: &Scene) -> Result<Frame> {
-        let csv = || {
-            Frame::read_csv(if path.is_dir() {
-                path.join("final.csv")
-            } else {
-                path.to_path_buf()
-            })
-        };
-        match self {
-            Engine::Native | Engine::Yade => csv(),
-            Engine::Liggghts => liggghts::read_last_frame(path, scene),
         }
     }
 
@@ -250,6 +234,30 @@ pub fn write_outputs(dir: &Path, result: &RunResult) -> Result<()> {
     crate::output::ensure_dir(dir)?;
     result.final_frame.write_csv(dir.join("final.csv"))?;
     crate::output::write_json(dir.join("metrics.json"), &result.metrics)
+}
+
+/// With VTK on, make sure the final frame is in the `.vtu` series: when
+/// `DIR/frames.pvd` (if any) lists no frame at the final time (e.g. `run.output_interval
+/// = 0`, where the engines write no periodic frames), write `DIR/frames/final.vtu` and
+/// add it to `frames.pvd` (creating it). Does nothing with `opts.vtk` off.
+pub fn write_final_vtk(opts: &RunOptions, result: &RunResult) -> Result<()> {
+    if !opts.vtk {
+        return Ok(());
+    }
+    let pvd = opts.out.join("frames.pvd");
+    let mut entries = crate::output::vtk::read_pvd(&pvd)?;
+    let t = result.final_frame.time;
+    if entries
+        .iter()
+        .any(|(et, f)| *et == t && opts.out.join(f).exists())
+    {
+        return Ok(());
+    }
+    let name = "frames/final.vtu".to_string();
+    crate::output::vtk::write_frame_vtu(opts.out.join(&name), &result.final_frame)?;
+    entries.retain(|(_, f)| *f != name);
+    entries.push((t, name));
+    crate::output::vtk::write_pvd(pvd, &entries)
 }
 
 /// Names of the engines, in [`Engine::ALL`] order.
