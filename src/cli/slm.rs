@@ -2,14 +2,15 @@
 //! benchmark speed against accuracy.
 //!
 //! ```text
-//! heapseg slm PARAMS.toml [--out DIR]
-//! heapseg slm --preset table4|table5|table6|table7 [--dimension 2|3] [--out DIR]
-//! heapseg slm study [--out DIR]
-//! heapseg slm bench [--out DIR] [--quick]
+//! heapseg slm PARAMS.toml [--scheme upwind|tvd] [--out DIR]
+//! heapseg slm --preset table4|table5|table6|table7 [--dimension 2|3] [--scheme upwind|tvd] [--out DIR]
+//! heapseg slm study [--scheme upwind|tvd] [--out DIR]
+//! heapseg slm bench [--out DIR] [--quick]   (both schemes)
 //! heapseg slm fit --scene SCENE --profile DIR [--set KEY=VALUE] [--fixed-r] [--out DIR]
 //! ```
 
 use crate::error::{Error, Result};
+use crate::slm::params::Scheme;
 use crate::slm::{self, Dimension, SlmParams, presets};
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
@@ -32,6 +33,21 @@ pub struct SlmArgs {
     /// Output directory.
     #[arg(long, default_value = "slm-out")]
     pub out: PathBuf,
+    /// Flux scheme: overrides `numerics.scheme` of the file or preset.
+    #[arg(long, value_parser = ["upwind", "tvd"])]
+    pub scheme: Option<String>,
+}
+
+fn scheme_of(name: &Option<String>) -> Result<Option<Scheme>> {
+    match name {
+        None => Ok(None),
+        Some(n) => Scheme::from_name(n).map(Some).ok_or_else(|| {
+            Error::Input(format!(
+                "--scheme {n}: must be one of {}",
+                Scheme::NAMES.join(", ")
+            ))
+        }),
+    }
 }
 
 /// Subcommands of `heapseg slm`.
@@ -42,6 +58,9 @@ pub enum SlmCommand {
         /// Output directory.
         #[arg(long, default_value = "slm-study")]
         out: PathBuf,
+        /// Flux scheme of every solve (default: the parameter files' default).
+        #[arg(long, value_parser = ["upwind", "tvd"])]
+        scheme: Option<String>,
     },
     /// Grid size × tolerance against error (vs a 4× refined reference) and time.
     Bench {
@@ -105,8 +124,9 @@ pub fn params_from_args(args: &SlmArgs) -> Result<SlmParams> {
 /// Run `heapseg slm`.
 pub fn run(args: SlmArgs) -> Result<()> {
     match args.command {
-        Some(SlmCommand::Study { out }) => {
-            let report = slm::study::run_all(&out)?;
+        Some(SlmCommand::Study { out, scheme }) => {
+            let scheme = scheme_of(&scheme)?.unwrap_or(slm::params::DEFAULT_SCHEME);
+            let report = slm::study::run_all_with(&out, scheme)?;
             println!("{report}");
             Ok(())
         }
@@ -143,7 +163,10 @@ pub fn run(args: SlmArgs) -> Result<()> {
             Ok(())
         }
         None => {
-            let params = params_from_args(&args)?;
+            let mut params = params_from_args(&args)?;
+            if let Some(s) = scheme_of(&args.scheme)? {
+                params.numerics.scheme = s;
+            }
             let sol = slm::solve(&params)?;
             let summary = slm::study::write_run(&args.out, &sol)?;
             println!("{summary}");

@@ -14,7 +14,7 @@
 //! box in or out (Table 7 3D: 3.9e-2 at 240 cells, 1.4e-3 at 480). The profile error
 //! is the convergence measure; it roughly halves per doubling (first-order upwind).
 
-use super::params::{Dimension, SlmParams};
+use super::params::{Dimension, Scheme, SlmParams};
 use super::{LinearSolverKind, Solution, metrics, presets, solve_with, solve_with_solver};
 use crate::error::Result;
 use crate::output::plot::{Axes, Series, line_plot};
@@ -27,6 +27,8 @@ use std::path::Path;
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
     pub case: String,
+    /// Flux scheme (`upwind` or `tvd`).
+    pub scheme: &'static str,
     pub cells: usize,
     pub rtol: f64,
     pub atol: f64,
@@ -60,12 +62,35 @@ fn index_of(s: &Solution) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// Run the benchmark for one case; `grids` ascending, `tols` descending.
+/// The reference of a case: the TVD scheme (the more accurate one) on `n_ref` cells
+/// at rtol `tight`/10, whatever scheme is benchmarked, so both schemes are measured
+/// against the same, best available solution.
+pub fn reference(p: &SlmParams, n_ref: usize, tight: f64) -> Result<Solution> {
+    let mut r = p.clone();
+    r.numerics.scheme = Scheme::Tvd;
+    solve_with(&r, n_ref, tight * 0.1, tight * 1e-3)
+}
+
+/// Run the benchmark for one case with its own scheme (`p.numerics.scheme`);
+/// `grids` ascending, `tols` descending; the reference is [`reference`] on 4 × the
+/// largest grid.
 pub fn bench_case(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -> Result<Vec<Row>> {
     let n_ref = 4 * grids.iter().copied().max().unwrap_or(60);
     let tight = tols.iter().copied().fold(f64::INFINITY, f64::min);
-    let reference = solve_with(p, n_ref, tight * 0.1, tight * 1e-3)?;
-    let ref_index = index_of(&reference);
+    let reference = reference(p, n_ref, tight)?;
+    bench_against(name, p, grids, tols, &reference)
+}
+
+/// [`bench_case`] against a given reference (nested grids: its cell count must be a
+/// multiple of every grid size).
+pub fn bench_against(
+    name: &str,
+    p: &SlmParams,
+    grids: &[usize],
+    tols: &[f64],
+    reference: &Solution,
+) -> Result<Vec<Row>> {
+    let ref_index = index_of(reference);
     let mut rows = Vec::new();
     for &n in grids {
         for &rtol in tols {
@@ -73,10 +98,11 @@ pub fn bench_case(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -> R
             let s = solve_with(p, n, rtol, atol)?;
             rows.push(Row {
                 case: name.to_string(),
+                scheme: p.numerics.scheme.name(),
                 cells: n,
                 rtol,
                 atol,
-                profile_error: profile_error(&s, &reference),
+                profile_error: profile_error(&s, reference),
                 index_error: (index_of(&s) - ref_index).abs(),
                 wall_time_s: s.stats.wall_time_s,
                 time_ratio: 0.0,
@@ -97,6 +123,57 @@ pub fn bench_case(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -> R
     Ok(rows)
 }
 
+/// Both schemes on one case against one shared reference (TVD, 4 × the largest
+/// grid); time ratios over the fastest run of the case.
+pub fn bench_schemes(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -> Result<Vec<Row>> {
+    let n_ref = 4 * grids.iter().copied().max().unwrap_or(60);
+    let tight = tols.iter().copied().fold(f64::INFINITY, f64::min);
+    let reference = reference(p, n_ref, tight)?;
+    let mut rows = Vec::new();
+    for scheme in [Scheme::Upwind, Scheme::Tvd] {
+        let mut q = p.clone();
+        q.numerics.scheme = scheme;
+        rows.extend(bench_against(name, &q, grids, tols, &reference)?);
+    }
+    let fastest = rows
+        .iter()
+        .map(|r| r.wall_time_s)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-9);
+    for r in &mut rows {
+        r.time_ratio = r.wall_time_s / fastest;
+    }
+    Ok(rows)
+}
+
+/// Wall time of every solve of `heapseg slm study` (Figs. 16–28) with each scheme at
+/// its study grid, run as the study runs them (in parallel), as a Markdown table.
+pub fn study_timing() -> Result<String> {
+    let mut md = String::from(
+        "## `slm study` (all of Figs. 16-28) per scheme\n\n| scheme | cells | rtol | wall [s] | ratio |\n|---|---|---|---|---|\n",
+    );
+    let mut times = Vec::new();
+    for scheme in [Scheme::Upwind, Scheme::Tvd] {
+        let figs = super::study::figures_with(scheme);
+        let start = std::time::Instant::now();
+        super::study::solve_figures(&figs)?;
+        times.push((scheme, start.elapsed().as_secs_f64()));
+    }
+    let base = times[0].1.max(1e-9);
+    for (scheme, t) in times {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:e} | {:.3} | {:.2} |",
+            scheme.name(),
+            super::study::study_cells(scheme),
+            super::study::STUDY_RTOL,
+            t,
+            t / base
+        );
+    }
+    Ok(md)
+}
+
 /// Run the benchmark and write bench.csv, bench.md and bench.svg into `dir`;
 /// returns the Markdown table.
 pub fn run(dir: &Path, quick: bool) -> Result<String> {
@@ -111,21 +188,22 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
         ("table6-2D", presets::table6()),
         ("table7-3D", presets::table7(Dimension::Three)),
     ] {
-        rows.extend(bench_case(name, &p, &grids, &tols)?);
+        rows.extend(bench_schemes(name, &p, &grids, &tols)?);
     }
     let mut csv = String::from(
-        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,rhs_evaluations,jacobian_evaluations\n",
+        "case,scheme,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,rhs_evaluations,jacobian_evaluations\n",
     );
     let mut md = format!(
-        "# SLM speed vs accuracy\n\nError vs a reference on 4 x {} cells at rtol = {:e}. Time ratio: wall time over the fastest run of the case.\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | RHS | Jac |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# SLM speed vs accuracy\n\nError vs a reference solved with the TVD scheme on 4 x {} cells at rtol = {:e}. Time ratio: wall time over the fastest run of the case (both schemes).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | RHS | Jac |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
     for r in &rows {
         let _ = writeln!(
             csv,
-            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
+            "{},{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
             r.case,
+            r.scheme,
             r.cells,
             r.rtol,
             r.atol,
@@ -139,8 +217,9 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
         );
         let _ = writeln!(
             md,
-            "| {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} | {} |",
+            "| {} | {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} | {} |",
             r.case,
+            r.scheme,
             r.cells,
             r.rtol,
             r.profile_error,
@@ -152,6 +231,7 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
             r.jacobian_evaluations
         );
     }
+    let _ = writeln!(md, "\n{}", study_timing()?);
     // linear solver inside Newton: block-bidiagonal LU vs faer's sparse LU
     let _ = writeln!(
         md,
@@ -184,10 +264,13 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
     write_atomic(dir.join("bench.md"), md.as_bytes())?;
     let mut series = Vec::new();
     for case in ["table6-2D", "table7-3D"] {
-        for &t in &tols {
+        for (scheme, &t) in ["upwind", "tvd"]
+            .into_iter()
+            .flat_map(|s| tols.iter().map(move |t| (s, t)))
+        {
             let pts: Vec<(f64, f64)> = rows
                 .iter()
-                .filter(|r| r.case == case && r.rtol == t)
+                .filter(|r| r.case == case && r.rtol == t && r.scheme == scheme)
                 .map(|r| {
                     (
                         (r.wall_time_s * 1e3).log10(),
@@ -195,7 +278,10 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
                     )
                 })
                 .collect();
-            series.push(Series::line_points(format!("{case}, rtol {t:e}"), pts));
+            series.push(Series::line_points(
+                format!("{case} {scheme}, rtol {t:e}"),
+                pts,
+            ));
         }
     }
     line_plot(

@@ -252,3 +252,177 @@ impl LinearSolver<FaerSparseMat<f64>> for BlockBidiagonalLu {
         ))
     }
 }
+
+/// Banded LU with partial pivoting (the LAPACK `gbtrf` algorithm, written out) for
+/// [`FaerSparseMat`]: the Newton matrix of the TVD scheme, whose MUSCL stencil couples
+/// cell i to cells i − 2 … i + 1 and so is not block bidiagonal. The lower and upper
+/// bandwidths kl, ku are read from the matrix at each factorisation; row interchanges
+/// widen U to kl + ku, which the row storage (width 2 kl + ku + 1) holds. Cost
+/// O(n kl (kl + ku)) per factorisation, O(n (2 kl + ku)) per solve.
+#[derive(Default)]
+pub struct BandedLu {
+    matrix: Option<FaerSparseMat<f64>>,
+    n: usize,
+    kl: usize,
+    ku: usize,
+    /// Row r holds columns r − kl … r + kl + ku.
+    band: Vec<f64>,
+    piv: Vec<usize>,
+    error: Option<String>,
+}
+
+impl BandedLu {
+    fn width(&self) -> usize {
+        2 * self.kl + self.ku + 1
+    }
+
+    #[inline]
+    fn at(&self, r: usize, c: usize) -> usize {
+        r * self.width() + (c + self.kl - r)
+    }
+
+    fn factor(&mut self) -> Result<(), String> {
+        let a = self.matrix.as_ref().ok_or("matrix not set")?;
+        let n = a.nrows();
+        let (mut kl, mut ku) = (0, 0);
+        let trips: Vec<((usize, usize), f64)> = {
+            let (idx, vals) = a.triplet_iter();
+            idx.zip(vals).map(|((r, c), v)| ((r, c), v)).collect()
+        };
+        for &((r, c), v) in &trips {
+            if v != 0.0 {
+                if r > c {
+                    kl = kl.max(r - c);
+                } else {
+                    ku = ku.max(c - r);
+                }
+            }
+        }
+        self.n = n;
+        self.kl = kl;
+        self.ku = ku;
+        let w = self.width();
+        self.band = vec![0.0; n * w];
+        self.piv = vec![0; n];
+        for &((r, c), v) in &trips {
+            if v != 0.0 {
+                let k = self.at(r, c);
+                self.band[k] += v;
+            }
+        }
+        let scale = self.band.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for k in 0..n {
+            let last = (k + kl).min(n - 1);
+            let (mut p, mut big) = (k, -1.0);
+            for r in k..=last {
+                let v = self.band[self.at(r, k)].abs();
+                if v > big {
+                    (p, big) = (r, v);
+                }
+            }
+            if !(big > 1e-300 && big > 1e-14 * scale) {
+                return Err(format!("singular matrix at column {k} (pivot {big:e})"));
+            }
+            self.piv[k] = p;
+            let cmax = (k + kl + ku).min(n - 1);
+            if p != k {
+                for c in k..=cmax {
+                    let (i, j) = (self.at(k, c), self.at(p, c));
+                    self.band.swap(i, j);
+                }
+            }
+            let pivot = self.band[self.at(k, k)];
+            for r in k + 1..=last {
+                let irk = self.at(r, k);
+                let f = self.band[irk] / pivot;
+                self.band[irk] = f;
+                if f != 0.0 {
+                    for c in k + 1..=cmax {
+                        let (irc, ikc) = (self.at(r, c), self.at(k, c));
+                        self.band[irc] -= f * self.band[ikc];
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn solve_slice(&self, b: &mut [f64]) {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        for k in 0..n {
+            let p = self.piv[k];
+            if p != k {
+                b.swap(k, p);
+            }
+            let bk = b[k];
+            if bk != 0.0 {
+                for r in k + 1..=(k + kl).min(n - 1) {
+                    b[r] -= self.band[self.at(r, k)] * bk;
+                }
+            }
+        }
+        for r in (0..n).rev() {
+            let mut acc = b[r];
+            for c in r + 1..=(r + kl + ku).min(n - 1) {
+                acc -= self.band[self.at(r, c)] * b[c];
+            }
+            b[r] = acc / self.band[self.at(r, r)];
+        }
+    }
+}
+
+impl LinearSolver<FaerSparseMat<f64>> for BandedLu {
+    fn set_linearisation<
+        C: LinearOp<
+                V = FaerVec<f64>,
+                T = f64,
+                M = FaerSparseMat<f64>,
+                C = <FaerSparseMat<f64> as MatrixCommon>::C,
+            >,
+    >(
+        &mut self,
+        op: &C,
+    ) {
+        if let Some(m) = self.matrix.as_mut() {
+            op.matrix_inplace(m);
+        }
+        self.error = self.factor().err();
+    }
+
+    fn set_sparsity<
+        C: LinearOp<
+                V = FaerVec<f64>,
+                T = f64,
+                M = FaerSparseMat<f64>,
+                C = <FaerSparseMat<f64> as MatrixCommon>::C,
+            >,
+    >(
+        &mut self,
+        op: &C,
+    ) {
+        self.matrix = Some(FaerSparseMat::new_from_sparsity(
+            op.nrows(),
+            op.ncols(),
+            op.sparsity(),
+            *op.context(),
+        ));
+        self.error = None;
+    }
+
+    fn solve_in_place(&self, x: &mut FaerVec<f64>) -> Result<(), LaError> {
+        if let Some(e) = &self.error {
+            return Err(LaError::Other(format!("banded LU: {e}")));
+        }
+        if self.matrix.is_none() || self.piv.len() != self.n {
+            return Err(LaError::Other("banded LU: not factorised".into()));
+        }
+        x.for_each_batch_host([], |s, [], _| self.solve_slice(s));
+        Ok(())
+    }
+
+    fn solve_transpose_in_place(&self, _x: &mut FaerVec<f64>) -> Result<(), LaError> {
+        Err(LaError::Other(
+            "banded LU: transposed solves are not implemented (adjoints are not used)".into(),
+        ))
+    }
+}

@@ -99,7 +99,7 @@
 //! outflow Φ in seconds of feed (solids outflow / F_V); `atol` applies to these.
 
 use super::grid::Grid;
-use super::params::SlmParams;
+use super::params::{Scheme, SlmParams};
 
 /// Unknowns per cell: η_r, η_rs, η_s, η_sp, g_{i+½}.
 pub const PER_CELL: usize = 5;
@@ -144,6 +144,38 @@ pub struct Model {
     s_rs: f64,
     s_s: f64,
     s_sp: f64,
+    /// Flux discretisation.
+    scheme: Scheme,
+}
+
+/// van Leer's limited slope of a cell from its backward and forward differences
+/// `a`, `b`: the harmonic mean 2ab/(a + b) where they have the same sign, 0 at an
+/// extremum. It lies between 0 and 2 min(|a|, |b|), so the face value u + s/2 lies
+/// between the cell's value and its downstream neighbour's (no new extrema, TVD).
+#[inline]
+pub fn van_leer(a: f64, b: f64) -> f64 {
+    if a * b > 0.0 { 2.0 * a * b / (a + b) } else { 0.0 }
+}
+
+/// Partial derivatives (∂s/∂a, ∂s/∂b) of [`van_leer`].
+#[inline]
+pub fn van_leer_derivative(a: f64, b: f64) -> (f64, f64) {
+    if a * b > 0.0 {
+        let d = (a + b) * (a + b);
+        (2.0 * b * b / d, 2.0 * a * a / d)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Inlet values (Eq. 81) of the reconstructed variables τ = η_r + η_rs + η_s, η_rs, η_s.
+const INLET: [f64; 3] = [1.0, 1.0, 0.0];
+
+/// The reconstructed variables (τ, η_rs, η_s) of cell `i`.
+#[inline]
+fn recon_vars(y: &[f64], i: usize) -> [f64; 3] {
+    let b = PER_CELL * i;
+    [y[b] + y[b + 1] + y[b + 2], y[b + 1], y[b + 2]]
 }
 
 /// Fluxes per cell: φ_r, φ_rs, φ_s (flow per unit G).
@@ -183,6 +215,7 @@ impl Model {
             s_rs: 1.0 - p.voidage_segregating,
             s_s: 1.0 - p.voidage_separated,
             s_sp: 1.0 - p.voidage_packed,
+            scheme: p.numerics.scheme,
             grid,
         }
     }
@@ -219,6 +252,62 @@ impl Model {
         }
     }
 
+    /// The flux discretisation of this model.
+    pub fn scheme(&self) -> Scheme {
+        self.scheme
+    }
+
+    /// (η_r, η_rs, η_s) at face i+½ seen from upstream (cell i): the cell values for
+    /// the upwind scheme; for TVD the MUSCL reconstruction u_i + s_i/2 of
+    /// τ = η_r + η_rs + η_s, η_rs and η_s with van Leer's slope s_i, and η_r = τ − η_rs − η_s
+    /// (so the deficit δ = τ − 1 is itself reconstructed and stays 0 where it is 0).
+    /// Cell 0 takes the inlet (Eq. 81) as its upstream neighbour at Δx/2; the last
+    /// cell is first order (no downstream neighbour at the outflow).
+    #[inline]
+    pub fn face_state(&self, y: &[f64], i: usize) -> (f64, f64, f64) {
+        let b = PER_CELL * i;
+        let n = self.cells();
+        if self.scheme == Scheme::Upwind || i + 1 == n {
+            return (y[b], y[b + 1], y[b + 2]);
+        }
+        let u = recon_vars(y, i);
+        let d = recon_vars(y, i + 1);
+        let up = if i == 0 { None } else { Some(recon_vars(y, i - 1)) };
+        let mut f = [0.0; 3];
+        for k in 0..3 {
+            let a = match up {
+                None => 2.0 * (u[k] - INLET[k]),
+                Some(w) => u[k] - w[k],
+            };
+            f[k] = u[k] + 0.5 * van_leer(a, d[k] - u[k]);
+        }
+        (f[0] - f[1] - f[2], f[1], f[2])
+    }
+
+    /// Directional derivative of [`Model::face_state`] along `v`.
+    #[inline]
+    fn face_state_derivative(&self, y: &[f64], v: &[f64], i: usize) -> (f64, f64, f64) {
+        let b = PER_CELL * i;
+        let n = self.cells();
+        if self.scheme == Scheme::Upwind || i + 1 == n {
+            return (v[b], v[b + 1], v[b + 2]);
+        }
+        let (u, du) = (recon_vars(y, i), recon_vars(v, i));
+        let (d, dd) = (recon_vars(y, i + 1), recon_vars(v, i + 1));
+        let mut f = [0.0; 3];
+        for k in 0..3 {
+            let (a, da) = if i == 0 {
+                (2.0 * (u[k] - INLET[k]), 2.0 * du[k])
+            } else {
+                let (w, dw) = (recon_vars(y, i - 1), recon_vars(v, i - 1));
+                (u[k] - w[k], du[k] - dw[k])
+            };
+            let (sa, sb) = van_leer_derivative(a, d[k] - u[k]);
+            f[k] = du[k] + 0.5 * (sa * da + sb * (dd[k] - du[k]));
+        }
+        (f[0] - f[1] - f[2], f[1], f[2])
+    }
+
     /// Right-hand side F(y) of M y' = F(y).
     pub fn rhs(&self, y: &[f64], f: &mut [f64]) {
         let n = self.cells();
@@ -227,8 +316,9 @@ impl Model {
         let (mut g_up, mut fr_up, mut frs_up, mut fs_up) = (1.0, 0.0, 1.0, 0.0);
         for i in 0..n {
             let b = PER_CELL * i;
-            let (er, ers, es, g) = (y[b], y[b + 1], y[b + 2], y[b + 4]);
-            let (pr, prs, ps, _) = phis(r, er, ers, es);
+            let (ers, es, g) = (y[b + 1], y[b + 2], y[b + 4]);
+            let (fer, fers, fes) = self.face_state(y, i);
+            let (pr, prs, ps, _) = phis(r, fer, fers, fes);
             let (fr, frs, fs) = (g * pr, g * prs, g * ps);
             let sq = switch(ers, e);
             let sp = switch(es, e);
@@ -247,22 +337,22 @@ impl Model {
         f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
     }
 
-    /// Jacobian action J(y) v. Every term is evaluated unconditionally so that NaN
-    /// probing (diffsol's sparsity detection) sees the full pattern.
+    /// Jacobian action J(y) v (exact, including the limiter's derivative).
     pub fn jac_mul(&self, y: &[f64], v: &[f64], out: &mut [f64]) {
         let n = self.cells();
         let (r, e) = (self.r, self.e);
         let (mut dfr_up, mut dfrs_up, mut dfs_up, mut dg_up) = (0.0, 0.0, 0.0, 0.0);
-        let (mut fr_up, mut frs_up, mut fs_up, mut g_up) = (0.0, 1.0, 0.0, 1.0);
         for i in 0..n {
             let b = PER_CELL * i;
-            let (er, ers, es, g) = (y[b], y[b + 1], y[b + 2], y[b + 4]);
-            let (vr, vrs, vs, vg) = (v[b], v[b + 1], v[b + 2], v[b + 4]);
-            let (pr, prs, ps, d) = phis(r, er, ers, es);
+            let (ers, es, g) = (y[b + 1], y[b + 2], y[b + 4]);
+            let (vrs, vs, vg) = (v[b + 1], v[b + 2], v[b + 4]);
+            let (er_f, ers_f, es_f) = self.face_state(y, i);
+            let (vr_f, vrs_f, vs_f) = self.face_state_derivative(y, v, i);
+            let (pr, prs, ps, d) = phis(r, er_f, ers_f, es_f);
             let d2 = d * d;
-            let dpr = vr / d + er * (1.0 - r) * vs / d2;
-            let dprs = vrs / d + ers * (1.0 - r) * vs / d2;
-            let dps = r * vs / d2;
+            let dpr = vr_f / d + er_f * (1.0 - r) * vs_f / d2;
+            let dprs = vrs_f / d + ers_f * (1.0 - r) * vs_f / d2;
+            let dps = r * vs_f / d2;
             let dfr = vg * pr + g * dpr;
             let dfrs = vg * prs + g * dprs;
             let dfs = vg * ps + g * dps;
@@ -276,9 +366,7 @@ impl Model {
             let ds = (self.k_r - self.k_rs + self.k_s) * dsq - self.k_ps * dsp;
             out[b + 4] = vg - dg_up - ds / ci;
             (dfr_up, dfrs_up, dfs_up, dg_up) = (dfr, dfrs, dfs, vg);
-            (fr_up, frs_up, fs_up, g_up) = (g * pr, g * prs, g * ps, g);
         }
-        let _ = (fr_up, frs_up, fs_up, g_up);
         let o = self.outflow_index();
         let inv = 1.0 - self.params.voidage_segregating;
         out[o] = (dfrs_up * self.s_rs * self.mi + dfs_up * self.s_s) / inv;
@@ -319,6 +407,20 @@ impl Model {
                 }
             }
         }
+        if self.scheme == Scheme::Tvd {
+            // face i+½ reads cells i − 1, i, i + 1; cell i's balance reads faces i ± ½:
+            // the thickness rows of cell i see (η_r, η_rs, η_s) of cells i − 2 … i + 1
+            for i in 0..n {
+                let b = PER_CELL * i;
+                for j in i.saturating_sub(2)..(i + 2).min(n) {
+                    for row in b..b + 3 {
+                        for k in 0..3 {
+                            nz.push((row, PER_CELL * j + k));
+                        }
+                    }
+                }
+            }
+        }
         let o = self.outflow_index();
         let l = PER_CELL * (n - 1);
         for c in [l + 1, l + 2, l + 4] {
@@ -344,6 +446,9 @@ impl Model {
             h_s: Vec::with_capacity(n),
             h_sp: Vec::with_capacity(n),
             v_r: Vec::with_capacity(n),
+            v_face: Vec::with_capacity(n),
+            flow_face: Vec::with_capacity(n),
+            flow_rs_face: Vec::with_capacity(n),
             fines: Vec::with_capacity(n),
             solids: Vec::with_capacity(n),
             mixing_ratio: Vec::with_capacity(n),
@@ -355,8 +460,13 @@ impl Model {
         for i in 0..n {
             let b = PER_CELL * i;
             let (er, ers, es, esp, g) = (y[b], y[b + 1], y[b + 2], y[b + 3], y[b + 4]);
-            let d = 1.0 - (1.0 - r) * es;
+            // the face's own (reconstructed) state carries the flow through it
+            let (fer, fers, fes) = self.face_state(y, i);
+            let (_, prs, _, d) = phis(r, fer, fers, fes);
             let v_face = g * self.gin / (self.grid.face_area[i + 1] * ht * d);
+            f.v_face.push(v_face);
+            f.flow_face.push(g * self.gin);
+            f.flow_rs_face.push(g * self.gin * prs);
             f.h_r.push(er * ht);
             f.h_rs.push(ers * ht);
             f.h_s.push(es * ht);
@@ -393,6 +503,14 @@ pub struct Fields {
     pub h_sp: Vec<f64>,
     /// v_r at the cell centre (mean of the two faces), m/s.
     pub v_r: Vec<f64>,
+    /// v_r at the downstream face x_{i+½} of each cell, m/s.
+    pub v_face: Vec<f64>,
+    /// Bulk volume flow of the flowing layer through face x_{i+½}, G = a (h_t −
+    /// (1 − R) h_s) v_r, m³/s.
+    pub flow_face: Vec<f64>,
+    /// Bulk volume flow of the segregating sub-layer through face x_{i+½},
+    /// a h_rs v_r, m³/s.
+    pub flow_rs_face: Vec<f64>,
     /// Solids volume of fines per unit area in the column (flowing + packed), m.
     pub fines: Vec<f64>,
     /// Solids volume per unit area in the column, m.

@@ -37,6 +37,7 @@
 //! end_time = 4.0                # s
 //! output_times = [1.0, 2.0, 3.0, 4.0]   # s, ascending, each in (0, end_time]
 //! exhaustion_thickness = 1e-3   # switch-off thickness of Q and P, fraction of h_t
+//! scheme = "tvd"                # "upwind" (first order) or "tvd" (MUSCL, van Leer)
 //! ```
 
 pub use super::penetration::Correlation;
@@ -77,6 +78,38 @@ pub enum Penetration {
     Correlation(Correlation),
 }
 
+/// Spatial discretisation of the fluxes (see the module doc of [`super::model`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// First-order upwind: each face takes the value of the cell upstream.
+    Upwind,
+    /// Second-order MUSCL reconstruction with the van Leer limiter (TVD).
+    Tvd,
+}
+
+impl Scheme {
+    /// Valid names, as written in parameter files and on the command line.
+    pub const NAMES: [&'static str; 2] = ["upwind", "tvd"];
+
+    /// Parse `upwind` / `tvd`.
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "upwind" => Some(Scheme::Upwind),
+            "tvd" => Some(Scheme::Tvd),
+            _ => None,
+        }
+    }
+
+    /// `upwind` or `tvd`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::Upwind => "upwind",
+            Scheme::Tvd => "tvd",
+        }
+    }
+}
+
 /// Numerical settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Numerics {
@@ -88,7 +121,12 @@ pub struct Numerics {
     /// Thickness (fraction of h_t) at which the switching function of Q and P is
     /// 1/√2; see the module doc of [`super::model`].
     pub exhaustion_thickness: f64,
+    /// Flux discretisation.
+    pub scheme: Scheme,
 }
+
+/// Default flux discretisation (chosen by `heapseg slm bench`; see the README).
+pub const DEFAULT_SCHEME: Scheme = Scheme::Upwind;
 
 impl Default for Numerics {
     fn default() -> Self {
@@ -99,6 +137,7 @@ impl Default for Numerics {
             end_time: 4.0,
             output_times: vec![1.0, 2.0, 3.0, 4.0],
             exhaustion_thickness: 1e-3,
+            scheme: DEFAULT_SCHEME,
         }
     }
 }
@@ -152,6 +191,7 @@ struct NumericsFile {
     end_time: Option<f64>,
     output_times: Option<Vec<f64>>,
     exhaustion_thickness: Option<f64>,
+    scheme: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -256,6 +296,16 @@ impl SlmParams {
                 d.cells
             }
         };
+        let scheme = match n.scheme.as_deref() {
+            None => d.scheme,
+            Some(name) => Scheme::from_name(name).unwrap_or_else(|| {
+                problems.push(format!(
+                    "numerics.scheme = \"{name}\": must be one of {}",
+                    Scheme::NAMES.map(|n| format!("\"{n}\"")).join(", ")
+                ));
+                d.scheme
+            }),
+        };
         let end_time = n.end_time.unwrap_or(d.end_time);
         let output_times = n
             .output_times
@@ -267,6 +317,7 @@ impl SlmParams {
             end_time,
             output_times,
             exhaustion_thickness: n.exhaustion_thickness.unwrap_or(d.exhaustion_thickness),
+            scheme,
         };
         let params = SlmParams {
             dimension,

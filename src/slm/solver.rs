@@ -12,9 +12,9 @@
 //! below −10⁻⁶ h_t is an [`Error::Run`] rather than an output.
 
 use super::equations::SlmEquations;
-use super::linear::BlockBidiagonalLu;
+use super::linear::{BandedLu, BlockBidiagonalLu};
 use super::model::{Fields, Model};
-use super::params::SlmParams;
+use super::params::{Scheme, SlmParams};
 use crate::error::{Error, Result};
 use diffsol::{
     FaerSparseLU, FaerSparseMat, LinearSolver, OdeBuilder, OdeSolverMethod, OdeSolverStopReason,
@@ -86,11 +86,26 @@ pub enum LinearSolverKind {
     BlockBidiagonal,
     /// faer's general sparse LU (diffsol's `FaerSparseLU`), for cross-checks.
     FaerSparseLu,
+    /// [`super::linear::BandedLu`]: banded LU with partial pivoting, O(n); the
+    /// default for the TVD scheme (whose stencil is not block bidiagonal).
+    Banded,
 }
 
-/// Solve with an explicit grid size and tolerances.
+impl LinearSolverKind {
+    /// The default linear solver of a flux scheme.
+    pub fn for_scheme(scheme: Scheme) -> Self {
+        match scheme {
+            Scheme::Upwind => LinearSolverKind::BlockBidiagonal,
+            Scheme::Tvd => LinearSolverKind::Banded,
+        }
+    }
+}
+
+/// Solve with an explicit grid size and tolerances (the scheme is
+/// `params.numerics.scheme`, with its default linear solver).
 pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Result<Solution> {
-    solve_with_solver(params, cells, rtol, atol, LinearSolverKind::BlockBidiagonal)
+    let kind = LinearSolverKind::for_scheme(params.numerics.scheme);
+    solve_with_solver(params, cells, rtol, atol, kind)
 }
 
 /// Solve with an explicit grid size, tolerances and linear solver.
@@ -106,6 +121,7 @@ pub fn solve_with_solver(
             integrate::<BlockBidiagonalLu>(params, cells, rtol, atol)
         }
         LinearSolverKind::FaerSparseLu => integrate::<FaerSparseLU<f64>>(params, cells, rtol, atol),
+        LinearSolverKind::Banded => integrate::<BandedLu>(params, cells, rtol, atol),
     }
 }
 

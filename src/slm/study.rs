@@ -15,7 +15,7 @@
 //! of different Q differ only near the centre.
 
 use super::model::Fields;
-use super::params::{Dimension, Penetration, SlmParams};
+use super::params::{DEFAULT_SCHEME, Dimension, Penetration, Scheme, SlmParams};
 use super::{Solution, metrics, presets};
 use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
@@ -30,6 +30,16 @@ use std::path::Path;
 /// 2 % (3D, Table 7) at 160 cells, halving with each doubling; the BDF tolerance
 /// hardly matters at this grid (error changes < 0.1 % between rtol 1e-3 and 1e-6).
 pub const STUDY_CELLS: usize = 160;
+/// Grid of the study solves with the TVD scheme (see [`study_cells`]).
+pub const STUDY_CELLS_TVD: usize = 160;
+
+/// Grid of the study solves for `scheme`.
+pub fn study_cells(scheme: Scheme) -> usize {
+    match scheme {
+        Scheme::Upwind => STUDY_CELLS,
+        Scheme::Tvd => STUDY_CELLS_TVD,
+    }
+}
 /// BDF relative tolerance of the study solves (absolute: 1 % of it).
 pub const STUDY_RTOL: f64 = 1e-3;
 
@@ -260,8 +270,24 @@ fn sweep(
         .collect()
 }
 
-/// The figures of `heapseg slm study` (Figs. 16–28; Fig. 29 needs no solve).
+/// The figures of `heapseg slm study` (Figs. 16–28; Fig. 29 needs no solve) with
+/// the default scheme.
 pub fn figures() -> Vec<Figure> {
+    figures_with(DEFAULT_SCHEME)
+}
+
+/// The figures of `heapseg slm study`, every case solved with `scheme`.
+pub fn figures_with(scheme: Scheme) -> Vec<Figure> {
+    let mut figs = figures_base();
+    for f in &mut figs {
+        for c in &mut f.cases {
+            c.params.numerics.scheme = scheme;
+        }
+    }
+    figs
+}
+
+fn figures_base() -> Vec<Figure> {
     let t6 = presets::table6();
     let t2 = SWEEP_TIME_2D;
     let t7 = |d| presets::table7(d);
@@ -494,7 +520,8 @@ pub fn solve_figures(figs: &[Figure]) -> Result<Vec<Vec<Solution>>> {
                 .params
                 .clone()
                 .validated(&format!("{} / {}", figs[*i].id, c.label))?;
-            super::solve_with(&p, STUDY_CELLS, STUDY_RTOL, 1e-2 * STUDY_RTOL).map(|s| (*i, s))
+            let cells = study_cells(p.numerics.scheme);
+            super::solve_with(&p, cells, STUDY_RTOL, 1e-2 * STUDY_RTOL).map(|s| (*i, s))
         })
         .collect();
     let mut out: Vec<Vec<Solution>> = figs.iter().map(|_| Vec::new()).collect();
@@ -589,8 +616,13 @@ fn plot_figure(dir: &Path, fig: &Figure, sols: &[Solution]) -> Result<()> {
 /// Run every study into `dir` (CSV + SVG per figure) and return a Markdown summary
 /// with the metrics of each curve and the wall time of the solves.
 pub fn run_all(dir: &Path) -> Result<String> {
+    run_all_with(dir, DEFAULT_SCHEME)
+}
+
+/// [`run_all`] with every solve on `scheme` (at [`study_cells`] of it).
+pub fn run_all_with(dir: &Path, scheme: Scheme) -> Result<String> {
     ensure_dir(dir)?;
-    let figs = figures();
+    let figs = figures_with(scheme);
     let start = std::time::Instant::now();
     let sols = solve_figures(&figs)?;
     let solve_time = start.elapsed().as_secs_f64();
@@ -598,9 +630,11 @@ pub fn run_all(dir: &Path) -> Result<String> {
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "# SLM studies\n\n{n_solves} solves in {:.3} s wall ({} threads)\n",
+        "# SLM studies\n\n{n_solves} solves in {:.3} s wall ({} threads), {} scheme on {} cells\n",
         solve_time,
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        scheme.name(),
+        study_cells(scheme)
     );
     let _ = writeln!(
         md,

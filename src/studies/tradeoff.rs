@@ -52,9 +52,11 @@
 //! asserts a time.
 //!
 //! # The SLM
-//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost by calling
-//! [`crate::slm::bench::bench_case`] (error against a 4× refined, tighter-tolerance
-//! reference; deterministic, so no noise) and marks its Pareto front.
+//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost for both flux
+//! schemes (first-order upwind and second-order TVD) by calling
+//! [`crate::slm::bench::bench_schemes`] (error against one 4× refined, tighter-tolerance
+//! TVD reference per case; deterministic, so no noise) and marks the Pareto front
+//! over both schemes.
 
 use crate::analysis::ensemble::{self, EnsembleSummary};
 use crate::analysis::stats::MeanCi;
@@ -1358,7 +1360,7 @@ pub fn slm_tradeoff(
     }
     let mut rows: Vec<SlmRow> = Vec::new();
     for (name, p) in cases {
-        for row in crate::slm::bench::bench_case(name, p, &grids, &tols)? {
+        for row in crate::slm::bench::bench_schemes(name, p, &grids, &tols)? {
             rows.push(SlmRow { row, pareto: false });
         }
     }
@@ -1374,10 +1376,10 @@ pub fn slm_tradeoff(
             .any(|(j, (gj, cj, ej))| j != i && gj == g && cj <= c && ej <= e && (cj < c || ej < e));
     }
     let mut csv = String::from(
-        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,pareto\n",
+        "case,scheme,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,pareto\n",
     );
     let mut md = format!(
-        "# Speed against accuracy: the SLM\n\nError against a reference on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed against accuracy: the SLM\n\nBoth flux schemes (first-order upwind, second-order TVD) against one reference per case: the TVD scheme on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case over both schemes (no other setting is both faster and more accurate in the profile).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
@@ -1385,8 +1387,9 @@ pub fn slm_tradeoff(
         let b = &r.row;
         let _ = writeln!(
             csv,
-            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{}",
+            "{},{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{}",
             b.case,
+            b.scheme,
             b.cells,
             b.rtol,
             b.atol,
@@ -1399,8 +1402,9 @@ pub fn slm_tradeoff(
         );
         let _ = writeln!(
             md,
-            "| {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} |",
+            "| {} | {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} |",
             b.case,
+            b.scheme,
             b.cells,
             b.rtol,
             b.profile_error,
@@ -1417,7 +1421,7 @@ pub fn slm_tradeoff(
     let mut groups: Vec<(String, Vec<PlotPoint>)> = Vec::new();
     for r in &rows {
         let p = PlotPoint {
-            label: format!("{}/{:e}", r.row.cells, r.row.rtol),
+            label: format!("{} {}/{:e}", r.row.scheme, r.row.cells, r.row.rtol),
             cost: r.row.wall_time_s,
             error: r.row.profile_error,
             within_noise: false,
@@ -1430,7 +1434,7 @@ pub fn slm_tradeoff(
     }
     pareto_plot(
         &dir.join("tradeoff.svg"),
-        "SLM: fines-profile error against wall time (labels: cells/rtol)",
+        "SLM: fines-profile error against wall time (labels: scheme cells/rtol)",
         "log10 wall time [s]",
         "log10 relative L1 error of the fines profile",
         true,
