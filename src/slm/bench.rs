@@ -62,13 +62,24 @@ fn index_of(s: &Solution) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// Absolute tolerance of a run at `rtol`: 1 % of it for the upwind scheme; for TVD
+/// 10⁻⁶ of it, because the BDF's undershoot ahead of the TVD scheme's sharper fronts
+/// reaches the solver's −10⁻⁶ h_t guard at looser `atol` (measured: −2.7e-6 h_t at
+/// atol 1e-5, −1.1e-6 at 1e-8 on 480 cells, −4e-7 at 1e-9; Table 6).
+pub fn atol_for(scheme: Scheme, rtol: f64) -> f64 {
+    match scheme {
+        Scheme::Upwind => rtol * 1e-2,
+        Scheme::Tvd => rtol * 1e-6,
+    }
+}
+
 /// The reference of a case: the TVD scheme (the more accurate one) on `n_ref` cells
 /// at rtol `tight`/10, whatever scheme is benchmarked, so both schemes are measured
 /// against the same, best available solution.
 pub fn reference(p: &SlmParams, n_ref: usize, tight: f64) -> Result<Solution> {
     let mut r = p.clone();
     r.numerics.scheme = Scheme::Tvd;
-    solve_with(&r, n_ref, tight * 0.1, tight * 1e-3)
+    solve_with(&r, n_ref, tight * 0.1, atol_for(Scheme::Tvd, tight * 0.1))
 }
 
 /// Run the benchmark for one case with its own scheme (`p.numerics.scheme`);
@@ -94,7 +105,7 @@ pub fn bench_against(
     let mut rows = Vec::new();
     for &n in grids {
         for &rtol in tols {
-            let atol = rtol * 1e-2;
+            let atol = atol_for(p.numerics.scheme, rtol);
             let s = solve_with(p, n, rtol, atol)?;
             rows.push(Row {
                 case: name.to_string(),

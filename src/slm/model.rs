@@ -168,14 +168,15 @@ pub fn van_leer_derivative(a: f64, b: f64) -> (f64, f64) {
     }
 }
 
-/// Inlet values (Eq. 81) of the reconstructed variables τ = η_r + η_rs + η_s, η_rs, η_s.
-const INLET: [f64; 3] = [1.0, 1.0, 0.0];
+/// Inlet values (Eq. 81) of the reconstructed variables τ = η_r + η_rs + η_s, η_r,
+/// η_rs, η_s.
+const INLET: [f64; 4] = [1.0, 0.0, 1.0, 0.0];
 
-/// The reconstructed variables (τ, η_rs, η_s) of cell `i`.
+/// The reconstructed variables (τ, η_r, η_rs, η_s) of cell `i`.
 #[inline]
-fn recon_vars(y: &[f64], i: usize) -> [f64; 3] {
+fn recon_vars(y: &[f64], i: usize) -> [f64; 4] {
     let b = PER_CELL * i;
-    [y[b] + y[b + 1] + y[b + 2], y[b + 1], y[b + 2]]
+    [y[b] + y[b + 1] + y[b + 2], y[b], y[b + 1], y[b + 2]]
 }
 
 /// Fluxes per cell: φ_r, φ_rs, φ_s (flow per unit G).
@@ -258,9 +259,14 @@ impl Model {
     }
 
     /// (η_r, η_rs, η_s) at face i+½ seen from upstream (cell i): the cell values for
-    /// the upwind scheme; for TVD the MUSCL reconstruction u_i + s_i/2 of
-    /// τ = η_r + η_rs + η_s, η_rs and η_s with van Leer's slope s_i, and η_r = τ − η_rs − η_s
-    /// (so the deficit δ = τ − 1 is itself reconstructed and stays 0 where it is 0).
+    /// the upwind scheme. For TVD, the MUSCL reconstruction u_i + s_i/2 with van Leer's
+    /// slope s_i of each of η_r, η_rs, η_s (each stays within its neighbours, so stays
+    /// ≥ 0) and of τ = η_r + η_rs + η_s; the three are then scaled by
+    /// (τ_f Σ + η_e²)/(Σ² + η_e²), Σ = Σ_k η_k,f, so that behind the front (Σ ≈ 1) they sum
+    /// to τ_f to within η_e² = 1e-6: the deficit δ = τ − 1 of Eq. 51 is itself
+    /// reconstructed (advected by the TVD scheme) and stays 0 wherever it is 0. The
+    /// η_e² keeps the factor near 1 where everything is empty (ahead of the front,
+    /// where round-off of ±10⁻¹⁰ would otherwise make τ_f/Σ arbitrary).
     /// Cell 0 takes the inlet (Eq. 81) as its upstream neighbour at Δx/2; the last
     /// cell is first order (no downstream neighbour at the outflow).
     #[inline]
@@ -273,15 +279,18 @@ impl Model {
         let u = recon_vars(y, i);
         let d = recon_vars(y, i + 1);
         let up = if i == 0 { None } else { Some(recon_vars(y, i - 1)) };
-        let mut f = [0.0; 3];
-        for k in 0..3 {
+        let mut f = [0.0; 4];
+        for k in 0..4 {
             let a = match up {
                 None => 2.0 * (u[k] - INLET[k]),
                 Some(w) => u[k] - w[k],
             };
             f[k] = u[k] + 0.5 * van_leer(a, d[k] - u[k]);
         }
-        (f[0] - f[1] - f[2], f[1], f[2])
+        let sum = f[1] + f[2] + f[3];
+        let e2 = self.e * self.e;
+        let scale = (f[0] * sum + e2) / (sum * sum + e2);
+        (f[1] * scale, f[2] * scale, f[3] * scale)
     }
 
     /// Directional derivative of [`Model::face_state`] along `v`.
@@ -294,18 +303,31 @@ impl Model {
         }
         let (u, du) = (recon_vars(y, i), recon_vars(v, i));
         let (d, dd) = (recon_vars(y, i + 1), recon_vars(v, i + 1));
-        let mut f = [0.0; 3];
-        for k in 0..3 {
+        let mut f = [0.0; 4];
+        let mut df = [0.0; 4];
+        for k in 0..4 {
             let (a, da) = if i == 0 {
                 (2.0 * (u[k] - INLET[k]), 2.0 * du[k])
             } else {
                 let (w, dw) = (recon_vars(y, i - 1), recon_vars(v, i - 1));
                 (u[k] - w[k], du[k] - dw[k])
             };
-            let (sa, sb) = van_leer_derivative(a, d[k] - u[k]);
-            f[k] = du[k] + 0.5 * (sa * da + sb * (dd[k] - du[k]));
+            let bb = d[k] - u[k];
+            f[k] = u[k] + 0.5 * van_leer(a, bb);
+            let (sa, sb) = van_leer_derivative(a, bb);
+            df[k] = du[k] + 0.5 * (sa * da + sb * (dd[k] - du[k]));
         }
-        (f[0] - f[1] - f[2], f[1], f[2])
+        let sum = f[1] + f[2] + f[3];
+        let dsum = df[1] + df[2] + df[3];
+        let e2 = self.e * self.e;
+        let (num, den) = (f[0] * sum + e2, sum * sum + e2);
+        let scale = num / den;
+        let dscale = (df[0] * sum + f[0] * dsum) / den - num * 2.0 * sum * dsum / (den * den);
+        (
+            df[1] * scale + f[1] * dscale,
+            df[2] * scale + f[2] * dscale,
+            df[3] * scale + f[3] * dscale,
+        )
     }
 
     /// Right-hand side F(y) of M y' = F(y).

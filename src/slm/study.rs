@@ -521,7 +521,8 @@ pub fn solve_figures(figs: &[Figure]) -> Result<Vec<Vec<Solution>>> {
                 .clone()
                 .validated(&format!("{} / {}", figs[*i].id, c.label))?;
             let cells = study_cells(p.numerics.scheme);
-            super::solve_with(&p, cells, STUDY_RTOL, 1e-2 * STUDY_RTOL).map(|s| (*i, s))
+            let atol = super::bench::atol_for(p.numerics.scheme, STUDY_RTOL);
+            super::solve_with(&p, cells, STUDY_RTOL, atol).map(|s| (*i, s))
         })
         .collect();
     let mut out: Vec<Vec<Solution>> = figs.iter().map(|_| Vec::new()).collect();
