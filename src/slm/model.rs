@@ -71,7 +71,7 @@
 //!
 //! # Discretisation
 //!
-//! Finite volumes, first-order upwind (v_r > 0 everywhere, so the upwind side is
+//! Finite volumes, first-order upwind by default (v_r > 0 everywhere, so the upwind side is
 //! always the cell upstream; there is no data-dependent branch). The velocity enters
 //! through the bulk flow at each face, G_{i+½} = a (h_t − (1 − R) h_s,i) v_{i+½}, as an
 //! algebraic unknown: Eq. 60/89 becomes the local constraint
@@ -84,14 +84,20 @@
 //! the conservation balance is exact to the Newton tolerance rather than to a
 //! quadrature of the outflow.
 //!
-//! A TVD (MUSCL) flux was not used: the solution has contact fronts where a limiter's
-//! switching makes the right-hand side non-smooth for the Newton iteration (and widens
-//! the Jacobian's stencil, breaking the block-bidiagonal solve), and the first-order
-//! scheme converges at the observed order 0.98–1.0 on the steady profiles (test
-//! `observed_grid_convergence_order_is_first`). At the moving fronts it is diffusive:
-//! `heapseg slm bench` gives ≈ 1 % (2D) to 2 % (3D) L1 error of the fines profile at
-//! 160 cells, halving per doubling. A TVD scheme is the obvious next step if sharper
-//! fronts at fewer cells are wanted; we have not shown it to be better here.
+//! **TVD scheme** (`numerics.scheme = "tvd"`, `--scheme tvd`): the same finite volumes
+//! with a MUSCL reconstruction at each face from the upstream cell, u_f = u_i + s_i/2,
+//! s_i the van Leer slope of the backward and forward differences (harmonic mean,
+//! 0 at an extremum: face values stay between neighbours, so no new extrema and
+//! thicknesses stay ≥ 0), of η_r, η_rs, η_s and τ = η_r + η_rs + η_s, then scaled to sum
+//! to τ_f (see [`Model::face_state`]). Cell 0 uses the inlet as its upstream
+//! neighbour, the last cell is first order. The stencil couples cell i to i − 2 … i + 1,
+//! so its Newton matrix is banded, not block bidiagonal: [`super::linear::BandedLu`]
+//! solves it. Measured (`heapseg slm bench`, README): at equal cells TVD is 3–8×
+//! more accurate on coarse grids, but the limiter's kinks make the BDF take 2–4× the
+//! steps, each about 2× dearer, and it needs atol ≈ 1e-6 rtol to keep the undershoot
+//! ahead of its sharper fronts above the −10⁻⁶ h_t guard; its profile error still
+//! falls only about first order beyond 60 cells (Table 6: 3.5e-3 at 60, 2.6e-3 at 120
+//! cells). Upwind stays the default ([`super::params::DEFAULT_SCHEME`]).
 //!
 //! # Scaling
 //!
