@@ -70,7 +70,14 @@ fn tvd_jacobian_matches_finite_differences_and_pattern() {
 // extremum, bounded by 2 min(|a|, |b|) (the TVD bound), and its derivative is exact.
 #[test]
 fn van_leer_limiter_properties() {
-    for &(a, b) in &[(1.0, 1.0), (1.0, 3.0), (-2.0, -0.5), (1.0, -1.0), (0.0, 2.0), (1e-9, 5.0)] {
+    for &(a, b) in &[
+        (1.0, 1.0),
+        (1.0, 3.0),
+        (-2.0, -0.5),
+        (1.0, -1.0),
+        (0.0, 2.0),
+        (1e-9, 5.0),
+    ] {
         let s = van_leer(a, b);
         if a * b <= 0.0 {
             assert_eq!(s, 0.0);
@@ -116,8 +123,7 @@ fn banded_solver_agrees_with_block_solver_on_upwind() {
     p.numerics.end_time = 2.0;
     p.numerics.output_times = vec![2.0];
     let a = slm::solve_with_solver(&p, 80, 1e-7, 1e-9, LinearSolverKind::Banded).unwrap();
-    let b =
-        slm::solve_with_solver(&p, 80, 1e-7, 1e-9, LinearSolverKind::BlockBidiagonal).unwrap();
+    let b = slm::solve_with_solver(&p, 80, 1e-7, 1e-9, LinearSolverKind::BlockBidiagonal).unwrap();
     let worst = a
         .last()
         .fines
@@ -141,7 +147,10 @@ fn tvd_front_is_monotone_without_new_extrema() {
     let tot: Vec<f64> = (0..f.x.len())
         .map(|i| (f.h_r[i] + f.h_rs[i] + f.h_s[i]) / ht)
         .collect();
-    let front = tot.iter().position(|&t| t < 0.5).expect("front on the line");
+    let front = tot
+        .iter()
+        .position(|&t| t < 0.5)
+        .expect("front on the line");
     for i in front.saturating_sub(15)..(front + 15).min(tot.len() - 1) {
         assert!(
             tot[i + 1] <= tot[i] + 1e-6,
@@ -152,7 +161,10 @@ fn tvd_front_is_monotone_without_new_extrema() {
     }
     for v in f.h_r.iter().chain(&f.h_rs).chain(&f.h_s) {
         let e = v / ht;
-        assert!((-1e-6..=1.0 + 1e-6).contains(&e), "thickness {e} h_t out of [0, 1]");
+        assert!(
+            (-1e-6..=1.0 + 1e-6).contains(&e),
+            "thickness {e} h_t out of [0, 1]"
+        );
     }
     let sharp = tot.iter().filter(|&&t| t > 0.01 && t < 0.99).count();
     println!("front at cell {front}, {sharp} cells between 1 % and 99 % of h_t");

@@ -160,7 +160,11 @@ pub struct Model {
 /// between the cell's value and its downstream neighbour's (no new extrema, TVD).
 #[inline]
 pub fn van_leer(a: f64, b: f64) -> f64 {
-    if a * b > 0.0 { 2.0 * a * b / (a + b) } else { 0.0 }
+    if a * b > 0.0 {
+        2.0 * a * b / (a + b)
+    } else {
+        0.0
+    }
 }
 
 /// Partial derivatives (∂s/∂a, ∂s/∂b) of [`van_leer`].
@@ -284,7 +288,11 @@ impl Model {
         }
         let u = recon_vars(y, i);
         let d = recon_vars(y, i + 1);
-        let up = if i == 0 { None } else { Some(recon_vars(y, i - 1)) };
+        let up = if i == 0 {
+            None
+        } else {
+            Some(recon_vars(y, i - 1))
+        };
         let mut f = [0.0; 4];
         for k in 0..4 {
             let a = match up {
