@@ -52,11 +52,12 @@
 //! asserts a time.
 //!
 //! # The SLM
-//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost for both flux
-//! schemes (first-order upwind and second-order TVD) by calling
-//! [`crate::slm::bench::bench_schemes`] (error against one 4× refined, tighter-tolerance
-//! TVD reference per case; deterministic, so no noise) and marks the Pareto front
-//! over both schemes.
+//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost, each case with
+//! its own flux scheme (`numerics.scheme`, column `scheme`), by calling
+//! [`crate::slm::bench::bench_case`] (error against a 4× refined, tighter-tolerance
+//! TVD reference; deterministic, so no noise) and marks its Pareto front. Cases of
+//! both schemes may be passed together (the Pareto front is per case name);
+//! `heapseg slm bench` runs both schemes on Tables 6 and 7.
 
 use crate::analysis::ensemble::{self, EnsembleSummary};
 use crate::analysis::stats::MeanCi;
@@ -1360,7 +1361,7 @@ pub fn slm_tradeoff(
     }
     let mut rows: Vec<SlmRow> = Vec::new();
     for (name, p) in cases {
-        for row in crate::slm::bench::bench_schemes(name, p, &grids, &tols)? {
+        for row in crate::slm::bench::bench_case(name, p, &grids, &tols)? {
             rows.push(SlmRow { row, pareto: false });
         }
     }
@@ -1376,10 +1377,10 @@ pub fn slm_tradeoff(
             .any(|(j, (gj, cj, ej))| j != i && gj == g && cj <= c && ej <= e && (cj < c || ej < e));
     }
     let mut csv = String::from(
-        "case,scheme,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,pareto\n",
+        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,scheme,pareto\n",
     );
     let mut md = format!(
-        "# Speed against accuracy: the SLM\n\nBoth flux schemes (first-order upwind, second-order TVD) against one reference per case: the TVD scheme on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case over both schemes (no other setting is both faster and more accurate in the profile).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed against accuracy: the SLM\n\nEach case with its own flux scheme (`numerics.scheme`; the presets use the default, upwind; `heapseg slm bench` runs both) against a reference per case: the TVD scheme on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case over both schemes (no other setting is both faster and more accurate in the profile).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
@@ -1387,9 +1388,8 @@ pub fn slm_tradeoff(
         let b = &r.row;
         let _ = writeln!(
             csv,
-            "{},{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{}",
+            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
             b.case,
-            b.scheme,
             b.cells,
             b.rtol,
             b.atol,
@@ -1398,6 +1398,7 @@ pub fn slm_tradeoff(
             b.wall_time_s,
             b.time_ratio,
             b.steps,
+            b.scheme,
             r.pareto
         );
         let _ = writeln!(
