@@ -1380,7 +1380,7 @@ pub fn slm_tradeoff(
         "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,scheme,pareto\n",
     );
     let mut md = format!(
-        "# Speed against accuracy: the SLM\n\nEach case with its own flux scheme (`numerics.scheme`; the presets use the default, upwind; `heapseg slm bench` runs both) against a reference per case: the TVD scheme on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case over both schemes (no other setting is both faster and more accurate in the profile).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed against accuracy: the SLM\n\nEach case with its own flux scheme (`numerics.scheme`; the presets use the default, upwind; `heapseg slm bench` runs both) against a reference per case: the TVD scheme on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
