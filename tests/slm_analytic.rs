@@ -12,6 +12,9 @@
 //! (Given), φ `repose_angle`, h_t `layer_thickness`, R `velocity_ratio`, ε_r/ε_rs/ε_s
 //! `voidage_remained/segregating/separated`, x_0 `SlmParams::inner_radius()`.
 
+// Parallel per-cell arrays (fields, faces, areas) read by one index.
+#![allow(clippy::needless_range_loop)]
+
 use heapseg::slm::params::{Dimension, Penetration, Scheme, SlmParams};
 use heapseg::slm::{Solution, metrics, presets, solve_with};
 use std::f64::consts::PI;

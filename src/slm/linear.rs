@@ -287,7 +287,7 @@ impl BandedLu {
         let (mut kl, mut ku) = (0, 0);
         let trips: Vec<((usize, usize), f64)> = {
             let (idx, vals) = a.triplet_iter();
-            idx.zip(vals).map(|((r, c), v)| ((r, c), v)).collect()
+            idx.zip(vals).collect()
         };
         for &((r, c), v) in &trips {
             if v != 0.0 {
