@@ -92,7 +92,7 @@
 //! to τ_f (see [`Model::face_state`]). Cell 0 uses the inlet as its upstream
 //! neighbour, the last cell is first order. The stencil couples cell i to i − 2 … i + 1,
 //! so its Newton matrix is banded, not block bidiagonal: [`super::linear::BandedLu`]
-//! solves it. Measured (`heapseg slm bench`, README): at equal cells TVD is 3–8×
+//! solves it. Measured (`heapseg slm bench`, README): at equal cells TVD is 2.3–7×
 //! more accurate on coarse grids, but the limiter's kinks make the BDF take 2–4× the
 //! steps, each about 2× dearer, and it needs atol ≈ 1e-6 rtol to keep the undershoot
 //! ahead of its sharper fronts above the −10⁻⁶ h_t guard; its profile error still
