@@ -71,7 +71,7 @@
 //!
 //! # Discretisation
 //!
-//! Finite volumes, first-order upwind (v_r > 0 everywhere, so the upwind side is
+//! Finite volumes, first-order upwind by default (v_r > 0 everywhere, so the upwind side is
 //! always the cell upstream; there is no data-dependent branch). The velocity enters
 //! through the bulk flow at each face, G_{i+½} = a (h_t − (1 − R) h_s,i) v_{i+½}, as an
 //! algebraic unknown: Eq. 60/89 becomes the local constraint
@@ -84,14 +84,20 @@
 //! the conservation balance is exact to the Newton tolerance rather than to a
 //! quadrature of the outflow.
 //!
-//! A TVD (MUSCL) flux was not used: the solution has contact fronts where a limiter's
-//! switching makes the right-hand side non-smooth for the Newton iteration (and widens
-//! the Jacobian's stencil, breaking the block-bidiagonal solve), and the first-order
-//! scheme converges at the observed order 0.98–1.0 on the steady profiles (test
-//! `observed_grid_convergence_order_is_first`). At the moving fronts it is diffusive:
-//! `heapseg slm bench` gives ≈ 1 % (2D) to 2 % (3D) L1 error of the fines profile at
-//! 160 cells, halving per doubling. A TVD scheme is the obvious next step if sharper
-//! fronts at fewer cells are wanted; we have not shown it to be better here.
+//! **TVD scheme** (`numerics.scheme = "tvd"`, `--scheme tvd`): the same finite volumes
+//! with a MUSCL reconstruction at each face from the upstream cell, u_f = u_i + s_i/2,
+//! s_i the van Leer slope of the backward and forward differences (harmonic mean,
+//! 0 at an extremum: face values stay between neighbours, so no new extrema and
+//! thicknesses stay ≥ 0), of η_r, η_rs, η_s and τ = η_r + η_rs + η_s, then scaled to sum
+//! to τ_f (see [`Model::face_state`]). Cell 0 uses the inlet as its upstream
+//! neighbour, the last cell is first order. The stencil couples cell i to i − 2 … i + 1,
+//! so its Newton matrix is banded, not block bidiagonal: [`super::linear::BandedLu`]
+//! solves it. Measured (`heapseg slm bench`, README): at equal cells TVD is 2.3–7×
+//! more accurate on coarse grids, but the limiter's kinks make the BDF take 2–4× the
+//! steps, each about 2× dearer, and it needs atol ≈ 1e-6 rtol to keep the undershoot
+//! ahead of its sharper fronts above the −10⁻⁶ h_t guard; its profile error still
+//! falls only about first order beyond 60 cells (Table 6: 3.5e-3 at 60, 2.6e-3 at 120
+//! cells). Upwind stays the default ([`super::params::DEFAULT_SCHEME`]).
 //!
 //! # Scaling
 //!
@@ -99,7 +105,7 @@
 //! outflow Φ in seconds of feed (solids outflow / F_V); `atol` applies to these.
 
 use super::grid::Grid;
-use super::params::SlmParams;
+use super::params::{Scheme, SlmParams};
 
 /// Unknowns per cell: η_r, η_rs, η_s, η_sp, g_{i+½}.
 pub const PER_CELL: usize = 5;
@@ -144,6 +150,43 @@ pub struct Model {
     s_rs: f64,
     s_s: f64,
     s_sp: f64,
+    /// Flux discretisation.
+    scheme: Scheme,
+}
+
+/// van Leer's limited slope of a cell from its backward and forward differences
+/// `a`, `b`: the harmonic mean 2ab/(a + b) where they have the same sign, 0 at an
+/// extremum. It lies between 0 and 2 min(|a|, |b|), so the face value u + s/2 lies
+/// between the cell's value and its downstream neighbour's (no new extrema, TVD).
+#[inline]
+pub fn van_leer(a: f64, b: f64) -> f64 {
+    if a * b > 0.0 {
+        2.0 * a * b / (a + b)
+    } else {
+        0.0
+    }
+}
+
+/// Partial derivatives (∂s/∂a, ∂s/∂b) of [`van_leer`].
+#[inline]
+pub fn van_leer_derivative(a: f64, b: f64) -> (f64, f64) {
+    if a * b > 0.0 {
+        let d = (a + b) * (a + b);
+        (2.0 * b * b / d, 2.0 * a * a / d)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Inlet values (Eq. 81) of the reconstructed variables τ = η_r + η_rs + η_s, η_r,
+/// η_rs, η_s.
+const INLET: [f64; 4] = [1.0, 0.0, 1.0, 0.0];
+
+/// The reconstructed variables (τ, η_r, η_rs, η_s) of cell `i`.
+#[inline]
+fn recon_vars(y: &[f64], i: usize) -> [f64; 4] {
+    let b = PER_CELL * i;
+    [y[b] + y[b + 1] + y[b + 2], y[b], y[b + 1], y[b + 2]]
 }
 
 /// Fluxes per cell: φ_r, φ_rs, φ_s (flow per unit G).
@@ -183,6 +226,7 @@ impl Model {
             s_rs: 1.0 - p.voidage_segregating,
             s_s: 1.0 - p.voidage_separated,
             s_sp: 1.0 - p.voidage_packed,
+            scheme: p.numerics.scheme,
             grid,
         }
     }
@@ -219,6 +263,87 @@ impl Model {
         }
     }
 
+    /// The flux discretisation of this model.
+    pub fn scheme(&self) -> Scheme {
+        self.scheme
+    }
+
+    /// (η_r, η_rs, η_s) at face i+½ seen from upstream (cell i): the cell values for
+    /// the upwind scheme. For TVD, the MUSCL reconstruction u_i + s_i/2 with van Leer's
+    /// slope s_i of each of η_r, η_rs, η_s (each stays within its neighbours, so stays
+    /// ≥ 0) and of τ = η_r + η_rs + η_s; the three are then scaled by
+    /// (τ_f Σ + η_e²)/(Σ² + η_e²), Σ = Σ_k η_k,f, so that behind the front (Σ ≈ 1) they sum
+    /// to τ_f to within η_e² = 1e-6: the deficit δ = τ − 1 of Eq. 51 is itself
+    /// reconstructed (advected by the TVD scheme) and stays 0 wherever it is 0. The
+    /// η_e² keeps the factor near 1 where everything is empty (ahead of the front,
+    /// where round-off of ±10⁻¹⁰ would otherwise make τ_f/Σ arbitrary).
+    /// Cell 0 takes the inlet (Eq. 81) as its upstream neighbour at Δx/2; the last
+    /// cell is first order (no downstream neighbour at the outflow).
+    #[inline]
+    pub fn face_state(&self, y: &[f64], i: usize) -> (f64, f64, f64) {
+        let b = PER_CELL * i;
+        let n = self.cells();
+        if self.scheme == Scheme::Upwind || i + 1 == n {
+            return (y[b], y[b + 1], y[b + 2]);
+        }
+        let u = recon_vars(y, i);
+        let d = recon_vars(y, i + 1);
+        let up = if i == 0 {
+            None
+        } else {
+            Some(recon_vars(y, i - 1))
+        };
+        let mut f = [0.0; 4];
+        for k in 0..4 {
+            let a = match up {
+                None => 2.0 * (u[k] - INLET[k]),
+                Some(w) => u[k] - w[k],
+            };
+            f[k] = u[k] + 0.5 * van_leer(a, d[k] - u[k]);
+        }
+        let sum = f[1] + f[2] + f[3];
+        let e2 = self.e * self.e;
+        let scale = (f[0] * sum + e2) / (sum * sum + e2);
+        (f[1] * scale, f[2] * scale, f[3] * scale)
+    }
+
+    /// Directional derivative of [`Model::face_state`] along `v`.
+    #[inline]
+    fn face_state_derivative(&self, y: &[f64], v: &[f64], i: usize) -> (f64, f64, f64) {
+        let b = PER_CELL * i;
+        let n = self.cells();
+        if self.scheme == Scheme::Upwind || i + 1 == n {
+            return (v[b], v[b + 1], v[b + 2]);
+        }
+        let (u, du) = (recon_vars(y, i), recon_vars(v, i));
+        let (d, dd) = (recon_vars(y, i + 1), recon_vars(v, i + 1));
+        let mut f = [0.0; 4];
+        let mut df = [0.0; 4];
+        for k in 0..4 {
+            let (a, da) = if i == 0 {
+                (2.0 * (u[k] - INLET[k]), 2.0 * du[k])
+            } else {
+                let (w, dw) = (recon_vars(y, i - 1), recon_vars(v, i - 1));
+                (u[k] - w[k], du[k] - dw[k])
+            };
+            let bb = d[k] - u[k];
+            f[k] = u[k] + 0.5 * van_leer(a, bb);
+            let (sa, sb) = van_leer_derivative(a, bb);
+            df[k] = du[k] + 0.5 * (sa * da + sb * (dd[k] - du[k]));
+        }
+        let sum = f[1] + f[2] + f[3];
+        let dsum = df[1] + df[2] + df[3];
+        let e2 = self.e * self.e;
+        let (num, den) = (f[0] * sum + e2, sum * sum + e2);
+        let scale = num / den;
+        let dscale = (df[0] * sum + f[0] * dsum) / den - num * 2.0 * sum * dsum / (den * den);
+        (
+            df[1] * scale + f[1] * dscale,
+            df[2] * scale + f[2] * dscale,
+            df[3] * scale + f[3] * dscale,
+        )
+    }
+
     /// Right-hand side F(y) of M y' = F(y).
     pub fn rhs(&self, y: &[f64], f: &mut [f64]) {
         let n = self.cells();
@@ -227,8 +352,9 @@ impl Model {
         let (mut g_up, mut fr_up, mut frs_up, mut fs_up) = (1.0, 0.0, 1.0, 0.0);
         for i in 0..n {
             let b = PER_CELL * i;
-            let (er, ers, es, g) = (y[b], y[b + 1], y[b + 2], y[b + 4]);
-            let (pr, prs, ps, _) = phis(r, er, ers, es);
+            let (ers, es, g) = (y[b + 1], y[b + 2], y[b + 4]);
+            let (fer, fers, fes) = self.face_state(y, i);
+            let (pr, prs, ps, _) = phis(r, fer, fers, fes);
             let (fr, frs, fs) = (g * pr, g * prs, g * ps);
             let sq = switch(ers, e);
             let sp = switch(es, e);
@@ -247,22 +373,22 @@ impl Model {
         f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
     }
 
-    /// Jacobian action J(y) v. Every term is evaluated unconditionally so that NaN
-    /// probing (diffsol's sparsity detection) sees the full pattern.
+    /// Jacobian action J(y) v (exact, including the limiter's derivative).
     pub fn jac_mul(&self, y: &[f64], v: &[f64], out: &mut [f64]) {
         let n = self.cells();
         let (r, e) = (self.r, self.e);
         let (mut dfr_up, mut dfrs_up, mut dfs_up, mut dg_up) = (0.0, 0.0, 0.0, 0.0);
-        let (mut fr_up, mut frs_up, mut fs_up, mut g_up) = (0.0, 1.0, 0.0, 1.0);
         for i in 0..n {
             let b = PER_CELL * i;
-            let (er, ers, es, g) = (y[b], y[b + 1], y[b + 2], y[b + 4]);
-            let (vr, vrs, vs, vg) = (v[b], v[b + 1], v[b + 2], v[b + 4]);
-            let (pr, prs, ps, d) = phis(r, er, ers, es);
+            let (ers, es, g) = (y[b + 1], y[b + 2], y[b + 4]);
+            let (vrs, vs, vg) = (v[b + 1], v[b + 2], v[b + 4]);
+            let (er_f, ers_f, es_f) = self.face_state(y, i);
+            let (vr_f, vrs_f, vs_f) = self.face_state_derivative(y, v, i);
+            let (pr, prs, ps, d) = phis(r, er_f, ers_f, es_f);
             let d2 = d * d;
-            let dpr = vr / d + er * (1.0 - r) * vs / d2;
-            let dprs = vrs / d + ers * (1.0 - r) * vs / d2;
-            let dps = r * vs / d2;
+            let dpr = vr_f / d + er_f * (1.0 - r) * vs_f / d2;
+            let dprs = vrs_f / d + ers_f * (1.0 - r) * vs_f / d2;
+            let dps = r * vs_f / d2;
             let dfr = vg * pr + g * dpr;
             let dfrs = vg * prs + g * dprs;
             let dfs = vg * ps + g * dps;
@@ -276,9 +402,7 @@ impl Model {
             let ds = (self.k_r - self.k_rs + self.k_s) * dsq - self.k_ps * dsp;
             out[b + 4] = vg - dg_up - ds / ci;
             (dfr_up, dfrs_up, dfs_up, dg_up) = (dfr, dfrs, dfs, vg);
-            (fr_up, frs_up, fs_up, g_up) = (g * pr, g * prs, g * ps, g);
         }
-        let _ = (fr_up, frs_up, fs_up, g_up);
         let o = self.outflow_index();
         let inv = 1.0 - self.params.voidage_segregating;
         out[o] = (dfrs_up * self.s_rs * self.mi + dfs_up * self.s_s) / inv;
@@ -319,6 +443,20 @@ impl Model {
                 }
             }
         }
+        if self.scheme == Scheme::Tvd {
+            // face i+½ reads cells i − 1, i, i + 1; cell i's balance reads faces i ± ½:
+            // the thickness rows of cell i see (η_r, η_rs, η_s) of cells i − 2 … i + 1
+            for i in 0..n {
+                let b = PER_CELL * i;
+                for j in i.saturating_sub(2)..(i + 2).min(n) {
+                    for row in b..b + 3 {
+                        for k in 0..3 {
+                            nz.push((row, PER_CELL * j + k));
+                        }
+                    }
+                }
+            }
+        }
         let o = self.outflow_index();
         let l = PER_CELL * (n - 1);
         for c in [l + 1, l + 2, l + 4] {
@@ -344,6 +482,9 @@ impl Model {
             h_s: Vec::with_capacity(n),
             h_sp: Vec::with_capacity(n),
             v_r: Vec::with_capacity(n),
+            v_face: Vec::with_capacity(n),
+            flow_face: Vec::with_capacity(n),
+            flow_rs_face: Vec::with_capacity(n),
             fines: Vec::with_capacity(n),
             solids: Vec::with_capacity(n),
             mixing_ratio: Vec::with_capacity(n),
@@ -355,8 +496,13 @@ impl Model {
         for i in 0..n {
             let b = PER_CELL * i;
             let (er, ers, es, esp, g) = (y[b], y[b + 1], y[b + 2], y[b + 3], y[b + 4]);
-            let d = 1.0 - (1.0 - r) * es;
+            // the face's own (reconstructed) state carries the flow through it
+            let (fer, fers, fes) = self.face_state(y, i);
+            let (_, prs, _, d) = phis(r, fer, fers, fes);
             let v_face = g * self.gin / (self.grid.face_area[i + 1] * ht * d);
+            f.v_face.push(v_face);
+            f.flow_face.push(g * self.gin);
+            f.flow_rs_face.push(g * self.gin * prs);
             f.h_r.push(er * ht);
             f.h_rs.push(ers * ht);
             f.h_s.push(es * ht);
@@ -393,6 +539,14 @@ pub struct Fields {
     pub h_sp: Vec<f64>,
     /// v_r at the cell centre (mean of the two faces), m/s.
     pub v_r: Vec<f64>,
+    /// v_r at the downstream face x_{i+½} of each cell, m/s.
+    pub v_face: Vec<f64>,
+    /// Bulk volume flow of the flowing layer through face x_{i+½}, G = a (h_t −
+    /// (1 − R) h_s) v_r, m³/s.
+    pub flow_face: Vec<f64>,
+    /// Bulk volume flow of the segregating sub-layer through face x_{i+½},
+    /// a h_rs v_r, m³/s.
+    pub flow_rs_face: Vec<f64>,
     /// Solids volume of fines per unit area in the column (flowing + packed), m.
     pub fines: Vec<f64>,
     /// Solids volume per unit area in the column, m.

@@ -52,9 +52,12 @@
 //! asserts a time.
 //!
 //! # The SLM
-//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost by calling
+//! [`slm_tradeoff`] reports grid size and BDF tolerance against cost, each case with
+//! its own flux scheme (`numerics.scheme`, column `scheme`), by calling
 //! [`crate::slm::bench::bench_case`] (error against a 4× refined, tighter-tolerance
-//! reference; deterministic, so no noise) and marks its Pareto front.
+//! TVD reference; deterministic, so no noise) and marks its Pareto front. Cases of
+//! both schemes may be passed together (the Pareto front is per case name);
+//! `heapseg slm bench` runs both schemes on Tables 6 and 7.
 
 use crate::analysis::ensemble::{self, EnsembleSummary};
 use crate::analysis::stats::MeanCi;
@@ -1374,10 +1377,10 @@ pub fn slm_tradeoff(
             .any(|(j, (gj, cj, ej))| j != i && gj == g && cj <= c && ej <= e && (cj < c || ej < e));
     }
     let mut csv = String::from(
-        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,pareto\n",
+        "case,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,scheme,pareto\n",
     );
     let mut md = format!(
-        "# Speed against accuracy: the SLM\n\nError against a reference on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed against accuracy: the SLM\n\nEach case with its own flux scheme (`numerics.scheme`; the presets use the default, upwind; `heapseg slm bench` runs both) against a reference per case: the TVD scheme on 4 × {} cells at rtol {:.0e} (`slm::bench`); the SLM is deterministic, so there is no ensemble noise. Time ratio: wall time over the fastest run of the case. ◆: Pareto front of the case (no other setting is both faster and more accurate in the profile).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | Pareto |\n|---|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
@@ -1385,7 +1388,7 @@ pub fn slm_tradeoff(
         let b = &r.row;
         let _ = writeln!(
             csv,
-            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{}",
+            "{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
             b.case,
             b.cells,
             b.rtol,
@@ -1395,12 +1398,14 @@ pub fn slm_tradeoff(
             b.wall_time_s,
             b.time_ratio,
             b.steps,
+            b.scheme,
             r.pareto
         );
         let _ = writeln!(
             md,
-            "| {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} |",
+            "| {} | {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} |",
             b.case,
+            b.scheme,
             b.cells,
             b.rtol,
             b.profile_error,
@@ -1417,7 +1422,7 @@ pub fn slm_tradeoff(
     let mut groups: Vec<(String, Vec<PlotPoint>)> = Vec::new();
     for r in &rows {
         let p = PlotPoint {
-            label: format!("{}/{:e}", r.row.cells, r.row.rtol),
+            label: format!("{} {}/{:e}", r.row.scheme, r.row.cells, r.row.rtol),
             cost: r.row.wall_time_s,
             error: r.row.profile_error,
             within_noise: false,
@@ -1430,7 +1435,7 @@ pub fn slm_tradeoff(
     }
     pareto_plot(
         &dir.join("tradeoff.svg"),
-        "SLM: fines-profile error against wall time (labels: cells/rtol)",
+        "SLM: fines-profile error against wall time (labels: scheme cells/rtol)",
         "log10 wall time [s]",
         "log10 relative L1 error of the fines profile",
         true,
