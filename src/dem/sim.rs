@@ -1102,6 +1102,18 @@ impl<D: Dim> Sim<D> {
             (self.pairs.slots.len() as u64).into(),
         );
         m.insert(
+            "pairs_touching".into(),
+            (self.pairs.slots.iter().filter(|s| s.state.touching).count() as u64).into(),
+        );
+        m.insert(
+            "pairs_across_chunks".into(),
+            (self.pairs.cross_out.len() as u64).into(),
+        );
+        m.insert(
+            "wall_entries".into(),
+            (self.pairs.walls.len() as u64).into(),
+        );
+        m.insert(
             "removed_outside_domain".into(),
             (self.removed as u64).into(),
         );

@@ -152,8 +152,10 @@ pub fn evaluate<D: Dim>(
             dt,
         );
         out.f += ft;
-        out.ti = D::cross_vv(k.n * (-k.li), ft);
-        out.tj = D::cross_vv(k.n * (-k.lj), ft);
+        // −L n × F_t (Eq. 38), n × F_t once for both bodies
+        let nxf = D::cross_vv(k.n, ft);
+        out.ti = nxf * (-k.li);
+        out.tj = nxf * (-k.lj);
     }
     match p.rolling {
         RollingModel::None => {}
