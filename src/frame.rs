@@ -178,6 +178,7 @@ impl Frame {
             }
         };
         let mut frame = Frame::new(time);
+        let mut seen: std::collections::HashMap<u64, usize> = std::collections::HashMap::new();
         for (row, rec) in rdr.records().enumerate() {
             let line = offset + 2 + row;
             let rec = rec.map_err(|e| perr(line, format!("{e}")))?;
@@ -198,6 +199,12 @@ impl Frame {
             let id: u64 = id_s
                 .parse()
                 .map_err(|_| perr(line, format!("id = {id_s:?}: not a non-negative integer")))?;
+            if let Some(first) = seen.insert(id, line) {
+                return Err(perr(
+                    line,
+                    format!("particle id {id} already used on line {first}; ids must be unique"),
+                ));
+            }
             let sp_s = rec.get(idx[1]).unwrap_or("");
             let species: u32 = sp_s.parse().map_err(|_| {
                 perr(

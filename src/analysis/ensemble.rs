@@ -28,6 +28,54 @@ pub struct EnsembleSummary {
     pub wall_time_s: f64,
 }
 
+impl EnsembleSummary {
+    /// Every inconsistency of a summary read from a file (a stored reference): each
+    /// statistic's mean finite when it has values (`n` ≥ 1; JSON `null` is read as NaN),
+    /// its ci95 and sd absent (null) or finite and ≥ 0, the wall time finite and ≥ 0.
+    /// Empty when valid.
+    pub fn problems(&self) -> Vec<String> {
+        let mut p = Vec::new();
+        let mut stat = |key: &str, m: &MeanCi| {
+            if m.n >= 1 && !m.mean.is_finite() {
+                p.push(format!(
+                    "summary.{key}.mean = {}: must be a finite number (n = {})",
+                    m.mean, m.n
+                ));
+            }
+            if m.n == 0 && !m.mean.is_nan() {
+                p.push(format!(
+                    "summary.{key}: n = 0 but mean = {}; a statistic of no values has mean null",
+                    m.mean
+                ));
+            }
+            for (what, v) in [("ci95", m.ci95), ("sd", m.sd)] {
+                if !(v.is_nan() || (v.is_finite() && v >= 0.0)) {
+                    p.push(format!(
+                        "summary.{key}.{what} = {v}: must be null or a finite number ≥ 0"
+                    ));
+                }
+            }
+        };
+        stat("angle_deg", &self.angle_deg);
+        if let Some(m) = &self.segregation_index {
+            stat("segregation_index", m);
+        }
+        for (i, m) in self.fine_fraction.iter().enumerate() {
+            if let Some(m) = m {
+                stat(&format!("fine_fraction[{i}]"), m);
+            }
+        }
+        stat("packing_fraction", &self.packing_fraction);
+        let w = self.wall_time_s;
+        if !(w.is_finite() && w >= 0.0) {
+            p.push(format!(
+                "summary.wall_time_s = {w}: must be a finite number ≥ 0 (seconds)"
+            ));
+        }
+        p
+    }
+}
+
 /// Summarise an ensemble.
 pub fn summarize(runs: &[SeedRun]) -> EnsembleSummary {
     let angles: Vec<f64> = runs.iter().map(|r| r.heap.angle_of_repose_deg).collect();

@@ -196,7 +196,7 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<Snapshot>> {
         let hl = i + 1;
         let c = find_cols(&columns, triclinic, &|m| perr(hl, m))?;
         i += 1;
-        let mut particles = Vec::with_capacity(natoms.min(1 << 24));
+        let mut particles = Vec::with_capacity(natoms.min(lines.len().saturating_sub(i)));
         for k in 0..natoms {
             let Some(row) = lines.get(i).map(|r| r.trim()) else {
                 return Err(perr(

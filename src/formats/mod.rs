@@ -521,12 +521,13 @@ pub fn to_frame(
             .particles
             .iter()
             .filter_map(|p| p.kind)
-            .find(|&k| k < base || (k - base) as usize >= n_species);
+            .find(|&k| k < base || (k - base) as u64 >= n_species as u64);
         let mismatched = if sizes_differ {
             raw.particles
                 .iter()
                 .filter(|p| {
-                    p.kind.map(|k| k - base) != Some(nearest_species(scene, p.radius) as i64)
+                    p.kind.and_then(|k| k.checked_sub(base))
+                        != Some(nearest_species(scene, p.radius) as i64)
                 })
                 .count()
         } else {

@@ -46,8 +46,12 @@ pub fn parse(text: &str, file: &str) -> Result<(RawFrame, String)> {
 /// Parse XML VTK bytes (appended raw data need not be UTF-8).
 pub fn parse_xml(bytes: &[u8], file: &str) -> Result<(RawFrame, String)> {
     use vtkio::model::{Attribute, DataSet, Piece};
-    let vtk = vtkio::Vtk::parse_xml(std::io::BufReader::new(bytes))
-        .map_err(|e| perr(file, 1, format!("not a readable VTK XML file: {e}")))?;
+    // vtkio panics on some malformed files (an appended-data offset past the end):
+    // that is bad input like any other, not a crash.
+    let parsed =
+        crate::error::catch_quietly(|| vtkio::Vtk::parse_xml(std::io::BufReader::new(bytes)))
+            .map_err(|why| perr(file, 1, format!("not a readable VTK XML file: {why}")))?;
+    let vtk = parsed.map_err(|e| perr(file, 1, format!("not a readable VTK XML file: {e}")))?;
     let mut points: Vec<f64> = Vec::new();
     let mut arrays: Vec<Array> = Vec::new();
     let mut kind = "VTK XML";
@@ -147,7 +151,7 @@ impl<'a> Tokens<'a> {
             .map_err(|_| perr(self.file, l, format!("{what}: {t:?} is not a count")))
     }
     fn numbers(&mut self, n: usize, what: &str) -> Result<Vec<f64>> {
-        let mut v = Vec::with_capacity(n.min(1 << 24));
+        let mut v = Vec::with_capacity(n.min(self.toks.len().saturating_sub(self.at)));
         for _ in 0..n {
             let (t, l) = self.next(what)?;
             let x: f64 = t
@@ -234,7 +238,7 @@ pub fn parse_legacy(text: &str, file: &str) -> Result<(RawFrame, String)> {
             "POINTS" => {
                 let n = tk.count("POINTS count")?;
                 tk.next("POINTS data type")?;
-                points = Some(tk.numbers(3 * n, "point coordinates")?);
+                points = Some(tk.numbers(n.saturating_mul(3), "point coordinates")?);
             }
             "VERTICES" | "LINES" | "POLYGONS" | "TRIANGLE_STRIPS" | "CELLS" => {
                 let a = tk.count(&format!("{kw} size"))?;
@@ -276,7 +280,8 @@ pub fn parse_legacy(text: &str, file: &str) -> Result<(RawFrame, String)> {
                 };
                 let mut read =
                     |name: String, comps: usize, tk: &mut Tokens, line: usize| -> Result<()> {
-                        let values = tk.numbers(comps * n, &format!("values of `{name}`"))?;
+                        let values =
+                            tk.numbers(comps.saturating_mul(n), &format!("values of `{name}`"))?;
                         if !in_cell_data {
                             arrays.push(Array {
                                 name,
@@ -342,7 +347,7 @@ pub fn parse_legacy(text: &str, file: &str) -> Result<(RawFrame, String)> {
             "LOOKUP_TABLE" => {
                 tk.next("LOOKUP_TABLE name")?;
                 let n = tk.count("LOOKUP_TABLE size")?;
-                tk.skip(4 * n, "lookup table")?;
+                tk.skip(n.saturating_mul(4), "lookup table")?;
             }
             "METADATA" => {
                 // an INFORMATION block follows until a blank line; it holds no particle data

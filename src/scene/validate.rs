@@ -424,6 +424,19 @@ fn check_run(v: &mut V, s: &Scene) {
             }
         }
     }
+    // A valid fraction of a degenerate Rayleigh time (a density or diameter so small
+    // that it underflows) gives no usable step.
+    if let (None, Some(fr)) = (r.time_step, r.time_step_fraction)
+        && fr.is_finite()
+        && fr > 0.0
+        && let Some((tr, name)) = s.rayleigh_time()
+        && !tr.is_nan()
+        && !(tr.is_finite() && tr > 0.0 && (fr * tr) > 0.0)
+    {
+        v.push(format!(
+            "run.time_step_fraction = {fr}: the Rayleigh time of species \"{name}\" is {tr:e} s, which gives no usable time step; check its diameter and its material's density and modulus"
+        ));
+    }
     if v.non_negative(
         "run.output_interval",
         r.output_interval,

@@ -337,7 +337,13 @@ impl SlmParams {
             voidage_packed: raw.voidage_packed.unwrap_or(raw.voidage_separated),
             numerics,
         };
-        problems.extend(params.problems());
+        // a missing width or opening is already reported above: not again as NaN
+        let width_missing = raw.width.is_none();
+        let opening_missing = raw.feeder_opening.is_none();
+        problems.extend(params.problems().into_iter().filter(|m| {
+            !(width_missing && m.starts_with("width = ")
+                || opening_missing && m.starts_with("feeder_opening = "))
+        }));
         if problems.is_empty() {
             Ok(params)
         } else {
@@ -351,7 +357,7 @@ impl SlmParams {
 
     /// Read and validate a parameter file.
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::error::read_text(path)?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -452,14 +458,14 @@ impl SlmParams {
             Dimension::Two => {
                 let w = self.width;
                 check(
-                    w.is_nan() || (w > 0.0 && w.is_finite()),
+                    w > 0.0 && w.is_finite(),
                     format!("width = {w}: must be > 0 (m)"),
                 );
             }
             Dimension::Three => {
                 let d = self.feeder_opening;
                 check(
-                    d.is_nan() || (d > 0.0 && d.is_finite()),
+                    d > 0.0 && d.is_finite(),
                     format!("feeder_opening = {d}: must be > 0 (m)"),
                 );
                 let x0 = self.inner_radius();
@@ -580,6 +586,27 @@ impl SlmParams {
             e > 0.0 && e <= 0.05,
             format!("numerics.exhaustion_thickness = {e}: must be in (0, 0.05] (fraction of h_t)"),
         );
+        // Values each in range can still combine into no usable velocity (a product
+        // that underflows or overflows).
+        if p.is_empty() {
+            let v = self.inlet_velocity();
+            if !(v.is_finite() && v > 0.0) {
+                let geometry = match self.dimension {
+                    Dimension::Two => format!("width = {}", self.width),
+                    Dimension::Three => format!("feeder_opening = {}", self.feeder_opening),
+                };
+                p.push(format!(
+                    "feed_rate = {}, layer_thickness = {}, {geometry}: the inlet velocity of the segregating sub-layer (Eq. 81) would be {v} m/s; these values must give a finite positive velocity",
+                    self.feed_rate, self.layer_thickness
+                ));
+            }
+            let q = self.penetration_rate();
+            if !(q.is_finite() && q >= 0.0) {
+                p.push(format!(
+                    "the penetration rate Q from the correlation (Eq. 76) would be {q} m/s; it must be finite and ≥ 0 (check correlation.a, b, p and coarse_diameter)"
+                ));
+            }
+        }
         p
     }
 }

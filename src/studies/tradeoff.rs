@@ -303,7 +303,7 @@ pub struct Reference {
 /// Read `--reference FILE`: an ensemble summary, a `verify` stored reference, or a
 /// tradeoff `summary.json` (the last two hold it under `summary`).
 pub fn read_reference(path: &Path) -> Result<Reference> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     let bad = |e: serde_json::Error| {
         Error::Input(format!(
             "--reference {}: not an ensemble summary (or a file holding one under \"summary\"): {e}",
@@ -316,6 +316,13 @@ pub fn read_reference(path: &Path) -> Result<Reference> {
         None => (v, None),
     };
     let summary: EnsembleSummary = serde_json::from_value(summary).map_err(bad)?;
+    let problems = summary.problems();
+    if !problems.is_empty() {
+        return Err(Error::Invalid {
+            file: format!("--reference {}", path.display()),
+            problems,
+        });
+    }
     let mean_overlap = overlap.and_then(|o| serde_json::from_value(o).ok());
     Ok(Reference {
         source: path.display().to_string(),

@@ -142,13 +142,19 @@ pub fn read_reference(root: &Path, case: &str, engine: Engine) -> Result<Option<
         return Ok(None);
     }
     let text = crate::error::read_text(&p)?;
-    serde_json::from_str(&text)
-        .map(Some)
-        .map_err(|e| Error::Parse {
+    let r: StoredReference = serde_json::from_str(&text).map_err(|e| Error::Parse {
+        file: p.display().to_string(),
+        line: e.line(),
+        message: e.to_string(),
+    })?;
+    let problems = r.summary.problems();
+    if !problems.is_empty() {
+        return Err(Error::Invalid {
             file: p.display().to_string(),
-            line: e.line(),
-            message: e.to_string(),
-        })
+            problems,
+        });
+    }
+    Ok(Some(r))
 }
 
 /// Write a stored reference with its PROVENANCE file.

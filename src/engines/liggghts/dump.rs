@@ -246,8 +246,10 @@ pub fn parse_dump(text: &str, file: &str) -> Result<Vec<DumpFrame>> {
         let header_line = i + 1;
         let c = find_cols(&columns, &|m| perr(header_line, m))?;
         i += 1;
-        let mut atoms = Vec::with_capacity(natoms);
-        let mut seen = std::collections::HashSet::with_capacity(natoms);
+        // a corrupted count must not reserve more than the lines that are there
+        let room = natoms.min(lines.len().saturating_sub(i));
+        let mut atoms = Vec::with_capacity(room);
+        let mut seen = std::collections::HashSet::with_capacity(room);
         for k in 0..natoms {
             let Some(raw) = lines.get(i) else {
                 return Err(perr(

@@ -121,7 +121,7 @@ pub fn parse_frame(text: &str, file: &str, n_species: Option<usize>) -> Result<Y
         ));
     }
     let mut frame = Frame::new(time);
-    frame.particles.reserve(count.min(1 << 24));
+    frame.particles.reserve(count.min(text.lines().count()));
     let mut seen = std::collections::HashSet::new();
     let mut last_line = ln;
     for (ln, line) in lines {
