@@ -462,6 +462,10 @@ pub struct RunControl {
     /// Run with a time step above the critical one anyway (for stability studies).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub force_time_step: bool,
+    /// Run a scene whose estimated cost (steps × particles, or particles) is above the
+    /// limits of [`crate::model::plan`] anyway.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub force_cost: bool,
     /// Simulated time, s.
     pub duration: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -465,6 +465,43 @@ fn check_run(v: &mut V, s: &Scene) {
     if s.feed.is_none() && s.particles.is_empty() {
         v.push("scene has no particles: add a [feed] or [[particles]]".into());
     }
+    // Absurd but valid-looking numbers: refused with the estimate before anything runs.
+    // Only when the rest is valid (the estimate needs a time step and feed rates).
+    if v.p.is_empty()
+        && !r.force_cost
+        && let Some(c) = crate::model::plan::cost_estimate(s)
+    {
+        use crate::model::plan::{MAX_PARTICLE_STEPS, MAX_PARTICLES, human_duration};
+        let big = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.3e}")
+            } else {
+                "more than 1.8e308".to_string()
+            }
+        };
+        let what = format!(
+            "run.duration = {:?} s at a time step of {:e} s is {} steps; with {} particles (initial plus all the feed schedules) that is {} particle-steps, {} of the native engine",
+            r.duration,
+            r.duration / c.steps,
+            big(c.steps),
+            big(c.particles),
+            big(c.particle_steps),
+            if c.native_seconds.is_finite() {
+                format!("about {}", human_duration(c.native_seconds))
+            } else {
+                "longer than any machine runs".to_string()
+            }
+        );
+        if !(c.particles <= MAX_PARTICLES) {
+            v.push(format!(
+                "{what}: more than {MAX_PARTICLES:e} particles; shorten the feed (feed.stop, run.duration) or lower its rate, or set run.force_cost = true"
+            ));
+        } else if !(c.particle_steps <= MAX_PARTICLE_STEPS) {
+            v.push(format!(
+                "{what}: above the limit of {MAX_PARTICLE_STEPS:e} particle-steps; shorten run.duration, or set run.force_cost = true"
+            ));
+        }
+    }
 }
 
 /// Analysis: heap line and measurement boxes.
