@@ -95,3 +95,137 @@ fn every_preset_is_below_the_cost_limit() {
         );
     }
 }
+
+// ---------------------------------------------------------------------------------
+// The SLM at the ends of every parameter's valid range: it solves, or the value is
+// refused up front (exit 2) with the valid range; never a solver failure (exit 1).
+// ---------------------------------------------------------------------------------
+
+use heapseg::slm::params::{Dimension, Penetration, SlmParams};
+use heapseg::slm::{presets, solve};
+
+type Set = fn(&mut SlmParams, f64);
+
+fn probes() -> Vec<(&'static str, Set, Vec<f64>)> {
+    vec![
+        (
+            "mixing_ratio",
+            |p, v| p.mixing_ratio = v,
+            vec![1e-9, 1e-8, 0.999, 1.0 - 1e-9],
+        ),
+        (
+            "feed_rate",
+            |p, v| p.feed_rate = v,
+            vec![1e-12, 1e-9, 1e-3, 1.0],
+        ),
+        (
+            "layer_thickness",
+            |p, v| p.layer_thickness = v,
+            vec![1e-9, 1e-5, 0.29],
+        ),
+        ("heap_length", |p, v| p.heap_length = v, vec![0.031, 100.0]),
+        ("width", |p, v| p.width = v, vec![1e-9, 1e-4, 100.0]),
+        (
+            "feeder_opening",
+            |p, v| p.feeder_opening = v,
+            vec![1e-9, 1e-4, 0.4],
+        ),
+        (
+            "repose_angle",
+            |p, v| p.repose_angle = v,
+            vec![1e-6, 1.0, 89.0, 90.0 - 1e-6],
+        ),
+        (
+            "penetration_rate",
+            |p, v| p.penetration = Penetration::Given(v),
+            vec![0.0, 1e-12, 1.0, 1e3],
+        ),
+        (
+            "velocity_ratio",
+            |p, v| p.velocity_ratio = v,
+            vec![1e-9, 1e-3, 1.0],
+        ),
+        (
+            "packing_rate",
+            |p, v| p.packing_rate = v,
+            vec![0.0, 1.0, 1e3],
+        ),
+        (
+            "voidage_remained",
+            |p, v| p.voidage_remained = v,
+            vec![0.0, 0.999],
+        ),
+        (
+            "voidage_segregating",
+            |p, v| p.voidage_segregating = v,
+            vec![0.0, 0.999],
+        ),
+        (
+            "voidage_separated",
+            |p, v| p.voidage_separated = v,
+            vec![0.0, 0.999],
+        ),
+        (
+            "voidage_packed",
+            |p, v| p.voidage_packed = v,
+            vec![0.0, 0.999],
+        ),
+        (
+            "numerics.rtol",
+            |p, v| p.numerics.rtol = v,
+            vec![1e-12, 0.1],
+        ),
+        (
+            "numerics.atol",
+            |p, v| p.numerics.atol = v,
+            vec![1e-15, 1e-6, 1e-5, 0.1],
+        ),
+        (
+            "numerics.exhaustion_thickness",
+            |p, v| p.numerics.exhaustion_thickness = v,
+            vec![1e-9, 1e-5, 1e-4, 0.05],
+        ),
+    ]
+}
+
+#[test]
+fn slm_solves_or_refuses_at_the_ends_of_every_range() {
+    let mut failures = Vec::new();
+    for d in [Dimension::Two, Dimension::Three] {
+        for (key, set, values) in probes() {
+            for v in values {
+                let mut p = presets::table7(d);
+                p.numerics.end_time = 0.5;
+                p.numerics.output_times = vec![0.5];
+                p.numerics.cells = 40;
+                set(&mut p, v);
+                let label = format!("{d:?} {key} = {v:e}");
+                let p = match p.validated("probe") {
+                    Ok(p) => p,
+                    Err(e) => {
+                        assert!(e.is_input(), "{label}: {e}");
+                        // names a key (this one, or the one it combines with) and what is valid
+                        assert!(
+                            e.to_string().contains(" = ") && e.to_string().contains("must"),
+                            "{label}: {e}"
+                        );
+                        continue;
+                    }
+                };
+                match std::panic::catch_unwind(|| solve(&p)) {
+                    Ok(Ok(s)) => {
+                        let last = s.last();
+                        let bad = format!("{last:?}").contains("NaN")
+                            || format!("{last:?}").contains("inf");
+                        if bad {
+                            failures.push(format!("{label}: a NaN/inf in the solution"));
+                        }
+                    }
+                    Ok(Err(e)) => failures.push(format!("{label}: exit {}: {e}", e.exit_code())),
+                    Err(_) => failures.push(format!("{label}: panicked")),
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -334,7 +334,7 @@ proptest! {
         seed in prop::sample::select(READER_SEEDS),
         ms in mutations(),
     ) {
-        let bytes = ms.iter().fold(read(seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(seed), apply);
         check_read(seed, bytes)?;
     }
 
@@ -352,7 +352,7 @@ proptest! {
             formats::Format::Csv,
         ]),
     ) {
-        let bytes = ms.iter().fold(read(seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(seed), apply);
         let path = write_case(seed, &bytes);
         let columns = (fmt == formats::Format::Csv)
             .then(|| formats::ColumnMap::parse("x=3,y=4,z=5,r=2,id=0,species=1").unwrap());
@@ -368,7 +368,7 @@ proptest! {
     #[test]
     fn frame_csv_survives_corruption(ms in mutations()) {
         let seed = "tests/data/liggghts/single_frame.csv";
-        let bytes = ms.iter().fold(read(seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(seed), apply);
         let path = write_case(seed, &bytes);
         match Frame::read_csv(&path) {
             Ok(f) => check_frame(&f, None)?,
@@ -385,7 +385,7 @@ proptest! {
         ]),
         ms in mutations(),
     ) {
-        let bytes = ms.iter().fold(read(seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(seed), apply);
         let path = write_case(seed, &bytes);
         let file = path.display().to_string();
         match heapseg::engines::liggghts::dump::read_dump(&path) {
@@ -405,7 +405,7 @@ proptest! {
     #[test]
     fn yade_frame_survives_corruption(ms in mutations()) {
         let seed = "tests/data/yade/frame_ok.txt";
-        let bytes = ms.iter().fold(read(seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(seed), apply);
         let path = write_case(seed, &bytes);
         match heapseg::engines::yade::output::read_yade_frame(&path, Some(2)) {
             Ok(f) => check_frame(&f.frame, Some(2))?,
@@ -535,7 +535,7 @@ proptest! {
         seed in prop::sample::select(scene_seeds()),
         ms in mutations(),
     ) {
-        let bytes = ms.iter().fold(read(&seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(&seed), apply);
         let path = write_case(&seed, &bytes);
         match scene::load(&path, &[]) {
             Ok(s) => check_scene(&s)?,
@@ -684,7 +684,7 @@ proptest! {
         seed in prop::sample::select(vec![SLM_2D, SLM_3D]),
         ms in mutations(),
     ) {
-        let bytes = ms.iter().fold(seed.as_bytes().to_vec(), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(seed.as_bytes().to_vec(), apply);
         let path = write_case("params.toml", &bytes);
         match SlmParams::from_file(&path) {
             Ok(p) => check_slm(&p)?,
@@ -699,7 +699,7 @@ proptest! {
         seed in prop::sample::select(reference_seeds()),
         ms in mutations(),
     ) {
-        let bytes = ms.iter().fold(read(&seed), |b, m| apply(b, m));
+        let bytes = ms.iter().fold(read(&seed), apply);
         let root = scratch().join(format!("ref-{}", rand_id()));
         let dir = root.join("case").join("liggghts");
         std::fs::create_dir_all(&dir).unwrap();

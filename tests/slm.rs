@@ -751,7 +751,10 @@ fn good_file_parses_and_matches_table6() {
 #[test]
 fn bad_file_mixing_ratio_out_of_range() {
     let e = problems(&replace("mixing_ratio", "mixing_ratio = 1.2"));
-    assert!(e.contains("mixing_ratio = 1.2: must be in (0, 1)"), "{e}");
+    assert!(
+        e.contains("mixing_ratio = 1.2: must be in [1e-8, 1)"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -986,7 +989,9 @@ fn cli_preset_and_bad_file_exit_codes() {
         .output()
         .unwrap();
     assert_eq!(st.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&st.stderr).contains("mixing_ratio = 1.2: must be in (0, 1)"));
+    assert!(
+        String::from_utf8_lossy(&st.stderr).contains("mixing_ratio = 1.2: must be in [1e-8, 1)")
+    );
     let st = assert_cmd::Command::cargo_bin("heapseg")
         .unwrap()
         .args(["slm", "--preset", "table6", "--dimension", "4"])

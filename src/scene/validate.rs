@@ -492,11 +492,11 @@ fn check_run(v: &mut V, s: &Scene) {
                 "longer than any machine runs".to_string()
             }
         );
-        if !(c.particles <= MAX_PARTICLES) {
+        if c.particles.is_nan() || c.particles > MAX_PARTICLES {
             v.push(format!(
                 "{what}: more than {MAX_PARTICLES:e} particles; shorten the feed (feed.stop, run.duration) or lower its rate, or set run.force_cost = true"
             ));
-        } else if !(c.particle_steps <= MAX_PARTICLE_STEPS) {
+        } else if c.particle_steps.is_nan() || c.particle_steps > MAX_PARTICLE_STEPS {
             v.push(format!(
                 "{what}: above the limit of {MAX_PARTICLE_STEPS:e} particle-steps; shorten run.duration, or set run.force_cost = true"
             ));

@@ -142,6 +142,15 @@ impl Default for Numerics {
     }
 }
 
+/// Smallest mixing ratio M_i the solver starts from (at 1e-9 the BDF fails at t = 0
+/// with "step size is too small"; 1e-8 solves Table 7 in 2D and 3D).
+pub const MIN_MIXING_RATIO: f64 = 1e-8;
+/// Loosest absolute tolerance accepted in a parameter file (1e-5 and 1e-4 stall
+/// Table 7 in 3D, 1e-2 gives negative thicknesses; 1e-6 and tighter solve).
+pub const MAX_ATOL: f64 = 1e-6;
+/// Sharpest exhaustion switch accepted (1e-5 and below stall the solver on Table 7).
+pub const MIN_EXHAUSTION_THICKNESS: f64 = 1e-4;
+
 /// Validated SLM parameters, SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlmParams {
@@ -430,8 +439,10 @@ impl SlmParams {
         };
         let m = self.mixing_ratio;
         check(
-            m > 0.0 && m < 1.0,
-            format!("mixing_ratio = {m}: must be in (0, 1)"),
+            (MIN_MIXING_RATIO..1.0).contains(&m),
+            format!(
+                "mixing_ratio = {m}: must be in [{MIN_MIXING_RATIO:e}, 1) (below it the stiff solver cannot start; tests/robust_inputs.rs)"
+            ),
         );
         let f = self.feed_rate;
         check(
@@ -552,8 +563,11 @@ impl SlmParams {
             format!("numerics.rtol = {}: must be in (0, 0.1]", n.rtol),
         );
         check(
-            n.atol > 0.0 && n.atol <= 0.1,
-            format!("numerics.atol = {}: must be in (0, 0.1]", n.atol),
+            n.atol > 0.0 && n.atol <= MAX_ATOL,
+            format!(
+                "numerics.atol = {}: must be in (0, {MAX_ATOL:e}] (looser tolerances give negative thicknesses or stall the solver)",
+                n.atol
+            ),
         );
         check(
             n.end_time > 0.0 && n.end_time <= 1e6,
@@ -583,8 +597,10 @@ impl SlmParams {
         }
         let e = n.exhaustion_thickness;
         check(
-            e > 0.0 && e <= 0.05,
-            format!("numerics.exhaustion_thickness = {e}: must be in (0, 0.05] (fraction of h_t)"),
+            (MIN_EXHAUSTION_THICKNESS..=0.05).contains(&e),
+            format!(
+                "numerics.exhaustion_thickness = {e}: must be in [{MIN_EXHAUSTION_THICKNESS:e}, 0.05] (fraction of h_t; a sharper switch stalls the solver)"
+            ),
         );
         // Values each in range can still combine into no usable velocity (a product
         // that underflows or overflows).
