@@ -142,6 +142,15 @@ impl Default for Numerics {
     }
 }
 
+/// Smallest mixing ratio M_i the solver starts from (at 1e-9 the BDF fails at t = 0
+/// with "step size is too small"; 1e-8 solves Table 7 in 2D and 3D).
+pub const MIN_MIXING_RATIO: f64 = 1e-8;
+/// Loosest absolute tolerance accepted in a parameter file (1e-5 and 1e-4 stall
+/// Table 7 in 3D, 1e-2 gives negative thicknesses; 1e-6 and tighter solve).
+pub const MAX_ATOL: f64 = 1e-6;
+/// Sharpest exhaustion switch accepted (1e-5 and below stall the solver on Table 7).
+pub const MIN_EXHAUSTION_THICKNESS: f64 = 1e-4;
+
 /// Validated SLM parameters, SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlmParams {
@@ -337,7 +346,13 @@ impl SlmParams {
             voidage_packed: raw.voidage_packed.unwrap_or(raw.voidage_separated),
             numerics,
         };
-        problems.extend(params.problems());
+        // a missing width or opening is already reported above: not again as NaN
+        let width_missing = raw.width.is_none();
+        let opening_missing = raw.feeder_opening.is_none();
+        problems.extend(params.problems().into_iter().filter(|m| {
+            !(width_missing && m.starts_with("width = ")
+                || opening_missing && m.starts_with("feeder_opening = "))
+        }));
         if problems.is_empty() {
             Ok(params)
         } else {
@@ -351,7 +366,7 @@ impl SlmParams {
 
     /// Read and validate a parameter file.
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::error::read_text(path)?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -424,8 +439,10 @@ impl SlmParams {
         };
         let m = self.mixing_ratio;
         check(
-            m > 0.0 && m < 1.0,
-            format!("mixing_ratio = {m}: must be in (0, 1)"),
+            (MIN_MIXING_RATIO..1.0).contains(&m),
+            format!(
+                "mixing_ratio = {m}: must be in [{MIN_MIXING_RATIO:e}, 1) (below it the stiff solver cannot start; tests/robust_inputs.rs)"
+            ),
         );
         let f = self.feed_rate;
         check(
@@ -452,14 +469,14 @@ impl SlmParams {
             Dimension::Two => {
                 let w = self.width;
                 check(
-                    w.is_nan() || (w > 0.0 && w.is_finite()),
+                    w > 0.0 && w.is_finite(),
                     format!("width = {w}: must be > 0 (m)"),
                 );
             }
             Dimension::Three => {
                 let d = self.feeder_opening;
                 check(
-                    d.is_nan() || (d > 0.0 && d.is_finite()),
+                    d > 0.0 && d.is_finite(),
                     format!("feeder_opening = {d}: must be > 0 (m)"),
                 );
                 let x0 = self.inner_radius();
@@ -546,8 +563,11 @@ impl SlmParams {
             format!("numerics.rtol = {}: must be in (0, 0.1]", n.rtol),
         );
         check(
-            n.atol > 0.0 && n.atol <= 0.1,
-            format!("numerics.atol = {}: must be in (0, 0.1]", n.atol),
+            n.atol > 0.0 && n.atol <= MAX_ATOL,
+            format!(
+                "numerics.atol = {}: must be in (0, {MAX_ATOL:e}] (looser tolerances give negative thicknesses or stall the solver)",
+                n.atol
+            ),
         );
         check(
             n.end_time > 0.0 && n.end_time <= 1e6,
@@ -577,9 +597,32 @@ impl SlmParams {
         }
         let e = n.exhaustion_thickness;
         check(
-            e > 0.0 && e <= 0.05,
-            format!("numerics.exhaustion_thickness = {e}: must be in (0, 0.05] (fraction of h_t)"),
+            (MIN_EXHAUSTION_THICKNESS..=0.05).contains(&e),
+            format!(
+                "numerics.exhaustion_thickness = {e}: must be in [{MIN_EXHAUSTION_THICKNESS:e}, 0.05] (fraction of h_t; a sharper switch stalls the solver)"
+            ),
         );
+        // Values each in range can still combine into no usable velocity (a product
+        // that underflows or overflows).
+        if p.is_empty() {
+            let v = self.inlet_velocity();
+            if !(v.is_finite() && v > 0.0) {
+                let geometry = match self.dimension {
+                    Dimension::Two => format!("width = {}", self.width),
+                    Dimension::Three => format!("feeder_opening = {}", self.feeder_opening),
+                };
+                p.push(format!(
+                    "feed_rate = {}, layer_thickness = {}, {geometry}: the inlet velocity of the segregating sub-layer (Eq. 81) would be {v} m/s; these values must give a finite positive velocity",
+                    self.feed_rate, self.layer_thickness
+                ));
+            }
+            let q = self.penetration_rate();
+            if !(q.is_finite() && q >= 0.0) {
+                p.push(format!(
+                    "the penetration rate Q from the correlation (Eq. 76) would be {q} m/s; it must be finite and ≥ 0 (check correlation.a, b, p and coarse_diameter)"
+                ));
+            }
+        }
         p
     }
 }
