@@ -190,7 +190,7 @@ impl<D: Dim> PairList<D> {
     }
 
     /// Append particle `i` = the last of `pos` (inserted since the build): its pairs with
-    /// every particle within `radius_i + radius_j + skin` now, and its wall entries
+    /// every particle within `radius_i + radius_j + 1.5 skin` now, and its wall entries
     /// (`walls_of` lists the walls within reach). Call [`PairList::index_cross`] after the
     /// last append of a step.
     pub fn append_particle(&mut self, pos: &[D::V], radius: &[f64], skin: f64, walls_of: &[u32]) {
@@ -199,8 +199,11 @@ impl<D: Dim> PairList<D> {
         let x = pos[i];
         let ri = radius[i];
         let mut found: Vec<u32> = Vec::new();
+        // 1.5 skin, not skin: a partner j may already have moved up to skin/2 from its
+        // build position and may move back past it before the next rebuild (up to skin
+        // from where it is now), while the new particle moves up to skin/2.
         near_particles::<D>(self.search.as_ref(), pos, x, i, |j| {
-            let c = ri + radius[j] + skin;
+            let c = ri + radius[j] + 1.5 * skin;
             if (pos[j] - x).norm_sq() < c * c {
                 found.push(j as u32);
             }
@@ -224,9 +227,10 @@ impl<D: Dim> PairList<D> {
     }
 }
 
-/// Visit every particle (index < `limit`) that may lie within 2 R_max + skin of `x` now:
-/// those of the build's cells within ±2 cells of x's cell (particles have moved at most
-/// skin/2 since the build) and every particle appended since. Deterministic order.
+/// Visit every particle (index < `limit`) that may lie within 2 R_max + 1.5 skin of `x`
+/// now: those of the build's cells within ±2 cells of x's cell (particles have moved at
+/// most skin/2 since the build, and 2 cells ≥ 2 (2 R_max + skin)) and every particle
+/// appended since. Deterministic order.
 pub fn near_particles<D: Dim>(
     search: Option<&Search>,
     pos: &[D::V],

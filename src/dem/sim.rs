@@ -1,5 +1,8 @@
-//! The step pipeline: kick–drift, feed (with the tank), neighbour list, pair forces,
-//! gather (walls, gravity, CDT), kick, checks — each stage timed.
+//! The step pipeline: kick–drift, neighbour list (rebuilt when a particle has moved
+//! skin/2), feed (with the tank; inserted particles join the list without a rebuild),
+//! forces (one pass per chunk of particles: gravity, pairs, walls; then the pairs that
+//! cross chunks and the CDT torque — see [`crate::dem::neighbor`]), kick, checks — each
+//! stage timed (`pairs`: the chunk pass; `gather`: the cross-chunk/CDT pass).
 //!
 //! # Instability checks
 //! A step stops the run with [`Error::Run`] naming the particle when
@@ -1010,6 +1013,8 @@ impl<D: Dim> Sim<D> {
                 |(wa, wb), (pa, pb)| (pick(wa, pa), pick(wb, pb)),
             )
         };
+        let tm = Instant::now();
+        self.timers.pairs += tm - t0;
         // Contributions of pairs from other chunks, then the CDT torque.
         if !self.pairs.cross_out.is_empty() || any_cdt {
             let PairList {
@@ -1051,8 +1056,7 @@ impl<D: Dim> Sim<D> {
                     }
                 });
         }
-        let t1 = Instant::now();
-        self.timers.pairs += t1 - t0;
+        self.timers.gather += tm.elapsed();
         if worst.0 > MAX_OVERLAP {
             let s = self.pairs.slots[worst.1];
             let (i, j) = (s.i as usize, s.j as usize);

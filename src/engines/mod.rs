@@ -138,7 +138,7 @@ impl Engine {
     pub fn throughput_estimate(self) -> f64 {
         match self {
             Engine::Yade => 1.5e6,
-            Engine::Native | Engine::Liggghts => 6e6,
+            Engine::Native | Engine::Liggghts => crate::scene::cost::NATIVE_PARTICLE_STEPS_PER_S,
         }
     }
 }

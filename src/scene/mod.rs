@@ -24,6 +24,7 @@
 //!   and only ω_y rotates. "z is up" holds in both dimensions, so a slot scene turns
 //!   planar by changing `dimension` alone.
 
+pub mod cost;
 mod load;
 mod presets;
 mod validate;

@@ -469,9 +469,9 @@ fn check_run(v: &mut V, s: &Scene) {
     // Only when the rest is valid (the estimate needs a time step and feed rates).
     if v.p.is_empty()
         && !r.force_cost
-        && let Some(c) = crate::model::plan::cost_estimate(s)
+        && let Some(c) = super::cost::cost_estimate(s)
     {
-        use crate::model::plan::{MAX_PARTICLE_STEPS, MAX_PARTICLES, human_duration};
+        use super::cost::{MAX_PARTICLE_STEPS, MAX_PARTICLES, human_duration};
         let big = |x: f64| {
             if x.is_finite() {
                 format!("{x:.3e}")
