@@ -361,7 +361,6 @@ pub fn build_pairs<D: Dim>(
     skin: f64,
     keep: impl Fn(usize, usize) -> ContactState<D> + Sync,
 ) -> PairList<D> {
-    const BLOCK: usize = 512;
     let n = pos.len();
     let coords: Vec<[usize; 3]> = pos
         .par_iter()
@@ -375,54 +374,31 @@ pub fn build_pairs<D: Dim>(
     for c in 1..cell_start.len() {
         cell_start[c] += cell_start[c - 1];
     }
-    let blocks: Vec<(Vec<PairSlot<D>>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let mut out = Vec::new();
-            let lo = b * BLOCK;
-            let hi = (lo + BLOCK).min(n);
-            let mut counts = Vec::with_capacity(hi - lo);
-            for i in lo..hi {
-                let before = out.len();
-                let ci = coords[i];
-                let mut range = [[0usize; 2]; 3];
-                for k in 0..D::DIM {
-                    range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
-                }
-                let (pi, ri) = (pos[i], radius[i]);
-                for cz in range[2][0]..=range[2][1] {
-                    for cy in range[1][0]..=range[1][1] {
-                        let row = grid.linear([0, cy, cz]);
-                        let a = cell_start[row + range[0][0]] as usize;
-                        let b = cell_start[row + range[0][1] + 1] as usize;
-                        for j in a.max(i + 1)..b.max(i + 1) {
-                            let cut = ri + radius[j] + skin;
-                            if (pi - pos[j]).norm_sq() < cut * cut {
-                                out.push(PairSlot {
-                                    i: i as u32,
-                                    j: j as u32,
-                                    state: keep(i, j),
-                                });
-                            }
-                        }
+    let (slots, first_start) = build_rows(n, |i, out| {
+        let ci = coords[i];
+        let mut range = [[0usize; 2]; 3];
+        for k in 0..D::DIM {
+            range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
+        }
+        let (pi, ri) = (pos[i], radius[i]);
+        for cz in range[2][0]..=range[2][1] {
+            for cy in range[1][0]..=range[1][1] {
+                let row = grid.linear([0, cy, cz]);
+                let a = cell_start[row + range[0][0]] as usize;
+                let b = cell_start[row + range[0][1] + 1] as usize;
+                for j in a.max(i + 1)..b.max(i + 1) {
+                    let cut = ri + radius[j] + skin;
+                    if (pi - pos[j]).norm_sq() < cut * cut {
+                        out.push(PairSlot {
+                            i: i as u32,
+                            j: j as u32,
+                            state: keep(i, j),
+                        });
                     }
                 }
-                counts.push((out.len() - before) as u32);
             }
-            (out, counts)
-        })
-        .collect();
-    let total: usize = blocks.iter().map(|c| c.0.len()).sum();
-    let mut slots = Vec::with_capacity(total);
-    let mut first_start = Vec::with_capacity(n + 1);
-    first_start.push(0u32);
-    for (c, counts) in blocks {
-        slots.extend(c);
-        for k in counts {
-            let last = *first_start.last().unwrap_or(&0);
-            first_start.push(last + k);
         }
-    }
+    });
     let mut list = PairList {
         slots,
         first_start,
@@ -436,6 +412,43 @@ pub fn build_pairs<D: Dim>(
     };
     list.index_cross();
     list
+}
+
+/// Per-particle lists built in parallel over fixed blocks of particles and concatenated in
+/// particle order (so the result is the same whatever the thread count): `fill(i, out)`
+/// appends particle i's entries. Returns the entries and their CSR start offsets (n + 1).
+pub fn build_rows<T: Send>(
+    n: usize,
+    fill: impl Fn(usize, &mut Vec<T>) + Sync,
+) -> (Vec<T>, Vec<u32>) {
+    const BLOCK: usize = 512;
+    let blocks: Vec<(Vec<T>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let lo = b * BLOCK;
+            let hi = (lo + BLOCK).min(n);
+            let mut out = Vec::new();
+            let mut counts = Vec::with_capacity(hi - lo);
+            for i in lo..hi {
+                let before = out.len();
+                fill(i, &mut out);
+                counts.push((out.len() - before) as u32);
+            }
+            (out, counts)
+        })
+        .collect();
+    let total: usize = blocks.iter().map(|b| b.0.len()).sum();
+    let mut rows = Vec::with_capacity(total);
+    let mut start = Vec::with_capacity(n + 1);
+    start.push(0u32);
+    for (entries, counts) in blocks {
+        rows.extend(entries);
+        for c in counts {
+            let last = *start.last().unwrap_or(&0);
+            start.push(last + c);
+        }
+    }
+    (rows, start)
 }
 
 /// Split `s` into consecutive parts ending at `ends` (increasing, the last = `s.len()`).

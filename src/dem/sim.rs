@@ -118,6 +118,17 @@ fn v3(a: [f64; 3]) -> V3 {
     V3::new(a[0], a[1], a[2])
 }
 
+/// A wall within `reach` of the centre `x` at time `t`: the distance and the unit normal in
+/// this dimension (in planar scenes the in-plane part of the wall normal; `None` when that
+/// part vanishes — the planar constraint takes such a wall).
+fn wall_contact<D: Dim>(wall: &WallDef, x: V3, t: f64, reach: f64) -> Option<(f64, D::V)> {
+    wall.contact_at(x, t, reach).and_then(|(d, n3)| {
+        let nv = D::from3([n3.x, n3.y, n3.z]);
+        let l = nv.norm();
+        (l > 1e-9).then(|| (d, nv * (1.0 / l)))
+    })
+}
+
 impl<D: Dim> Sim<D> {
     /// Set up from a validated scene: parameters, walls, initial particles, the feed
     /// schedule. Refuses a time step above the critical one (see [`crate::model::plan`]).
@@ -650,10 +661,9 @@ impl<D: Dim> Sim<D> {
             return true;
         }
         let x3 = v3(D::to3(x, self.plane_y));
-        self.walls.iter().any(|w| {
-            w.contact_at(x3, self.time, r)
-                .is_some_and(|(d, n3)| D::from3([n3.x, n3.y, n3.z]).norm() > 1e-9 && d < r)
-        })
+        self.walls
+            .iter()
+            .any(|w| wall_contact::<D>(w, x3, self.time, r).is_some_and(|(d, _)| d < r))
     }
 
     /// Move the feed region up so its bottom stays clearance_min..clearance_max coarse
@@ -764,42 +774,19 @@ impl<D: Dim> Sim<D> {
                 .map(|s| s.state)
                 .unwrap_or_default()
         };
-        const BLOCK: usize = 512;
-        let n = self.p.len();
         let (pos, radius) = (&self.p.pos, &self.p.radius);
-        let blocks: Vec<(Vec<WallSlot<D>>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let lo = b * BLOCK;
-                let hi = (lo + BLOCK).min(n);
-                let mut out = Vec::new();
-                let mut counts = Vec::with_capacity(hi - lo);
-                for i in lo..hi {
-                    let before = out.len();
-                    let x = v3(D::to3(pos[i], plane_y));
-                    for (w, wall) in walls.iter().enumerate() {
-                        if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
-                            out.push(WallSlot {
-                                i: i as u32,
-                                w: w as u32,
-                                state: old_walls(old_of_new[i] as usize, w as u32),
-                            });
-                        }
-                    }
-                    counts.push((out.len() - before) as u32);
+        (list.walls, list.wall_start) = neighbor::build_rows(self.p.len(), |i, out| {
+            let x = v3(D::to3(pos[i], plane_y));
+            for (w, wall) in walls.iter().enumerate() {
+                if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
+                    out.push(WallSlot {
+                        i: i as u32,
+                        w: w as u32,
+                        state: old_walls(old_of_new[i] as usize, w as u32),
+                    });
                 }
-                (out, counts)
-            })
-            .collect();
-        list.wall_start = Vec::with_capacity(n + 1);
-        list.wall_start.push(0);
-        for (ws, counts) in blocks {
-            list.walls.extend(ws);
-            for c in counts {
-                let last = *list.wall_start.last().unwrap_or(&0);
-                list.wall_start.push(last + c);
             }
-        }
+        });
         self.pairs = list;
         self.p.pos_at_build.copy_from_slice(&self.p.pos);
         self.wall_disp_at_build = self.max_wall_speed() * self.time;
@@ -961,12 +948,7 @@ impl<D: Dim> Sim<D> {
                         let wall = &walls[w];
                         let r = radius[i];
                         let x3 = v3(D::to3(pos[i], plane_y));
-                        let hit = wall.contact_at(x3, time, r).and_then(|(d, n3)| {
-                            let nv = D::from3([n3.x, n3.y, n3.z]);
-                            let l = nv.norm();
-                            (l > 1e-9).then(|| (d, nv * (1.0 / l)))
-                        });
-                        let Some((d, nrm)) = hit else {
+                        let Some((d, nrm)) = wall_contact::<D>(wall, x3, time, r) else {
                             if s.state.touching {
                                 s.state.reset();
                             }
