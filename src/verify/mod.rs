@@ -15,9 +15,10 @@
 //! - `not compared` with fewer than 2 seeds on a side, or no numbers.
 //!
 //! A wide interval can only make a row inconclusive, never equivalent: noise cannot pass
-//! a check. Per-seed pairing is not used: the engines share a seed's feed schedule, but
-//! whether that correlates their heaps (and narrows the interval) has not been measured
-//! yet, and Welch's unpaired interval is the conservative choice.
+//! a check. Per-seed pairing is not used: only YADE receives native's feed schedule
+//! (LIGGGHTS inserts with its own random numbers), and on the 5-seed repose ensembles
+//! the per-seed angles of neither code correlate with native's; the paired 90 %
+//! interval was wider than Welch's on all six angle rows (`docs/measured/angle-noise.md`).
 //!
 //! # Stored references
 //! `reference/<case>/<engine>/` holds every seed's final frame and a provenance file
