@@ -117,14 +117,18 @@ enum Fit {
     Clip,
     /// Theil–Sen: median of the pairwise slopes.
     TheilSen,
+    /// Least absolute deviations (iteratively reweighted least squares).
+    Lad,
 }
 
 #[derive(Clone, Copy, Debug)]
 struct Estimator {
     points: Points,
     fit: Fit,
-    /// Fitting window: fractions of the flank height above the toe.
+    /// Fitting window: fractions of the flank height above the toe (today's), or with
+    /// `by_length` fractions of the flank's horizontal extent from the top.
     window: (f64, f64),
+    by_length: bool,
 }
 
 impl Estimator {
@@ -132,6 +136,7 @@ impl Estimator {
         points: Points::Max { bin: 1.0 },
         fit: Fit::Clip,
         window: (0.15, 0.85),
+        by_length: false,
     };
 
     fn name(&self) -> String {
@@ -145,22 +150,25 @@ impl Estimator {
             Fit::Lsq => "LSQ",
             Fit::Clip => "clipped LSQ",
             Fit::TheilSen => "Theil–Sen",
+            Fit::Lad => "LAD",
         };
         format!(
-            "{p}, {f}, {:.0}–{:.0} %",
+            "{p}, {f}, {:.0}–{:.0} % of the {}",
             100.0 * self.window.0,
-            100.0 * self.window.1
+            100.0 * self.window.1,
+            if self.by_length { "length" } else { "height" }
         )
     }
 
     /// Angle of repose of one frame, degrees (`None`: too few points).
     fn angle(&self, s: &Sample) -> Option<f64> {
         let set = HeapSettings::from_scene(&s.scene).unwrap();
-        let pts = surface_points(s, &set, self.points, self.window)?;
+        let pts = surface_points(s, &set, self.points, self.window, self.by_length)?;
         let b = match self.fit {
             Fit::Lsq => linfit(&pts)?.1,
             Fit::Clip => clipped(pts)?,
             Fit::TheilSen => theil_sen(&pts)?,
+            Fit::Lad => lad(&pts)?,
         };
         Some((-b).atan().to_degrees())
     }
@@ -193,13 +201,21 @@ fn surface_points(
     set: &HeapSettings,
     points: Points,
     (lo_f, hi_f): (f64, f64),
+    by_length: bool,
 ) -> Option<Vec<(f64, f64)>> {
     let d = set.bin;
     let base = heap::free_surface(&s.frame, set, &set.axes)?;
     let (top, toe, top_h, toe_h) = flank_extent(&base, d)?;
     let dh = top_h - toe_h;
     let (lo, hi) = (toe_h + lo_f * dh, toe_h + hi_f * dh);
-    let inside = |x: f64, h: f64| x >= top && x <= toe && h >= lo && h <= hi;
+    let inside = |x: f64, h: f64| {
+        if by_length {
+            let t = (x - top) / (toe - top);
+            t >= lo_f && t <= hi_f
+        } else {
+            x >= top && x <= toe && h >= lo && h <= hi
+        }
+    };
     if let Points::Max { bin } = points {
         let mut fine = set.clone();
         fine.bin = d * bin;
@@ -294,6 +310,41 @@ fn clipped(mut pts: Vec<(f64, f64)>) -> Option<f64> {
         fit = linfit(&pts)?;
     }
     Some(fit.1)
+}
+
+/// Least absolute deviations slope by iteratively reweighted least squares (weights
+/// 1/max(|r|, 1e-3 of the point spread in y), 100 rounds from the least squares line).
+fn lad(pts: &[(f64, f64)]) -> Option<f64> {
+    let (mut a, mut b, _) = linfit(pts)?;
+    let ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
+    let span =
+        ys.iter().copied().fold(f64::MIN, f64::max) - ys.iter().copied().fold(f64::MAX, f64::min);
+    let eps = 1e-3 * span.max(f64::MIN_POSITIVE);
+    for _ in 0..100 {
+        let w: Vec<f64> = pts
+            .iter()
+            .map(|p| 1.0 / (p.1 - a - b * p.0).abs().max(eps))
+            .collect();
+        let sw: f64 = w.iter().sum();
+        let mx = pts.iter().zip(&w).map(|(p, w)| w * p.0).sum::<f64>() / sw;
+        let my = pts.iter().zip(&w).map(|(p, w)| w * p.1).sum::<f64>() / sw;
+        let sxx: f64 = pts
+            .iter()
+            .zip(&w)
+            .map(|(p, w)| w * (p.0 - mx).powi(2))
+            .sum();
+        let sxy: f64 = pts
+            .iter()
+            .zip(&w)
+            .map(|(p, w)| w * (p.0 - mx) * (p.1 - my))
+            .sum();
+        if sxx <= 0.0 {
+            return None;
+        }
+        b = sxy / sxx;
+        a = my - b * mx;
+    }
+    Some(b)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -415,7 +466,7 @@ fn angle_noise_tables() {
     let mut ac = Vec::new();
     for s in &all {
         let set = HeapSettings::from_scene(&s.scene).unwrap();
-        let pts = surface_points(s, &set, Points::Max { bin: 1.0 }, (0.15, 0.85)).unwrap();
+        let pts = surface_points(s, &set, Points::Max { bin: 1.0 }, (0.15, 0.85), false).unwrap();
         let (a, b, _) = linfit(&pts).unwrap();
         let r: Vec<f64> = pts.iter().map(|p| p.1 - a - b * p.0).collect();
         let c0: f64 = r.iter().map(|x| x * x).sum();
@@ -439,13 +490,29 @@ fn angle_noise_tables() {
         Points::LayerMean { layer: 0.5 },
         Points::LayerMean { layer: 1.0 },
     ] {
-        for fit in [Fit::Lsq, Fit::Clip, Fit::TheilSen] {
+        for fit in [Fit::Lsq, Fit::Clip, Fit::TheilSen, Fit::Lad] {
             for window in [(0.15, 0.85), (0.2, 0.8), (0.1, 0.9), (0.05, 0.95)] {
                 cands.push(Estimator {
                     points,
                     fit,
                     window,
+                    by_length: false,
                 });
+            }
+        }
+        if matches!(
+            points,
+            Points::Max { bin: 1.0 } | Points::Layer { layer: 1.0 }
+        ) {
+            for fit in [Fit::Clip, Fit::TheilSen] {
+                for window in [(0.15, 0.85), (0.1, 0.9), (0.0, 0.9)] {
+                    cands.push(Estimator {
+                        points,
+                        fit,
+                        window,
+                        by_length: true,
+                    });
+                }
             }
         }
     }
@@ -508,27 +575,37 @@ fn angle_noise_tables() {
         );
     }
 
-    // 3. Per group for today's and the two best candidates (same window; wide window).
+    // 3. Per group for today's and the best candidates: B in today's window, C and D
+    //    (the lowest pooled ratios) with wider windows.
     let picks = [
         Estimator::TODAY,
         Estimator {
             points: Points::Layer { layer: 1.0 },
             fit: Fit::Clip,
             window: (0.15, 0.85),
+            by_length: false,
         },
         Estimator {
             points: Points::Layer { layer: 1.0 },
             fit: Fit::TheilSen,
             window: (0.05, 0.95),
+            by_length: false,
+        },
+        Estimator {
+            points: Points::Layer { layer: 1.0 },
+            fit: Fit::Clip,
+            window: (0.0, 0.9),
+            by_length: true,
         },
     ];
     println!(
-        "\n## Per group: A = today's, B = {}, C = {}\n",
+        "\n## Per group: A = today's, B = {}, C = {}, D = {}\n",
         picks[1].name(),
-        picks[2].name()
+        picks[2].name(),
+        picks[3].name()
     );
-    println!("| case | engine | mean A | sd A | mean B | sd B | mean C | sd C |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| case | engine | mean A | sd A | mean B | sd B | mean C | sd C | mean D | sd D |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let pg: Vec<_> = picks
         .iter()
         .map(|e| groups(&all, &|s| e.angle(s)))
@@ -544,12 +621,12 @@ fn angle_noise_tables() {
 
     // 4. Pairing and seeds to decide.
     println!(
-        "\n## Engine − native: Welch against paired (per seed), today's estimator; seeds per engine to decide at the {MARGIN}° margin (A Welch, A paired, B Welch, C Welch)\n"
+        "\n## Engine − native: Welch against paired (per seed), today's estimator; seeds per engine to decide at the {MARGIN}° margin (A Welch, A paired, B, C, D Welch)\n"
     );
     println!(
-        "| case | engine | shares the feed schedule | Δ (A) | Welch 90 % half-width | paired 90 % half-width | r(engine, native) | seeds A Welch | seeds A paired | seeds B | seeds C |"
+        "| case | engine | shares the feed schedule | Δ (A) | Welch 90 % half-width | paired 90 % half-width | r(engine, native) | seeds A Welch | seeds A paired | seeds B | seeds C | seeds D |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for c in 0..3 {
         let vals = |g: &[(String, &'static str, Vec<Option<f64>>)], k: usize| -> Vec<f64> {
             g[3 * c + k].2.iter().map(|x| x.unwrap()).collect()
@@ -570,9 +647,10 @@ fn angle_noise_tables() {
             let cp = equivalence::compare(&a, &n, MARGIN, true);
             let cb = equivalence::compare(&vals(&pg[1], k), &vals(&pg[1], 0), MARGIN, false);
             let cc = equivalence::compare(&vals(&pg[2], k), &vals(&pg[2], 0), MARGIN, false);
+            let cd = equivalence::compare(&vals(&pg[3], k), &vals(&pg[3], 0), MARGIN, false);
             let engine = base[3 * c + k].1;
             println!(
-                "| {} | {engine} | {} | {:.2}° | {:.2}° | {:.2}° | {r:.2} | {} | {} | {} | {} |",
+                "| {} | {engine} | {} | {:.2}° | {:.2}° | {:.2}° | {r:.2} | {} | {} | {} | {} | {} |",
                 short(&base[3 * c].0),
                 if engine == "yade" {
                     "yes (feed.txt)"
@@ -586,6 +664,7 @@ fn angle_noise_tables() {
                 decide_text(&cp),
                 decide_text(&cb),
                 decide_text(&cc),
+                decide_text(&cd),
             );
         }
     }
