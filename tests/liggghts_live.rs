@@ -12,8 +12,14 @@
 //!   all inside the domain, at rest (kinetic energy below the settle threshold), and
 //!   heapseg's heap analysis gives an angle of repose between 10° and 50°.
 //!
+//! - The rolling-hold incline of `tests/dem_rolling_hold.rs` (one 2 mm sphere at rest,
+//!   μ = 0.5, μr = 0.3, tan θ = 0.8 μr, e = 0.5, 1 s, Δt = 0.2, 0.1, 0.05 of the Rayleigh
+//!   time): see [`rolling_hold_incline_matches_native`].
+//!
 //! A test skips only when `liggghts` is absent *and* `CI` is unset (it prints why); under
 //! CI a missing binary fails the test.
+
+mod common;
 
 use heapseg::engines::{RunOptions, RunResult, liggghts};
 use heapseg::scene::{self, Scene};
@@ -407,5 +413,95 @@ fn planar_scene_stays_in_its_plane() {
             w[0].abs() <= 1e-6 * wmax.max(1.0) && w[2].abs() <= 1e-6 * wmax.max(1.0),
             "{p:?}"
         );
+    }
+}
+
+/// Δx down the slope at 0.5 s and at the end of a 1 s LIGGGHTS run of `sc` (frames every
+/// 0.5 s), and the native engine's for the same scene.
+fn incline_x(sc: &Scene) -> ([f64; 2], [f64; 2]) {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = run_liggghts(sc, tmp.path());
+    assert_eq!(r.final_frame.len(), 1);
+    let mut sim = heapseg::dem::Sim::<heapseg::math::D3>::new(sc).unwrap();
+    let dt = sim.dt();
+    let x0 = sc.particles[0].position[0];
+    let post = tmp.path().join(liggghts::WORK_DIR).join("post");
+    let half = (0.5 / dt).round() as u64;
+    let mut at_half = None;
+    for e in std::fs::read_dir(&post).unwrap().flatten() {
+        for f in liggghts::dump::read_dump(e.path()).unwrap() {
+            if f.timestep == half {
+                at_half = Some(f.atoms[0].position[0] - x0);
+            }
+        }
+    }
+    let lig = [
+        at_half.expect("a dump at 0.5 s"),
+        r.final_frame.particles[0].position[0] - x0,
+    ];
+    sim.run_until(0.5).unwrap();
+    let n_half = sim.frame().particles[0].position[0] - x0;
+    sim.run_until(1.0).unwrap();
+    (lig, [n_half, sim.frame().particles[0].position[0] - x0])
+}
+
+/// LIGGGHTS 3.8 on the rolling-hold incline (issue 14): its `rolling_friction cdt` (the
+/// relative-ω CDT, a torque of constant size μr F_n R* against ω_r, with no cap at all)
+/// creeps, like the native `cdt-relative` (capped at I|ω_r|/Δt), at a rate proportional
+/// to Δt; its `epsd2` holds, like the native `epsd`.
+///
+/// - `cdt-relative` vs `rolling_friction cdt`: the native rate is exactly τ_o Δt/I (the
+///   cap stops the rotation every step and the tangential force's torque τ_o = F_t L
+///   restarts it, `tests/dem_rolling_hold.rs`). Without the cap, ω_{n+½} jumps by
+///   (±T + τ_o) Δt/I every step and rattles in a band of that width around zero; its
+///   mean, the creep, is again of order τ_o Δt/I but set by the limit cycle that the
+///   rattle forms with the tangential spring. Measured here (e = 0.5): LIGGGHTS creeps at
+///   0.91–0.95 of the native rate, and the native engine with the cap taken out (the
+///   LIGGGHTS rule; a temporary patch, `docs/measured/rolling-hold/README.md`) at
+///   0.89–0.94, LIGGGHTS within 3.3 % of it — so the difference is the cap, not a
+///   different physics. Hence the margin: LIGGGHTS' rate within [0.85, 1.0] of the
+///   native one (the uncapped spread with that 3.3 % below it; above the capped rate it
+///   has not been seen), and each halving of Δt halves it within 10 % (1.93, 2.00
+///   measured; a hold would give 0, a Δt-independent creep 1).
+/// - `epsd` vs `epsd2`: both hold (no motion over the last half second beyond 1e-12 m)
+///   after the same plastic slip of the step load, so their static displacements agree
+///   within 1 % (0.3 % measured).
+#[test]
+fn rolling_hold_incline_matches_native() {
+    if !liggghts_present("rolling_hold_incline_matches_native") {
+        return;
+    }
+    let mut prev: Option<f64> = None;
+    for fr in [0.2, 0.1, 0.05] {
+        let sc = common::incline_hold(3, "cdt-relative", 0.5, 0.24, fr, 1.0, 0.5).load();
+        let (lig, nat) = incline_x(&sc);
+        let (rl, rn) = ((lig[1] - lig[0]) / 0.5, (nat[1] - nat[0]) / 0.5);
+        eprintln!(
+            "cdt-relative, Δt = {fr} T_R: rolled in 1 s LIGGGHTS {:.4e} m, native {:.4e} m; creep over the last 0.5 s LIGGGHTS {rl:.4e} m/s, native {rn:.4e} m/s (ratio {:.4})",
+            lig[1],
+            nat[1],
+            rl / rn
+        );
+        assert!(rn > 0.0);
+        assert!(
+            rl / rn > 0.85 && rl / rn <= 1.0,
+            "LIGGGHTS {rl} vs native {rn} m/s"
+        );
+        if let Some(p) = prev {
+            let q = p / rl;
+            assert!((q / 2.0 - 1.0).abs() < 0.1, "halving Δt: creep ratio {q}");
+        }
+        prev = Some(rl);
+        let sc = common::incline_hold(3, "epsd", 0.5, 0.24, fr, 1.0, 0.5).load();
+        let (lig, nat) = incline_x(&sc);
+        eprintln!(
+            "epsd, Δt = {fr} T_R: displacement LIGGGHTS {:.5e} m, native {:.5e} m; over the last 0.5 s LIGGGHTS {:.1e} m, native {:.1e} m",
+            lig[1],
+            nat[1],
+            lig[1] - lig[0],
+            nat[1] - nat[0]
+        );
+        assert!((lig[1] - lig[0]).abs() < 1e-12 && (nat[1] - nat[0]).abs() < 1e-12);
+        assert!((lig[1] / nat[1] - 1.0).abs() < 0.01, "{lig:?} vs {nat:?}");
     }
 }

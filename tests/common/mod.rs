@@ -318,3 +318,49 @@ pub fn binary_pour(stop: f64, duration: f64, output_interval: f64) -> SceneToml 
              [run]\ntime_step_fraction = 0.2\nduration = {duration:?}\nseed = 7\noutput_interval = {output_interval:?}\n"
         ))
 }
+
+/// The rolling-hold incline: one 2 mm sphere (glass softened to E = 1e7 Pa, restitution
+/// `e` (EDEM β), μ = 0.5, rolling friction μr = 0.3 of `model`) at rest on the horizontal floor z = 0,
+/// with gravity 9.81 m/s² tilted by θ (tan θ = `tan_theta`) from the floor normal towards
+/// +x, so the slope runs down towards +x. The sphere starts at its equilibrium overlap
+/// under the normal load m g cos θ; the time step is `fraction` of the Rayleigh time and
+/// frames come every `output_interval` s. The domain is small (10 cm × 1 cm) so that
+/// LIGGGHTS' neighbour bins stay few.
+pub fn incline_hold(
+    dimension: u8,
+    model: &str,
+    e: f64,
+    tan_theta: f64,
+    fraction: f64,
+    duration: f64,
+    output_interval: f64,
+) -> SceneToml {
+    const G: f64 = 9.81;
+    let (dia, r) = (0.002, 0.001);
+    let th = tan_theta.atan();
+    let (s, c) = th.sin_cos();
+    let glass = Mat {
+        youngs: 1e7,
+        poisson: 0.25,
+        density: 2500.0,
+    };
+    let kn = 4.0 / 3.0 * e_star(&glass) * f64::sqrt(r);
+    let delta0 = (mass(&glass, dia) * G * c / kn).powf(2.0 / 3.0);
+    SceneToml::new("rolling-hold", dimension, [-0.05, -0.005, -0.002], [0.05, 0.005, 0.01])
+        .gravity([G * s, 0.0, -G * c])
+        .glass(glass.youngs)
+        .pair(
+            "glass",
+            "glass",
+            e,
+            0.5,
+            &format!("rolling_friction = 0.3\nrolling_model = \"{model}\""),
+        )
+        .species("ball", dia, "glass")
+        .plane("floor", [0.0; 3], [0.0, 0.0, 1.0], "glass")
+        .raw(&format!(
+            "[[particles]]\nspecies = \"ball\"\nposition = [0.0, 0.0, {:?}]\n\
+             [run]\ntime_step_fraction = {fraction:?}\nduration = {duration:?}\noutput_interval = {output_interval:?}\n",
+            r - delta0
+        ))
+}
