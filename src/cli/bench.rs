@@ -22,6 +22,7 @@ use crate::engines::{Engine, RunOptions};
 use crate::error::{Error, Result};
 use crate::math::{D2, D3, Dim};
 use crate::scene::{InitialParticle, Scene, load_str};
+use crate::studies::beds::{Composition, TILE, settled_tile, tiled_bed};
 use std::time::Instant;
 
 #[derive(Debug, clap::Args)]
@@ -68,11 +69,40 @@ pub struct PourBenchArgs {
     pub out: Option<std::path::PathBuf>,
 }
 
+/// The kind of bed `bench dem` measures on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Bed {
+    /// A settled random bed (poured tile, repeated side by side).
+    Random,
+    /// A simple cubic (3D) / square (planar) stack of touching spheres.
+    Lattice,
+}
+
+/// The particle sizes of a bed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mix {
+    /// 2 mm spheres only.
+    Mono,
+    /// 2 mm and 0.667 mm (size ratio 3, the report's φ_d), 30 % fines by volume.
+    Binary,
+}
+
 #[derive(Debug, clap::Args)]
 pub struct DemBenchArgs {
-    /// Bed sizes (particles), comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "10000,100000")]
+    /// Bed sizes (particles), comma-separated (a random bed is built from whole tiles, so
+    /// its count is near, not at, the size asked for).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1000,10000,100000,1000000"
+    )]
     pub sizes: Vec<usize>,
+    /// Beds, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "random")]
+    pub beds: Vec<Bed>,
+    /// Mixtures, comma-separated (random beds; a lattice is always monodisperse).
+    #[arg(long, value_delimiter = ',', default_value = "mono,binary")]
+    pub mixes: Vec<Mix>,
     /// Dimensions to run (3 and/or 2), comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "3,2")]
     pub dims: Vec<u8>,
@@ -160,7 +190,36 @@ fn bed_scene(dim: u8, n: usize) -> Result<Scene> {
     Ok(scene)
 }
 
-fn measure<Dm: Dim>(scene: &Scene, threads: usize, settle: u64, steps: u64) -> Result<(f64, f64)> {
+/// A stage-time object (`Timers::as_json`) as "integrate 1.2, pairs 3.4".
+fn stages_text(s: &serde_json::Value) -> String {
+    s.as_object()
+        .map(|o| {
+            o.iter()
+                .map(|(k, v)| {
+                    format!(
+                        "{} {:.2}",
+                        k.trim_end_matches("_s"),
+                        v.as_f64().unwrap_or(0.0)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .unwrap_or_default()
+}
+
+/// One measurement: particle-steps per second, bytes per particle, pairs in the list and
+/// touching per particle, list rebuilds during the timed steps.
+struct Measured {
+    rate: f64,
+    bytes: f64,
+    pairs: f64,
+    touching: f64,
+    rebuilds: u64,
+    stages: String,
+}
+
+fn measure<Dm: Dim>(scene: &Scene, threads: usize, settle: u64, steps: u64) -> Result<Measured> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -170,51 +229,111 @@ fn measure<Dm: Dim>(scene: &Scene, threads: usize, settle: u64, steps: u64) -> R
         for _ in 0..settle {
             sim.step()?;
         }
-        let p0 = sim.particle_steps();
+        let (p0, r0) = (sim.particle_steps(), sim.rebuilds());
+        sim.timers = Default::default();
         let t0 = Instant::now();
         for _ in 0..steps {
             sim.step()?;
         }
         let wall = t0.elapsed().as_secs_f64();
-        Ok((
-            (sim.particle_steps() - p0) as f64 / wall,
-            sim.bytes_per_particle(),
-        ))
+        let n = sim.len().max(1) as f64;
+        Ok(Measured {
+            rate: (sim.particle_steps() - p0) as f64 / wall,
+            bytes: sim.bytes_per_particle(),
+            pairs: sim.pair_count() as f64 / n,
+            touching: sim.touching_count() as f64 / n,
+            rebuilds: sim.rebuilds() - r0,
+            stages: stages_text(&sim.timers.as_json()),
+        })
     })
 }
 
 fn dem(a: DemBenchArgs) -> Result<()> {
-    if a.threads.contains(&0) {
+    if a.threads.is_empty() || a.threads.contains(&0) {
         return Err(Error::Input(
-            "--threads: each count must be at least 1".into(),
+            "--threads: give one or more counts, each at least 1".into(),
         ));
     }
+    if let Some(&d) = a.dims.iter().find(|&&d| d != 2 && d != 3) {
+        return Err(Error::Input(format!("--dims {d}: must be 2 or 3")));
+    }
+    if a.sizes.contains(&0) {
+        return Err(Error::Input("--sizes: each size must be at least 1".into()));
+    }
     println!(
-        "native DEM throughput on settled lattice beds (d = 2 mm glass, E = 1e7 Pa, CDT); {} logical CPUs",
+        "native DEM cost on settled beds (glass, E = 1e7 Pa; random: relative-ω CDT μr 0.3, lattice: CDT μr 0.2); {} logical CPUs",
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(1)
     );
-    println!("dim  particles  threads  steps  particle-steps/s  ratio-to-1st  bytes/particle");
-    for &dim in &a.dims {
-        if dim != 2 && dim != 3 {
-            return Err(Error::Input(format!("--dims {dim}: must be 2 or 3")));
-        }
-        for &n in &a.sizes {
-            let scene = bed_scene(dim, n)?;
-            let steps = a.steps.unwrap_or(((2e7 / n as f64) as u64).max(20));
-            let mut first = None;
-            for &t in &a.threads {
-                let (rate, bytes) = if dim == 3 {
-                    measure::<D3>(&scene, t, a.settle, steps)?
-                } else {
-                    measure::<D2>(&scene, t, a.settle, steps)?
+    println!(
+        "bed      mix     dim  particles  threads  steps  µs/p-step  ratio-to-1st  pairs/p  touching/p  rebuilds  bytes/p  stages (s)"
+    );
+    for &bed in &a.beds {
+        let mixes: &[Mix] = if bed == Bed::Lattice {
+            &[Mix::Mono]
+        } else {
+            &a.mixes
+        };
+        for &mix in mixes {
+            for &dim in &a.dims {
+                let comp = match mix {
+                    Mix::Mono => Composition::Mono,
+                    Mix::Binary => Composition::Binary,
                 };
-                let base = *first.get_or_insert(rate);
-                println!(
-                    "{dim:>3}  {n:>9}  {t:>7}  {steps:>5}  {rate:>16.4e}  {:>12.3}  {bytes:>14.0}",
-                    rate / base
-                );
+                // One tile per (mix, dim), poured once and reused for every size.
+                let tile = if bed == Bed::Random {
+                    let largest = a.sizes.iter().copied().max().unwrap_or(TILE);
+                    let t0 = Instant::now();
+                    let t = settled_tile(dim, TILE.min(largest), comp, 1)?;
+                    eprintln!(
+                        "  tile ({dim}D, {mix:?}): {} particles, {:.1} × {:.1} mm, {:.1} mm high, settled in {:.2} s simulated (99 % slower than {:.1e} m/s), {:.0} s wall",
+                        t.particles.len(),
+                        1e3 * t.width[0],
+                        1e3 * t.width[1],
+                        1e3 * t.height,
+                        t.settle_time,
+                        t.v99,
+                        t0.elapsed().as_secs_f64()
+                    );
+                    Some(t)
+                } else {
+                    None
+                };
+                let mut first = None;
+                for &n in &a.sizes {
+                    let scene = match &tile {
+                        Some(t) if n < t.particles.len() => {
+                            // A bed smaller than a tile is poured on its own.
+                            let small = settled_tile(dim, n, comp, 1)?;
+                            tiled_bed(dim, n, &small)?.0
+                        }
+                        Some(t) => tiled_bed(dim, n, t)?.0,
+                        None => bed_scene(dim, n)?,
+                    };
+                    let count = scene.particles.len();
+                    let steps = a.steps.unwrap_or(((2e7 / count as f64) as u64).max(20));
+                    for &t in &a.threads {
+                        let m = if dim == 3 {
+                            measure::<D3>(&scene, t, a.settle, steps)?
+                        } else {
+                            measure::<D2>(&scene, t, a.settle, steps)?
+                        };
+                        let us = 1e6 / m.rate;
+                        let base = *first.get_or_insert(us);
+                        println!(
+                            "{:<8} {:<7} {dim:>3}  {count:>9}  {t:>7}  {steps:>5}  {us:>9.4}  {:>12.3}  {:>7.2}  {:>10.2}  {:>8}  {:>7.0}  {}",
+                            format!("{bed:?}").to_lowercase(),
+                            format!("{mix:?}").to_lowercase(),
+                            us / base,
+                            m.pairs,
+                            m.touching,
+                            m.rebuilds,
+                            m.bytes,
+                            m.stages
+                        );
+                    }
+                }
             }
         }
     }
@@ -332,23 +451,7 @@ fn pour(a: PourBenchArgs) -> Result<()> {
                         stages: m.extra.get("stage_times").cloned(),
                         rebuilds: m.extra.get("rebuilds").and_then(|v| v.as_u64()),
                     };
-                    let stages = run
-                        .stages
-                        .as_ref()
-                        .and_then(|s| s.as_object())
-                        .map(|o| {
-                            o.iter()
-                                .map(|(k, v)| {
-                                    format!(
-                                        "{} {:.1}",
-                                        k.trim_end_matches("_s"),
-                                        v.as_f64().unwrap_or(0.0)
-                                    )
-                                })
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        })
-                        .unwrap_or_default();
+                    let stages = run.stages.as_ref().map(stages_text).unwrap_or_default();
                     println!(
                         "{:>3}  {:<8}  {:>7}  {:<5}  {:>9}  {:>14.4e}  {:>7.2}  {:>9.4}  {:>7}  {:>8}  {}",
                         rep,

@@ -175,15 +175,15 @@ impl Enc {
     }
     /// Contact state: a tag (bit 0 touching, bit 1 spring stored, bit 2 rolling spring
     /// stored), then the vectors whose bits are not all zero.
-    fn state<D: Dim>(&mut self, s: &ContactState<D>) {
+    fn state<D: Dim>(&mut self, s: &ContactState<D>, r: D::A) {
         let disp = !bits_zero(&D::to3(s.disp, 0.0));
-        let roll = !bits_zero(&D::ang_to3(s.roll));
+        let roll = !bits_zero(&D::ang_to3(r));
         self.u8(u8::from(s.touching) | (u8::from(disp) << 1) | (u8::from(roll) << 2));
         if disp {
             self.v::<D>(s.disp);
         }
         if roll {
-            self.a::<D>(s.roll);
+            self.a::<D>(r);
         }
     }
 }
@@ -275,24 +275,26 @@ impl<'a> Dec<'a> {
             D::ang_from3([0.0, self.f64()?, 0.0])
         })
     }
-    fn state<D: Dim>(&mut self) -> R<ContactState<D>> {
+    /// A contact state and its rolling spring.
+    fn state<D: Dim>(&mut self) -> R<(ContactState<D>, D::A)> {
         let tag = self.u8()?;
         if tag > 7 {
             return Err(format!("bad contact tag {tag} at byte {}", self.at - 1));
         }
-        Ok(ContactState {
+        let state = ContactState {
             touching: tag & 1 != 0,
             disp: if tag & 2 != 0 {
                 self.v::<D>()?
             } else {
                 D::V::zero()
             },
-            roll: if tag & 4 != 0 {
-                self.a::<D>()?
-            } else {
-                D::A::zero()
-            },
-        })
+        };
+        let roll = if tag & 4 != 0 {
+            self.a::<D>()?
+        } else {
+            D::A::zero()
+        };
+        Ok((state, roll))
     }
     fn index(&mut self, what: &str, limit: usize) -> R<u32> {
         let k = self.u32()?;
@@ -373,16 +375,17 @@ pub fn encode<D: Dim>(sim: &Sim<D>, progress: &Progress) -> Vec<u8> {
     for i in 0..n {
         e.var(u64::from(pairs.first_start[i + 1] - pairs.first_start[i]));
     }
-    for s in &pairs.slots {
+    let roll = |v: &[D::A], k: usize| if pairs.with_roll { v[k] } else { D::A::zero() };
+    for (k, s) in pairs.slots.iter().enumerate() {
         e.u32(s.j);
-        e.state::<D>(&s.state);
+        e.state::<D>(&s.state, roll(&pairs.roll, k));
     }
     for i in 0..n {
         e.var(u64::from(pairs.wall_start[i + 1] - pairs.wall_start[i]));
     }
-    for s in &pairs.walls {
+    for (k, s) in pairs.walls.iter().enumerate() {
         e.u32(s.w);
-        e.state::<D>(&s.state);
+        e.state::<D>(&s.state, roll(&pairs.wall_roll, k));
     }
     match &pairs.search {
         Some(s) => {
@@ -708,27 +711,26 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
     let first_start = rows(d, "pair list")?;
     let npairs = first_start[n] as usize;
     let mut slots = Vec::with_capacity(npairs);
-    for i in 0..n {
-        for _ in first_start[i]..first_start[i + 1] {
-            let j = d.index("pair partner", n)?;
-            slots.push(PairSlot {
-                i: i as u32,
-                j,
-                state: d.state::<D>()?,
-            });
+    let with_roll = sim.any_epsd;
+    let mut roll = Vec::new();
+    for _ in 0..npairs {
+        let j = d.index("pair partner", n)?;
+        let (state, r) = d.state::<D>()?;
+        slots.push(PairSlot { j, state });
+        if with_roll {
+            roll.push(r);
         }
     }
     let wall_start = rows(d, "wall list")?;
     let nw = sim.walls.len();
     let mut walls = Vec::with_capacity(wall_start[n] as usize);
-    for i in 0..n {
-        for _ in wall_start[i]..wall_start[i + 1] {
-            let w = d.index("wall", nw)?;
-            walls.push(WallSlot {
-                i: i as u32,
-                w,
-                state: d.state::<D>()?,
-            });
+    let mut wall_roll = Vec::new();
+    for _ in 0..wall_start[n] {
+        let w = d.index("wall", nw)?;
+        let (state, r) = d.state::<D>()?;
+        walls.push(WallSlot { w, state });
+        if with_roll {
+            wall_roll.push(r);
         }
     }
     let search = match d.u8()? {
@@ -755,7 +757,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
             {
                 return Err(format!("cell grid size {size}, origin {origin:?}"));
             }
-            let grid = Grid { origin, size, dims };
+            let grid = Grid::with_dims::<D>(origin, size, dims);
             // The cells' start offsets, from the build positions (sorted by cell then).
             let mut cell_start = vec![0u32; cells + 1];
             let mut last = 0usize;
@@ -784,6 +786,9 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
         chunk,
         walls,
         wall_start,
+        with_roll,
+        roll,
+        wall_roll,
         search,
         ..Default::default()
     };

@@ -27,10 +27,10 @@ use super::contact::history::ContactState;
 use crate::math::{Dim, Vector};
 use rayon::prelude::*;
 
-/// One neighbour pair and its contact state.
+/// One neighbour pair (its first particle i is the row: `first_start`) and its contact
+/// state.
 #[derive(Debug, Clone, Copy)]
 pub struct PairSlot<D: Dim> {
-    pub i: u32,
     pub j: u32,
     pub state: ContactState<D>,
 }
@@ -61,7 +61,6 @@ impl<D: Dim> Default for CrossOut<D> {
 /// A (particle, wall) entry: the walls a particle may reach before the next rebuild.
 #[derive(Debug, Clone, Copy)]
 pub struct WallSlot<D: Dim> {
-    pub i: u32,
     pub w: u32,
     pub state: ContactState<D>,
 }
@@ -72,7 +71,7 @@ pub fn chunk_size(n: usize) -> usize {
 }
 
 /// The Verlet list, its cross-chunk bookkeeping and the wall list.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct PairList<D: Dim> {
     /// Sorted by first particle `i`.
     pub slots: Vec<PairSlot<D>>,
@@ -91,6 +90,11 @@ pub struct PairList<D: Dim> {
     /// Wall entries sorted by particle: `walls[wall_start[i]..wall_start[i + 1]]`.
     pub walls: Vec<WallSlot<D>>,
     pub wall_start: Vec<u32>,
+    /// Whether the scene has an `epsd` pair: then `roll` and `wall_roll` hold one rolling
+    /// spring torque per slot of `slots` and of `walls` (else both stay empty).
+    pub with_roll: bool,
+    pub roll: Vec<D::A>,
+    pub wall_roll: Vec<D::A>,
     /// The cell search of the last build (for particles appended since).
     pub search: Option<Search>,
 }
@@ -104,12 +108,33 @@ pub struct Search {
     pub built: usize,
 }
 
+impl<D: Dim> Default for PairList<D> {
+    fn default() -> Self {
+        Self {
+            slots: Vec::new(),
+            first_start: Vec::new(),
+            chunk: 0,
+            cross_start: Vec::new(),
+            cross_out: Vec::new(),
+            cross_in: Vec::new(),
+            cross_in_start: Vec::new(),
+            walls: Vec::new(),
+            wall_start: Vec::new(),
+            with_roll: false,
+            roll: Vec::new(),
+            wall_roll: Vec::new(),
+            search: None,
+        }
+    }
+}
+
 impl<D: Dim> PairList<D> {
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
         self.slots.capacity() * size_of::<PairSlot<D>>()
             + self.cross_out.capacity() * size_of::<CrossOut<D>>()
             + self.walls.capacity() * size_of::<WallSlot<D>>()
+            + (self.roll.capacity() + self.wall_roll.capacity()) * size_of::<D::A>()
             + (self.first_start.capacity()
                 + self.cross_start.capacity()
                 + self.cross_in.capacity()
@@ -210,7 +235,6 @@ impl<D: Dim> PairList<D> {
         });
         for j in found {
             self.slots.push(PairSlot {
-                i: i as u32,
                 j,
                 state: ContactState::default(),
             });
@@ -218,10 +242,13 @@ impl<D: Dim> PairList<D> {
         self.first_start.push(self.slots.len() as u32);
         for &w in walls_of {
             self.walls.push(WallSlot {
-                i: i as u32,
                 w,
                 state: ContactState::default(),
             });
+        }
+        if self.with_roll {
+            self.roll.resize(self.slots.len(), D::A::zero());
+            self.wall_roll.resize(self.walls.len(), D::A::zero());
         }
         self.wall_start.push(self.walls.len() as u32);
     }
@@ -266,11 +293,20 @@ pub fn near_particles<D: Dim>(
 }
 
 /// The cell grid of one build.
+///
+/// Cells are numbered with the axis of fewest cells fastest and the longest axis slowest
+/// (`order`), so that particles sorted by cell have their neighbours close by in memory
+/// along every axis: in a slot 25 cm long and 1 cm wide, or a planar bed 20 m long and
+/// 3 cm high, neighbours across the short axes are a few cells apart instead of a whole
+/// row of the long axis (which, beyond the L2 cache, made a long planar bed cost 1.5×
+/// per particle-step what a square one does).
 #[derive(Debug, Clone)]
 pub struct Grid {
     pub origin: [f64; 3],
     pub size: f64,
     pub dims: [usize; 3],
+    /// Axes from fastest to slowest in the cell numbering.
+    pub order: [usize; 3],
 }
 
 impl Grid {
@@ -299,13 +335,23 @@ impl Grid {
                 total = total.saturating_mul(dims[k]);
             }
             if total <= limit {
-                return Grid {
-                    origin: lo,
-                    size,
-                    dims,
-                };
+                return Grid::with_dims::<D>(lo, size, dims);
             }
             size *= 1.5;
+        }
+    }
+
+    /// A grid of `dims` cells of `size` from `origin`; the numbering order follows from
+    /// the dims (the used axes by increasing cell count, ties by axis; the unused axis of
+    /// the planar model last).
+    pub fn with_dims<D: Dim>(origin: [f64; 3], size: f64, dims: [usize; 3]) -> Self {
+        let mut order = [0, 1, 2];
+        order[..D::DIM].sort_by_key(|&k| (dims[k], k));
+        Grid {
+            origin,
+            size,
+            dims,
+            order,
         }
     }
 
@@ -321,7 +367,8 @@ impl Grid {
 
     #[inline]
     pub fn linear(&self, c: [usize; 3]) -> usize {
-        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+        let [a, b, s] = self.order;
+        (c[s] * self.dims[b] + c[b]) * self.dims[a] + c[a]
     }
 
     pub fn cells(&self) -> usize {
@@ -352,14 +399,17 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> Vec<u32> {
 }
 
 /// Build the pair list for particles already sorted by cell on `grid`. `keep` gives the
-/// state to carry over into a new pair (i, j). Walls are added by the engine
-/// ([`PairList::walls`]); the cross-chunk index is built here.
+/// state to carry over into a new pair (i, j), `keep_roll` (scenes with `epsd` pairs
+/// only) its rolling spring torque. Walls are added by the engine ([`PairList::walls`];
+/// with `keep_roll`, the engine fills `wall_roll` too); the cross-chunk index is built
+/// here.
 pub fn build_pairs<D: Dim>(
     grid: Grid,
     pos: &[D::V],
     radius: &[f64],
     skin: f64,
     keep: impl Fn(usize, usize) -> ContactState<D> + Sync,
+    keep_roll: Option<&dyn Fn(usize, usize) -> D::A>,
 ) -> PairList<D> {
     let n = pos.len();
     let coords: Vec<[usize; 3]> = pos
@@ -381,16 +431,20 @@ pub fn build_pairs<D: Dim>(
             range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
         }
         let (pi, ri) = (pos[i], radius[i]);
-        for cz in range[2][0]..=range[2][1] {
-            for cy in range[1][0]..=range[1][1] {
-                let row = grid.linear([0, cy, cz]);
-                let a = cell_start[row + range[0][0]] as usize;
-                let b = cell_start[row + range[0][1] + 1] as usize;
+        // Rows of cells along the fastest axis are contiguous in the sorted order.
+        let [fa, ma, sa] = grid.order;
+        for cs in range[sa][0]..=range[sa][1] {
+            for cm in range[ma][0]..=range[ma][1] {
+                let mut c = [0usize; 3];
+                c[ma] = cm;
+                c[sa] = cs;
+                let row = grid.linear(c);
+                let a = cell_start[row + range[fa][0]] as usize;
+                let b = cell_start[row + range[fa][1] + 1] as usize;
                 for j in a.max(i + 1)..b.max(i + 1) {
                     let cut = ri + radius[j] + skin;
                     if (pi - pos[j]).norm_sq() < cut * cut {
                         out.push(PairSlot {
-                            i: i as u32,
                             j: j as u32,
                             state: keep(i, j),
                         });
@@ -399,9 +453,23 @@ pub fn build_pairs<D: Dim>(
             }
         }
     });
+    let roll = match keep_roll {
+        Some(f) => {
+            let mut r = Vec::with_capacity(slots.len());
+            for i in 0..n {
+                for s in &slots[first_start[i] as usize..first_start[i + 1] as usize] {
+                    r.push(f(i, s.j as usize));
+                }
+            }
+            r
+        }
+        None => Vec::new(),
+    };
     let mut list = PairList {
         slots,
         first_start,
+        with_roll: keep_roll.is_some(),
+        roll,
         chunk: chunk_size(n),
         search: Some(Search {
             grid,

@@ -43,6 +43,15 @@ const MIN_LEN: usize = 1024;
 /// A feed particle whose place stays taken this long after its scheduled time is dropped, s.
 pub const RETRY_LIMIT: f64 = 0.5;
 
+/// `v` split at `ends` when `on`, else `n` empty slices (a list the scene does not keep).
+fn parts_or_empty<T>(on: bool, v: &mut [T], ends: Vec<usize>, n: usize) -> Vec<&mut [T]> {
+    if on {
+        neighbor::split_parts(v, ends.into_iter())
+    } else {
+        (0..n).map(|_| <&mut [T]>::default()).collect()
+    }
+}
+
 /// Wall-clock time per stage.
 #[derive(Debug, Clone, Default)]
 pub struct Timers {
@@ -90,6 +99,8 @@ pub struct Sim<D: Dim> {
     pub(super) cell_min: f64,
     pub(super) plane_y: f64,
     pub(super) any_cdt: bool,
+    /// Some pair uses `epsd`: contacts keep a rolling spring ([`PairList::roll`]).
+    pub(super) any_epsd: bool,
     pub(super) needs_w_mid: bool,
     pub(super) moving_walls: bool,
     pub(super) wall_disp_at_build: f64,
@@ -176,6 +187,7 @@ impl<D: Dim> Sim<D> {
         let all = params.iter().chain(wall_params.iter());
         let models: Vec<RollingModel> = all.map(|c| c.rolling).collect();
         let any_cdt = models.contains(&RollingModel::Cdt);
+        let any_epsd = models.contains(&RollingModel::Epsd);
         let needs_w_mid =
             models.contains(&RollingModel::Epsd) || models.contains(&RollingModel::CdtRelative);
         let d_min = scene
@@ -238,6 +250,7 @@ impl<D: Dim> Sim<D> {
             cell_min: d_max + skin,
             plane_y: scene.plane_y(),
             any_cdt,
+            any_epsd,
             needs_w_mid,
             moving_walls,
             wall_disp_at_build: 0.0,
@@ -379,6 +392,11 @@ impl<D: Dim> Sim<D> {
     /// Pairs in the neighbour list.
     pub fn pair_count(&self) -> usize {
         self.pairs.slots.len()
+    }
+
+    /// Pairs of the neighbour list in contact at the last force evaluation.
+    pub fn touching_count(&self) -> usize {
+        self.pairs.slots.iter().filter(|s| s.state.touching).count()
     }
 
     /// Kinetic energy (translational + rotational), J; summed in index order.
@@ -757,37 +775,57 @@ impl<D: Dim> Sim<D> {
         old_of_new = perm.iter().map(|&k| old_of_new[k as usize]).collect();
         let old = std::mem::take(&mut self.pairs);
         let old_has = old.first_start.len() == n_old + 1;
-        let find = |oi: usize, oj: usize| -> Option<ContactState<D>> {
-            old.slots[old.first_start[oi] as usize..old.first_start[oi + 1] as usize]
-                .iter()
-                .find(|s| s.j as usize == oj)
-                .map(|s| s.state)
-        };
-        let keep_state = |i: usize, j: usize| {
+        // The old slot of pair (oi, oj), in either order (true: stored as (oj, oi)).
+        let find = |oi: usize, oj: usize| -> Option<(usize, bool)> {
+            let slot = |a: usize, b: usize| {
+                let lo = old.first_start[a] as usize;
+                old.slots[lo..old.first_start[a + 1] as usize]
+                    .iter()
+                    .position(|s| s.j as usize == b)
+                    .map(|k| lo + k)
+            };
             if !old_has {
-                return ContactState::default();
+                return None;
             }
-            let (oi, oj) = (old_of_new[i] as usize, old_of_new[j] as usize);
-            find(oi, oj)
-                .or_else(|| find(oj, oi).map(ContactState::flipped))
-                .unwrap_or_default()
+            slot(oi, oj)
+                .map(|k| (k, false))
+                .or_else(|| slot(oj, oi).map(|k| (k, true)))
         };
-        let mut list =
-            neighbor::build_pairs::<D>(grid, &self.p.pos, &self.p.radius, self.skin, keep_state);
+        let old_of = |i: usize, j: usize| find(old_of_new[i] as usize, old_of_new[j] as usize);
+        let keep_state = |i: usize, j: usize| match old_of(i, j) {
+            Some((k, false)) => old.slots[k].state,
+            Some((k, true)) => old.slots[k].state.flipped(),
+            None => ContactState::default(),
+        };
+        let keep_roll = |i: usize, j: usize| match old_of(i, j) {
+            Some((k, false)) if old.with_roll => old.roll[k],
+            Some((k, true)) if old.with_roll => -old.roll[k],
+            _ => D::A::zero(),
+        };
+        let mut list = neighbor::build_pairs::<D>(
+            grid,
+            &self.p.pos,
+            &self.p.radius,
+            self.skin,
+            keep_state,
+            self.any_epsd
+                .then_some(&keep_roll as &dyn Fn(usize, usize) -> D::A),
+        );
         // Wall lists: the walls each particle may reach before the next rebuild.
         let walls = &self.walls;
         let t = self.time;
         let plane_y = self.plane_y;
         let reach_extra = self.skin;
-        let old_walls = |oi: usize, w: u32| -> ContactState<D> {
+        // The old wall slot of (oi, w).
+        let old_wall = |oi: usize, w: u32| -> Option<usize> {
             if !old_has || old.wall_start.len() != n_old + 1 {
-                return ContactState::default();
+                return None;
             }
-            old.walls[old.wall_start[oi] as usize..old.wall_start[oi + 1] as usize]
+            let lo = old.wall_start[oi] as usize;
+            old.walls[lo..old.wall_start[oi + 1] as usize]
                 .iter()
-                .find(|s| s.w == w)
-                .map(|s| s.state)
-                .unwrap_or_default()
+                .position(|s| s.w == w)
+                .map(|k| lo + k)
         };
         let (pos, radius) = (&self.p.pos, &self.p.radius);
         (list.walls, list.wall_start) = neighbor::build_rows(self.p.len(), |i, out| {
@@ -795,13 +833,29 @@ impl<D: Dim> Sim<D> {
             for (w, wall) in walls.iter().enumerate() {
                 if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
                     out.push(WallSlot {
-                        i: i as u32,
                         w: w as u32,
-                        state: old_walls(old_of_new[i] as usize, w as u32),
+                        state: old_wall(old_of_new[i] as usize, w as u32)
+                            .map(|k| old.walls[k].state)
+                            .unwrap_or_default(),
                     });
                 }
             }
         });
+        if self.any_epsd {
+            let mut r = Vec::with_capacity(list.walls.len());
+            for (i, &oi) in old_of_new.iter().enumerate() {
+                let lo = list.wall_start[i] as usize;
+                for s in &list.walls[lo..list.wall_start[i + 1] as usize] {
+                    r.push(
+                        old_wall(oi as usize, s.w)
+                            .filter(|_| old.with_roll)
+                            .map(|k| old.wall_roll[k])
+                            .unwrap_or(D::A::zero()),
+                    );
+                }
+            }
+            list.wall_roll = r;
+        }
         self.pairs = list;
         self.p.pos_at_build.copy_from_slice(&self.p.pos);
         self.wall_disp_at_build = self.max_wall_speed() * self.time;
@@ -833,8 +887,12 @@ impl<D: Dim> Sim<D> {
                 cross_out,
                 walls: wall_slots,
                 wall_start,
+                with_roll,
+                roll,
+                wall_roll,
                 ..
             } = &mut self.pairs;
+            let with_roll = *with_roll;
             let chunk = (*chunk).max(1);
             let nchunks = n.div_ceil(chunk);
             let first_start = &*first_start;
@@ -845,6 +903,9 @@ impl<D: Dim> Sim<D> {
             };
             let slot_parts = neighbor::split_parts(slots, ends(first_start).into_iter());
             let wall_parts = neighbor::split_parts(wall_slots, ends(wall_start).into_iter());
+            let roll_parts_p = parts_or_empty(with_roll, roll, ends(first_start), nchunks);
+            let roll_parts_w = parts_or_empty(with_roll, wall_roll, ends(wall_start), nchunks);
+            let wall_start = &*wall_start;
             let cross_parts =
                 neighbor::split_parts(cross_out, (1..=nchunks).map(|c| cross_start[c] as usize));
             let Particles {
@@ -877,11 +938,19 @@ impl<D: Dim> Sim<D> {
                 .zip(wall_parts.into_par_iter())
                 .zip(cross_parts.into_par_iter())
                 .zip(cdt_parts.into_par_iter())
+                .zip(
+                    roll_parts_p
+                        .into_par_iter()
+                        .zip(roll_parts_w.into_par_iter()),
+                )
                 .enumerate()
-                .map(|(c, ((((((fc, tc), uc), sc), wc), xc), cc))| {
+                .map(|(c, (((((((fc, tc), uc), sc), wc), xc), cc), (rp, rw)))| {
                     let lo = c * chunk;
                     let hi = lo + fc.len();
                     let p0 = first_start[lo] as usize;
+                    let w0 = wall_start[lo] as usize;
+                    // The rolling spring of a scene without `epsd` (never read).
+                    let mut no_roll = D::A::zero();
                     for (k, f) in fc.iter_mut().enumerate() {
                         *f = gravity * mass[lo + k];
                     }
@@ -890,109 +959,137 @@ impl<D: Dim> Sim<D> {
                     cc.fill(0.0);
                     let mut worst = (0.0f64, usize::MAX);
                     let mut x = 0usize;
-                    for (q, s) in sc.iter_mut().enumerate() {
-                        let (i, j) = (s.i as usize, s.j as usize);
-                        let cross = j < lo || j >= hi;
-                        let d = pos[i] - pos[j];
-                        let (ri, rj) = (radius[i], radius[j]);
-                        let dist2 = d.norm_sq();
-                        let sum = ri + rj;
-                        if dist2 >= sum * sum {
-                            if s.state.touching {
-                                s.state.reset();
+                    let mut q = 0usize;
+                    for i in lo..hi {
+                        let end = first_start[i + 1] as usize - p0;
+                        while q < end {
+                            let s = &mut sc[q];
+                            let j = s.j as usize;
+                            q += 1;
+                            let cross = j < lo || j >= hi;
+                            let d = pos[i] - pos[j];
+                            let (ri, rj) = (radius[i], radius[j]);
+                            let dist2 = d.norm_sq();
+                            let sum = ri + rj;
+                            if dist2 >= sum * sum {
+                                if s.state.touching {
+                                    s.state.reset();
+                                    if with_roll {
+                                        rp[q - 1] = D::A::zero();
+                                    }
+                                }
+                                if cross {
+                                    xc[x] = CrossOut::default();
+                                    x += 1;
+                                }
+                                continue;
+                            }
+                            let dist = dist2.sqrt();
+                            let delta = sum - dist;
+                            let nrm = d * (1.0 / dist);
+                            let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+                            let cp = &params[species[i] as usize * ns + species[j] as usize];
+                            let arm = omega[i] * li + omega[j] * lj;
+                            let arm_p = wpred[i] * li + wpred[j] * lj;
+                            let kin = ContactKin::<D> {
+                                n: nrm,
+                                delta,
+                                li,
+                                lj,
+                                v_mid: vel[i] - vel[j] - D::cross_av(arm, nrm),
+                                v_pred: vpred[i] - vpred[j] - D::cross_av(arm_p, nrm),
+                                w_rel_mid: if need_mid {
+                                    omega[i] - omega[j]
+                                } else {
+                                    D::A::zero()
+                                },
+                            };
+                            let roll = if with_roll {
+                                &mut rp[q - 1]
+                            } else {
+                                &mut no_roll
+                            };
+                            let out = contact::evaluate(cp, &kin, &mut s.state, roll, dt);
+                            let ov = delta / ri.min(rj);
+                            if ov > worst.0 {
+                                worst = (ov, p0 + q - 1);
+                            }
+                            let a = i - lo;
+                            fc[a] += out.f;
+                            tc[a] += out.ti;
+                            uc[a] = true;
+                            if any_cdt {
+                                cc[a] += out.cdt_i;
                             }
                             if cross {
-                                xc[x] = CrossOut::default();
+                                xc[x] = CrossOut {
+                                    f: out.f,
+                                    tj: out.tj,
+                                    cdt_j: out.cdt_j,
+                                    touching: true,
+                                };
                                 x += 1;
-                            }
-                            continue;
-                        }
-                        let dist = dist2.sqrt();
-                        let delta = sum - dist;
-                        let nrm = d * (1.0 / dist);
-                        let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                        let cp = &params[species[i] as usize * ns + species[j] as usize];
-                        let arm = omega[i] * li + omega[j] * lj;
-                        let arm_p = wpred[i] * li + wpred[j] * lj;
-                        let kin = ContactKin::<D> {
-                            n: nrm,
-                            delta,
-                            li,
-                            lj,
-                            v_mid: vel[i] - vel[j] - D::cross_av(arm, nrm),
-                            v_pred: vpred[i] - vpred[j] - D::cross_av(arm_p, nrm),
-                            w_rel_mid: if need_mid {
-                                omega[i] - omega[j]
                             } else {
-                                D::A::zero()
-                            },
-                        };
-                        let out = contact::evaluate(cp, &kin, &mut s.state, dt);
-                        let ov = delta / ri.min(rj);
-                        if ov > worst.0 {
-                            worst = (ov, p0 + q);
-                        }
-                        let a = i - lo;
-                        fc[a] += out.f;
-                        tc[a] += out.ti;
-                        uc[a] = true;
-                        if any_cdt {
-                            cc[a] += out.cdt_i;
-                        }
-                        if cross {
-                            xc[x] = CrossOut {
-                                f: out.f,
-                                tj: out.tj,
-                                cdt_j: out.cdt_j,
-                                touching: true,
-                            };
-                            x += 1;
-                        } else {
-                            let b = j - lo;
-                            fc[b] -= out.f;
-                            tc[b] += out.tj;
-                            uc[b] = true;
-                            if any_cdt {
-                                cc[b] += out.cdt_j;
+                                let b = j - lo;
+                                fc[b] -= out.f;
+                                tc[b] += out.tj;
+                                uc[b] = true;
+                                if any_cdt {
+                                    cc[b] += out.cdt_j;
+                                }
                             }
                         }
                     }
                     let mut worst_w = (0.0f64, usize::MAX);
-                    for s in wc.iter_mut() {
-                        let (i, w) = (s.i as usize, s.w as usize);
-                        let wall = &walls[w];
-                        let r = radius[i];
-                        let x3 = v3(D::to3(pos[i], plane_y));
-                        let Some((d, nrm)) = wall_contact::<D>(wall, x3, time, r) else {
-                            if s.state.touching {
-                                s.state.reset();
+                    let mut q = 0usize;
+                    for i in lo..hi {
+                        let end = wall_start[i + 1] as usize - w0;
+                        while q < end {
+                            let s = &mut wc[q];
+                            let w = s.w as usize;
+                            q += 1;
+                            let wall = &walls[w];
+                            let r = radius[i];
+                            let x3 = v3(D::to3(pos[i], plane_y));
+                            let Some((d, nrm)) = wall_contact::<D>(wall, x3, time, r) else {
+                                if s.state.touching {
+                                    s.state.reset();
+                                    if with_roll {
+                                        rw[q - 1] = D::A::zero();
+                                    }
+                                }
+                                continue;
+                            };
+                            let delta = r - d;
+                            let ov = delta / r;
+                            if ov > worst_w.0 {
+                                worst_w = (ov, i);
                             }
-                            continue;
-                        };
-                        let delta = r - d;
-                        let ov = delta / r;
-                        if ov > worst_w.0 {
-                            worst_w = (ov, i);
-                        }
-                        let li = d.max(0.0);
-                        let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
-                        let cp = &wall_params[species[i] as usize * nw + w];
-                        let kin = ContactKin::<D> {
-                            n: nrm,
-                            delta,
-                            li,
-                            lj: 0.0,
-                            v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
-                            v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
-                            w_rel_mid: omega[i],
-                        };
-                        let out = contact::evaluate(cp, &kin, &mut s.state, dt);
-                        let a = i - lo;
-                        fc[a] += out.f;
-                        tc[a] += out.ti;
-                        uc[a] = true;
-                        if any_cdt {
-                            cc[a] += out.cdt_i;
+                            let li = d.max(0.0);
+                            let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
+                            let cp = &wall_params[species[i] as usize * nw + w];
+                            let kin = ContactKin::<D> {
+                                n: nrm,
+                                delta,
+                                li,
+                                lj: 0.0,
+                                v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
+                                v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
+                                w_rel_mid: omega[i],
+                            };
+                            let roll = if with_roll {
+                                &mut rw[q - 1]
+                            } else {
+                                &mut no_roll
+                            };
+                            let out = contact::evaluate(cp, &kin, &mut s.state, roll, dt);
+                            let a = i - lo;
+                            fc[a] += out.f;
+                            tc[a] += out.ti;
+                            uc[a] = true;
+                            if any_cdt {
+                                cc[a] += out.cdt_i;
+                            }
                         }
                     }
                     (worst, worst_w)
@@ -1055,8 +1152,9 @@ impl<D: Dim> Sim<D> {
         }
         self.timers.gather += tm.elapsed();
         if worst.0 > MAX_OVERLAP {
-            let s = self.pairs.slots[worst.1];
-            let (i, j) = (s.i as usize, s.j as usize);
+            let k = worst.1;
+            let i = self.pairs.first_start.partition_point(|&s| s as usize <= k) - 1;
+            let j = self.pairs.slots[k].j as usize;
             return Err(Error::Run(format!(
                 "unstable at t = {:.6e} s (step {}): particles {} (species \"{}\") and {} (species \"{}\") overlap by {:.1} % of the smaller radius (limit {:.0} %); reduce the time step {:e} s (critical {:e} s)",
                 self.time,
@@ -1104,7 +1202,7 @@ impl<D: Dim> Sim<D> {
         );
         m.insert(
             "pairs_touching".into(),
-            (self.pairs.slots.iter().filter(|s| s.state.touching).count() as u64).into(),
+            (self.touching_count() as u64).into(),
         );
         m.insert(
             "pairs_across_chunks".into(),

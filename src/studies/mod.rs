@@ -4,6 +4,7 @@
 //! above verification and use its ensembles and verdicts; domain data such as Table 3
 //! live here, not in the CLI.
 
+pub mod beds;
 pub mod calibrate;
 pub mod segregation;
 pub mod slm_fit;

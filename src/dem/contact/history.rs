@@ -4,6 +4,11 @@ use crate::math::{Dim, Vector};
 
 /// What a contact remembers between steps. Pairs keep one per neighbour-list entry (carried
 /// over by particle ids when the list is rebuilt); wall contacts one per (particle, wall).
+///
+/// The `epsd` rolling spring torque is not here: only a scene with an `epsd` pair keeps
+/// one, in a list beside the slots ([`crate::dem::neighbor::PairList::roll`]), so that the
+/// other scenes do not carry 24 bytes per neighbour they never use (32 instead of 64
+/// bytes per slot in 3D).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactState<D: Dim> {
     /// In contact at the end of the previous step (so Eq. 30 applies when false).
@@ -11,8 +16,6 @@ pub struct ContactState<D: Dim> {
     /// Tangential spring displacement δ_t (Eqs. 28–31), oriented as the force on the first
     /// body. Stays zero when μ = 0.
     pub disp: D::V,
-    /// `epsd` rolling spring torque on the first body. Stays zero for the other models.
-    pub roll: D::A,
 }
 
 impl<D: Dim> Default for ContactState<D> {
@@ -20,7 +23,6 @@ impl<D: Dim> Default for ContactState<D> {
         Self {
             touching: false,
             disp: D::V::zero(),
-            roll: D::A::zero(),
         }
     }
 }
@@ -31,7 +33,6 @@ impl<D: Dim> ContactState<D> {
         Self {
             touching: self.touching,
             disp: -self.disp,
-            roll: -self.roll,
         }
     }
     /// Forget the contact (on separation).

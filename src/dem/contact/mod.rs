@@ -120,12 +120,14 @@ impl<D: Dim> Default for ContactOut<D> {
     }
 }
 
-/// Evaluate one contact: Hertz normal, Mindlin tangential with Coulomb, rolling.
+/// Evaluate one contact: Hertz normal, Mindlin tangential with Coulomb, rolling. `roll`
+/// is the contact's `epsd` spring torque (any scratch value for the other models).
 #[inline(always)]
 pub fn evaluate<D: Dim>(
     p: &ContactParams,
     k: &ContactKin<D>,
     state: &mut ContactState<D>,
+    roll: &mut D::A,
     dt: f64,
 ) -> ContactOut<D> {
     let new_contact = !state.touching;
@@ -179,7 +181,7 @@ pub fn evaluate<D: Dim>(
         }
         RollingModel::Epsd => {
             let m = rolling::epsd_torque::<D>(
-                &mut state.roll,
+                roll,
                 new_contact,
                 p.mu_r,
                 fn_el,
