@@ -304,3 +304,34 @@ fn scenes_liggghts_cannot_run_are_refused() {
         "{m}"
     );
 }
+
+#[test]
+fn restitution_liggghts_refuses_is_refused_up_front_naming_the_pair() {
+    // LIGGGHTS 3.8 stops at startup on e <= 0.05; the generator says so first.
+    let low = load("repose-slot-ci", &["pairs.glass/steel.restitution=0.05"]);
+    let m = input_err(&low);
+    assert!(
+        m.contains("pairs glass/steel: restitution = 0.05")
+            && m.contains("0.05 < coefficientRestitution <= 1 required")
+            && !m.contains("glass/glass"),
+        "{m}"
+    );
+    make_deck(
+        &load("repose-slot-ci", &["pairs.glass/steel.restitution=0.06"]),
+        1,
+    );
+    // The effective mode passes LIGGGHTS a smaller e than the scene's: the limit applies
+    // to what LIGGGHTS is given, and the message says why.
+    let eff = load(
+        "repose-slot-ci",
+        &[
+            "pairs.glass/glass.restitution=0.06",
+            "pairs.glass/glass.restitution_mode=effective",
+        ],
+    );
+    let m = input_err(&eff);
+    assert!(
+        m.contains("pairs glass/glass: restitution = 0.06 (restitution_mode = \"effective\" gives LIGGGHTS e = "),
+        "{m}"
+    );
+}

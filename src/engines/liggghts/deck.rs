@@ -461,6 +461,14 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
 /// Generate the deck of `scene` from its already derived `model` (run plan, pair table).
 pub fn generate_with(scene: &Scene, model: &Model, opts: &DeckOptions) -> Result<Deck> {
     let mut b = DeckBuilder::new(scene, model, opts)?;
+    let low = b.pair_tables().below_limit;
+    if !low.is_empty() {
+        return Err(Error::Input(format!(
+            "{}: LIGGGHTS 3.8 refuses a coefficient of restitution at or below {LIGGGHTS_MIN_RESTITUTION} (\"0.05 < coefficientRestitution <= 1 required\") and this scene needs one: {}; raise it above {LIGGGHTS_MIN_RESTITUTION} or run the scene on the native engine or YADE",
+            scene.name,
+            low.join("; ")
+        )));
+    }
     b.write_header();
     b.write_setup();
     b.write_materials();
@@ -502,7 +510,14 @@ struct PairTables {
     unused: Vec<String>,
     /// notes on restitutions corrected for `restitution_mode = "effective"`
     corrected: Vec<String>,
+    /// pairs whose LIGGGHTS e is at or below [`LIGGGHTS_MIN_RESTITUTION`]
+    below_limit: Vec<String>,
 }
+
+/// LIGGGHTS 3.8 stops at startup on e ≤ 0.05 (its `hertz` normal model: "0.05 <
+/// coefficientRestitution <= 1 required"); the deck generator refuses such a scene up
+/// front, naming the pair, instead of handing LIGGGHTS a deck it will reject.
+pub const LIGGGHTS_MIN_RESTITUTION: f64 = 0.05;
 
 /// The deck under construction: the scene, what every section needs, and what they wrote.
 struct DeckBuilder<'a> {
@@ -743,6 +758,7 @@ impl<'a> DeckBuilder<'a> {
             rolling_friction: vec![vec![0.0; nt]; nt],
             unused: Vec::new(),
             corrected: Vec::new(),
+            below_limit: Vec::new(),
         };
         for i in 0..nt {
             for j in 0..nt {
@@ -764,6 +780,22 @@ impl<'a> DeckBuilder<'a> {
                                 e_in
                             }
                         };
+                        if e <= LIGGGHTS_MIN_RESTITUTION {
+                            let what = if e == p.restitution {
+                                format!("pairs {}/{}: restitution = {}", p.a, p.b, p.restitution)
+                            } else {
+                                format!(
+                                    "pairs {}/{}: restitution = {} (restitution_mode = \"effective\" gives LIGGGHTS e = {})",
+                                    p.a,
+                                    p.b,
+                                    p.restitution,
+                                    f(e)
+                                )
+                            };
+                            if !t.below_limit.contains(&what) {
+                                t.below_limit.push(what);
+                            }
+                        }
                         t.restitution[i][j] = e;
                         t.friction[i][j] = p.friction;
                         t.rolling_friction[i][j] = if p.rolling == RollingModel::None {
