@@ -8,14 +8,18 @@
 //!   repetition. Prints µs per particle-step of every run, each code's fastest skin, the
 //!   LIGGGHTS/native ratio per repetition (median and range), the native 2-thread speed-up,
 //!   bytes per particle and the native stage breakdown.
-//! - `heapseg bench dem`: native DEM throughput (particle-steps per second) on settled
-//!   beds, 3D and planar, at several thread counts, with the ratios and the bytes per
-//!   particle.
+//! - `heapseg bench dem`: native DEM cost (µs per particle-step) on settled beds from 1e3
+//!   to 1e6 particles, 3D and planar, monodisperse and binary, at several thread counts,
+//!   with the ratio to the smallest bed (is the cost flat in N?), pairs and contacts per
+//!   particle, rebuilds, bytes per particle and the stage times of the timed steps.
 //!
-//! A bed is a lattice of touching glass spheres (E = 1e7 Pa, e = 0.5, μ = 0.5, CDT
-//! μr = 0.2) in a box under gravity — a simple cubic stack in 3D, a square stack in the
-//! planar model — settled for `--settle` steps before the timed `--steps` steps, so it has
-//! about the coordination of a resting bed (six contacts in 3D, four in 2D).
+//! A random bed (default) is a poured and settled tile laid side by side
+//! ([`crate::studies::beds`]): random packing, contacts that slide as the seams settle,
+//! list rebuilds. A lattice bed (`--beds lattice`) is a simple cubic (3D) / square
+//! (planar) stack of touching glass spheres (E = 1e7 Pa, e = 0.5, μ = 0.5, CDT μr = 0.2)
+//! in a box under gravity: perfect index order, six (four) contacts, no rebuilds — the
+//! best case, kept for comparison. Either is stepped `--settle` steps before the timed
+//! `--steps` steps.
 
 use crate::dem::Sim;
 use crate::engines::{Engine, RunOptions};
@@ -109,9 +113,12 @@ pub struct DemBenchArgs {
     /// Thread counts, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     pub threads: Vec<usize>,
-    /// Timed steps per measurement (default: about 2e7 particle-steps, at least 20).
-    #[arg(long)]
-    pub steps: Option<u64>,
+    /// Timed steps per run. Every bed size is timed over the same steps after the same
+    /// `--settle` steps (a restarted bed settles again at its seams and its contact count
+    /// moves for a few thousand steps, so equal steps compare equal states); small beds
+    /// repeat the run, from the same start, until about 4e6 particle-steps are timed.
+    #[arg(long, default_value_t = 40)]
+    pub steps: u64,
     /// Untimed settling steps before each measurement.
     #[arg(long, default_value_t = 200)]
     pub settle: u64,
@@ -219,30 +226,44 @@ struct Measured {
     stages: String,
 }
 
-fn measure<Dm: Dim>(scene: &Scene, threads: usize, settle: u64, steps: u64) -> Result<Measured> {
+fn measure<Dm: Dim>(
+    scene: &Scene,
+    threads: usize,
+    settle: u64,
+    steps: u64,
+    reps: usize,
+) -> Result<Measured> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .map_err(|e| Error::Run(format!("thread pool: {e}")))?;
     pool.install(|| {
-        let mut sim = Sim::<Dm>::new(scene)?;
-        for _ in 0..settle {
-            sim.step()?;
+        let (mut wall, mut psteps, mut rebuilds) = (0.0, 0u64, 0u64);
+        let mut last = None;
+        for _ in 0..reps.max(1) {
+            let mut sim = Sim::<Dm>::new(scene)?;
+            for _ in 0..settle {
+                sim.step()?;
+            }
+            let (p0, r0) = (sim.particle_steps(), sim.rebuilds());
+            sim.timers = Default::default();
+            let t0 = Instant::now();
+            for _ in 0..steps {
+                sim.step()?;
+            }
+            wall += t0.elapsed().as_secs_f64();
+            psteps += sim.particle_steps() - p0;
+            rebuilds += sim.rebuilds() - r0;
+            last = Some(sim);
         }
-        let (p0, r0) = (sim.particle_steps(), sim.rebuilds());
-        sim.timers = Default::default();
-        let t0 = Instant::now();
-        for _ in 0..steps {
-            sim.step()?;
-        }
-        let wall = t0.elapsed().as_secs_f64();
+        let sim = last.expect("at least one run");
         let n = sim.len().max(1) as f64;
         Ok(Measured {
-            rate: (sim.particle_steps() - p0) as f64 / wall,
+            rate: psteps as f64 / wall,
             bytes: sim.bytes_per_particle(),
             pairs: sim.pair_count() as f64 / n,
             touching: sim.touching_count() as f64 / n,
-            rebuilds: sim.rebuilds() - r0,
+            rebuilds,
             stages: stages_text(&sim.timers.as_json()),
         })
     })
@@ -267,7 +288,7 @@ fn dem(a: DemBenchArgs) -> Result<()> {
             .unwrap_or(1)
     );
     println!(
-        "bed      mix     dim  particles  threads  steps  µs/p-step  ratio-to-1st  pairs/p  touching/p  rebuilds  bytes/p  stages (s)"
+        "bed      mix     dim  particles  threads  steps  µs/p-step  ratio-to-1st  pairs/p  touching/p  rebuilds  bytes/p  stages of the last run (s)"
     );
     for &bed in &a.beds {
         let mixes: &[Mix] = if bed == Bed::Lattice {
@@ -312,19 +333,21 @@ fn dem(a: DemBenchArgs) -> Result<()> {
                         None => bed_scene(dim, n)?,
                     };
                     let count = scene.particles.len();
-                    let steps = a.steps.unwrap_or(((2e7 / count as f64) as u64).max(20));
+                    let steps = a.steps.max(1);
+                    let reps = (4e6 / (count as f64 * steps as f64)).ceil().max(1.0) as usize;
                     for &t in &a.threads {
                         let m = if dim == 3 {
-                            measure::<D3>(&scene, t, a.settle, steps)?
+                            measure::<D3>(&scene, t, a.settle, steps, reps)?
                         } else {
-                            measure::<D2>(&scene, t, a.settle, steps)?
+                            measure::<D2>(&scene, t, a.settle, steps, reps)?
                         };
                         let us = 1e6 / m.rate;
                         let base = *first.get_or_insert(us);
                         println!(
-                            "{:<8} {:<7} {dim:>3}  {count:>9}  {t:>7}  {steps:>5}  {us:>9.4}  {:>12.3}  {:>7.2}  {:>10.2}  {:>8}  {:>7.0}  {}",
+                            "{:<8} {:<7} {dim:>3}  {count:>9}  {t:>7}  {:>5}  {us:>9.4}  {:>12.3}  {:>7.2}  {:>10.2}  {:>8}  {:>7.0}  {}",
                             format!("{bed:?}").to_lowercase(),
                             format!("{mix:?}").to_lowercase(),
+                            format!("{reps}×{steps}"),
                             us / base,
                             m.pairs,
                             m.touching,
