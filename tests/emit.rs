@@ -7,7 +7,7 @@
 
 mod common;
 use assert_cmd::Command;
-use common::mini_heap_toml;
+use common::{mini_heap_toml, require};
 use predicates::prelude::*;
 use std::path::Path;
 
@@ -19,15 +19,11 @@ fn scene_file(dir: &Path) -> std::path::PathBuf {
 }
 
 fn have(program: &str, test: &str) -> bool {
-    if heapseg::output::view::find_program(program).is_some() {
-        return true;
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "{test}: `{program}` is not installed, but CI is set"
-    );
-    eprintln!("{test}: SKIPPED: `{program}` not found (and CI is unset)");
-    false
+    require(
+        heapseg::output::view::find_program(program).is_some(),
+        &format!("`{program}`"),
+        test,
+    )
 }
 
 fn heapseg() -> Command {

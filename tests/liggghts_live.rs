@@ -25,20 +25,14 @@ use heapseg::engines::{RunOptions, RunResult, liggghts};
 use heapseg::scene::{self, Scene};
 
 fn liggghts_present(test: &str) -> bool {
-    if liggghts::available() {
-        return true;
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "{test}: CI is set but `{}` is not installed; CI must run the LIGGGHTS tests",
+    common::require(
+        liggghts::available(),
+        &format!(
+            "`{}` (apt-get install liggghts)",
             liggghts::liggghts_program()
-        );
-    }
-    eprintln!(
-        "{test}: SKIPPED — `{}` not found on PATH and CI is not set (apt-get install liggghts to run it)",
-        liggghts::liggghts_program()
-    );
-    false
+        ),
+        test,
+    )
 }
 
 fn opts(dir: &std::path::Path) -> RunOptions {

@@ -42,15 +42,11 @@ output_interval = 0.03
 }
 
 fn paraview(test: &str) -> Option<ParaView> {
-    match ParaView::find() {
-        Some(p) => Some(p),
-        None if std::env::var_os("CI").is_some() => {
-            panic!("{test}: ParaView's pvbatch (and xvfb-run) are not installed, but CI is set")
-        }
-        None => {
-            eprintln!("{test}: SKIPPED: pvbatch or xvfb-run not found (and CI is unset)");
-            None
-        }
+    let pv = ParaView::find();
+    if common::require(pv.is_some(), "ParaView's pvbatch (or xvfb-run)", test) {
+        pv
+    } else {
+        None
     }
 }
 
@@ -169,12 +165,7 @@ fn external_engines_series_open_in_paraview() {
         return;
     };
     for engine in [Engine::Liggghts, Engine::Yade] {
-        if !engine.available() {
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "{engine} is not installed, but CI is set"
-            );
-            eprintln!("external_series: {engine} SKIPPED: not installed");
+        if !common::require(engine.available(), &engine.to_string(), "external_series") {
             continue;
         }
         let dir = tempfile::tempdir().unwrap();

@@ -12,6 +12,8 @@
 //!
 //! The LIGGGHTS parts skip only when `liggghts` is absent and `CI` is unset.
 
+mod common;
+
 use assert_cmd::Command;
 use heapseg::analysis::ensemble;
 use heapseg::engines::Engine;
@@ -21,14 +23,11 @@ const SCENE: &str = "tests/data/tiny-repose.toml";
 
 /// Whether `engine` is installed; under CI a missing engine is a failure, not a skip.
 fn engine_or_skip(engine: &str) -> bool {
-    if Engine::from_name(engine).unwrap().available() {
-        return true;
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI is set but {engine} is not installed");
-    }
-    eprintln!("skipping: {engine} not installed and CI unset");
-    false
+    common::require(
+        Engine::from_name(engine).unwrap().available(),
+        engine,
+        "verify",
+    )
 }
 
 /// `heapseg verify SCENE --engines native,ENGINE --seeds 3 --live [extra] --out OUT` must

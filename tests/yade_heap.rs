@@ -18,11 +18,7 @@ use heapseg::engines::yade;
 
 #[test]
 fn small_repose_heap_runs_settles_and_is_analysed() {
-    if !yade::available() {
-        if std::env::var_os("CI").is_some() {
-            panic!("`yade` is not installed, but CI is set: the YADE tests must run in CI");
-        }
-        eprintln!("small_repose_heap: SKIPPED: `yade` not found on PATH (and CI is unset)");
+    if !common::require(yade::available(), "`yade`", "small_repose_heap") {
         return;
     }
     let scene = mini_heap();

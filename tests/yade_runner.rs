@@ -5,6 +5,8 @@
 //!
 //! Live parts skip (printing why) only when `yade` is absent and `CI` is unset.
 
+mod common;
+
 use assert_cmd::Command;
 use heapseg::engines::RunOptions;
 use heapseg::engines::yade::{self, ScriptOptions, script};
@@ -12,14 +14,7 @@ use heapseg::error::Error;
 use heapseg::scene::{Scene, load_str};
 
 fn yade_or_skip(test: &str) -> bool {
-    if yade::available() {
-        return true;
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("{test}: `yade` is not installed, but CI is set: the YADE tests must run in CI");
-    }
-    eprintln!("{test}: SKIPPED: `yade` not found on PATH (and CI is unset)");
-    false
+    common::require(yade::available(), "`yade`", test)
 }
 
 const DROP: &str = r#"

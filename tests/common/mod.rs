@@ -364,3 +364,18 @@ pub fn incline_hold(
             r - delta0
         ))
 }
+
+/// Whether an external program a test needs is here (`present`). Absent, the test is
+/// skipped with a message saying why, unless `CI` is set: CI installs every program the
+/// tests use (`.ci/run`), so there a missing one fails the test instead of passing it.
+pub fn require(present: bool, what: &str, test: &str) -> bool {
+    if present {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{test}: {what} is not installed, but CI is set: CI must run this test"
+    );
+    eprintln!("{test}: SKIPPED: {what} not found (and CI is unset)");
+    false
+}
