@@ -10,6 +10,13 @@
 //! rest. Under a small load, with μ = 0 (no tangential spring), an `epsd` contact is a
 //! torsional spring of k_r = k_t R² (k_t = 8 G* √(R δ)): a spinning sphere oscillates with
 //! ω(t) = ω₀ cos(√(k_r/I) t).
+//!
+//! The CDT switches (issue 14): each of `rolling_arm`, `rolling_load`, `rolling_omega`
+//! set alone gives the same deceleration with the arm it names (r-star: R; contact: L); the
+//! load and the ω family do not change it here (steady rolling: F_n = m g, elastic or
+//! total; at a wall ω_j = 0, so relative ω is own ω). `cdt-explicit` (no limiter) rolls
+//! down the same way and, stopped, keeps flipping its half-step ω by ±Δt τ/I, so its
+//! end-of-step ω stays at a non-zero value within ±Δt τ/(2I).
 
 mod common;
 use common::*;
@@ -20,6 +27,19 @@ const DIA: f64 = 0.002;
 const G: f64 = 9.81;
 
 fn setup(model: &'static str, mu: f64, mu_r: f64, v0: f64, w0: f64, dt: f64) -> Sim<D3> {
+    setup_with(model, &[], mu, mu_r, v0, w0, dt)
+}
+
+/// `setup` with CDT switches (`rolling_arm` etc.) set on the pair.
+fn setup_with(
+    model: &'static str,
+    switches: &[(&str, &str)],
+    mu: f64,
+    mu_r: f64,
+    v0: f64,
+    w0: f64,
+    dt: f64,
+) -> Sim<D3> {
     let r = 0.5 * DIA;
     let m = mass(&SOFT, DIA);
     let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
@@ -48,6 +68,16 @@ fn setup(model: &'static str, mu: f64, mu_r: f64, v0: f64, w0: f64, dt: f64) -> 
         1.0,
         "",
     );
+    let sets: Vec<String> = switches
+        .iter()
+        .map(|(k, v)| format!("pairs.m/m.{k}=\"{v}\""))
+        .collect();
+    let sc = heapseg::scene::load_str(
+        &sc.to_toml(),
+        "switched",
+        &heapseg::scene::parse_overrides(&sets).unwrap(),
+    )
+    .unwrap();
     Sim::<D3>::new(&sc).unwrap()
 }
 
@@ -151,4 +181,69 @@ fn epsd_is_a_rolling_spring_under_small_load() {
     );
     // Elastic: no loss of amplitude.
     assert!((w_abs_max / w0 - 1.0).abs() < 0.01);
+}
+
+/// CDT switches of one case: (pair key, value).
+type Switches = &'static [(&'static str, &'static str)];
+
+#[test]
+fn cdt_switches_and_explicit_type_a_decelerate_with_their_arm() {
+    let r = 0.5 * DIA;
+    let m = mass(&SOFT, DIA);
+    let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
+    let l = r - (m * G / kn).powf(2.0 / 3.0);
+    let inertia = 0.4 * m * r * r;
+    let (mu_r, v0, dt) = (0.1, 0.1, 1e-6);
+    let cases: [(&'static str, Switches, f64); 9] = [
+        ("cdt", &[("rolling_arm", "r-star")], r),
+        ("cdt", &[("rolling_load", "elastic")], l),
+        ("cdt", &[("rolling_omega", "relative")], l),
+        ("cdt-relative", &[("rolling_arm", "contact")], l),
+        ("cdt-relative", &[("rolling_load", "total")], r),
+        ("cdt-relative", &[("rolling_omega", "own")], r),
+        ("cdt-explicit", &[], l),
+        ("cdt-explicit", &[("rolling_arm", "r-star")], r),
+        ("cdt-explicit", &[("rolling_load", "elastic")], l),
+    ];
+    for (model, sw, arm) in cases {
+        let mut sim = setup_with(model, sw, 0.5, mu_r, v0, v0 / l, dt);
+        sim.run_until(0.02).unwrap();
+        let (t1, v1) = (sim.time(), sim.frame().particles[0].velocity[0]);
+        sim.run_until(0.08).unwrap();
+        let (t2, v2) = (sim.time(), sim.frame().particles[0].velocity[0]);
+        let a = (v2 - v1) / (t2 - t1);
+        let tau = mu_r * m * G * arm;
+        let expect = -tau * l / (inertia + m * l * l);
+        println!("{model} {sw:?}: a = {a:.6} m/s² (expected {expect:.6})");
+        assert!(
+            (a / expect - 1.0).abs() < 0.005,
+            "{model} {sw:?}: {a} vs {expect}"
+        );
+        sim.run_until(0.3).unwrap();
+        let flip = dt * tau / inertia;
+        let (mut w_max, mut w_prev, mut flips, mut steps) = (0.0f64, 0.0f64, 0usize, 0usize);
+        while sim.time() < 0.35 {
+            sim.step().unwrap();
+            let w = sim.frame().particles[0].omega.unwrap()[1];
+            w_max = w_max.max(w.abs());
+            if w * w_prev < 0.0 {
+                flips += 1;
+            }
+            (w_prev, steps) = (w, steps + 1);
+        }
+        println!(
+            "{model} {sw:?}: after stopping max |ω| = {w_max:.3e} (flip {flip:.3e}), {flips} sign changes in {steps} steps"
+        );
+        if model == "cdt-explicit" {
+            // No limiter: the half-step ω the torque sees alternates about zero by ±Δt τ/I
+            // every step; the end-of-step ω (the frame's) is the midpoint of the two, so it
+            // sits at a fixed non-zero value inside ±Δt τ/(2I) and never comes to rest.
+            assert!(
+                w_max > 0.0 && w_max < 0.6 * flip,
+                "{model} {sw:?}: {w_max} (flip {flip}), {flips} sign changes"
+            );
+        } else {
+            assert!(w_max < 0.01 * flip, "{model} {sw:?}: ω jitters: {w_max}");
+        }
+    }
 }

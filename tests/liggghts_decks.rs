@@ -304,3 +304,50 @@ fn scenes_liggghts_cannot_run_are_refused() {
         "{m}"
     );
 }
+
+#[test]
+fn cdt_variants_liggghts_cannot_run_are_refused() {
+    for set in [
+        &["pairs.glass/glass.rolling_arm=r-star"][..],
+        &["pairs.glass/glass.rolling_load=elastic"][..],
+        &["pairs.glass/glass.rolling_omega=relative"][..],
+        &[
+            "pairs.glass/glass.rolling_model=cdt-relative",
+            "pairs.glass/steel.rolling_model=cdt-relative",
+            "pairs.glass/glass.rolling_arm=contact",
+        ][..],
+        &[
+            "pairs.glass/glass.rolling_model=cdt-explicit",
+            "pairs.glass/steel.rolling_model=cdt-explicit",
+        ][..],
+    ] {
+        let m = input_err(&load("repose-slot-ci", set));
+        assert!(
+            m.starts_with("pairs glass/glass: ") && m.contains("has no LIGGGHTS equivalent"),
+            "{set:?}: {m}"
+        );
+    }
+    // the switches set to exactly LIGGGHTS's own choices: the plain cdt-relative deck
+    let rel = [
+        "pairs.glass/glass.rolling_model=cdt-relative",
+        "pairs.glass/steel.rolling_model=cdt-relative",
+    ];
+    let plain = make_deck(&load("repose-slot-ci", &rel), 1);
+    let mut all = rel.to_vec();
+    all.extend([
+        "pairs.glass/glass.rolling_arm=r-star",
+        "pairs.glass/glass.rolling_load=elastic",
+        "pairs.glass/glass.rolling_omega=relative",
+    ]);
+    let same = make_deck(&load("repose-slot-ci", &all), 1);
+    // the same deck but for the scene's content hash (its text names the keys)
+    let body = |t: &str| -> String {
+        t.lines()
+            .filter(|l| !l.starts_with("# scene content hash"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_ne!(plain.input, same.input);
+    assert_eq!(body(&plain.input), body(&same.input));
+    assert!(same.warnings.is_empty(), "{:?}", same.warnings);
+}

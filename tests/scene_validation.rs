@@ -652,3 +652,80 @@ fn table1_number_rates_from_mixing_ratio_and_volume_rate() {
         assert!((mi - want).abs() < 1e-9, "case {case}: M_i {mi} vs {want}");
     }
 }
+
+#[test]
+fn cdt_switches_are_checked() {
+    // a bad value names the key and the valid ones
+    has(
+        &err_set(&["pairs.glass/glass.rolling_arm=\"rstar\""]),
+        &[
+            "rolling_arm",
+            "\"rstar\"",
+            "did you mean \"r-star\"",
+            "contact",
+        ],
+    );
+    has(
+        &err_set(&["pairs.glass/glass.rolling_load=\"damped\""]),
+        &["rolling_load", "\"damped\"", "total", "elastic"],
+    );
+    has(
+        &err_set(&["pairs.glass/glass.rolling_omega=\"other\""]),
+        &["rolling_omega", "\"other\"", "own", "relative"],
+    );
+    // only the CDT models read them
+    has(
+        &err_set(&[
+            "pairs.glass/glass.rolling_model=\"epsd\"",
+            "pairs.glass/glass.rolling_arm=\"r-star\"",
+        ]),
+        &[
+            "pairs[0].rolling_arm = \"r-star\": only the CDT rolling models read it",
+            "rolling_model is \"epsd\"",
+        ],
+    );
+    has(
+        &err_set(&[
+            "pairs.glass/glass.rolling_model=\"cdt-explicit\"",
+            "pairs.glass/glass.rolling_omega=\"relative\"",
+        ]),
+        &["pairs[0].rolling_omega = \"relative\"", "valid: \"own\""],
+    );
+    // cdt-explicit and the limited own-ω cdt do not mix in one scene
+    has(
+        &err_set(&[
+            "pairs.glass/glass.rolling_model=\"cdt-explicit\"",
+            "pairs.glass/steel.rolling_friction=0.5",
+            "pairs.glass/steel.rolling_model=\"cdt\"",
+        ]),
+        &[
+            "pairs glass/glass: rolling_model = \"cdt-explicit\"",
+            "pairs glass/steel",
+        ],
+    );
+    // valid: every switch on each CDT model; unset switches leave the scene unchanged
+    for model in ["cdt", "cdt-relative", "cdt-explicit"] {
+        for (k, v) in [
+            ("rolling_arm", "r-star"),
+            ("rolling_arm", "contact"),
+            ("rolling_load", "elastic"),
+            ("rolling_load", "total"),
+            ("rolling_omega", "own"),
+            ("rolling_omega", "relative"),
+        ] {
+            if model == "cdt-explicit" && v == "relative" {
+                continue;
+            }
+            let ov = parse_overrides(&[
+                format!("pairs.glass/glass.rolling_model=\"{model}\""),
+                format!("pairs.glass/glass.{k}=\"{v}\""),
+            ])
+            .unwrap();
+            let s = load_str(BASE, "ok.toml", &ov).unwrap_or_else(|e| panic!("{model} {k}: {e}"));
+            assert!(s.to_toml().contains(&format!("{k} = \"{v}\"")));
+        }
+    }
+    let plain = load_str(BASE, "base.toml", &[]).unwrap();
+    assert!(!plain.to_toml().contains("rolling_arm"));
+    assert!(!plain.pairs[0].cdt_switched());
+}

@@ -268,3 +268,28 @@ fn progress_and_version_lines() {
         Some("2023.02a")
     );
 }
+
+#[test]
+fn cdt_variants_yade_cannot_run_are_refused() {
+    for set in [
+        &["pairs.glass/glass.rolling_arm=r-star"][..],
+        &["pairs.glass/glass.rolling_omega=relative"][..],
+        &[
+            "pairs.glass/glass.rolling_model=cdt-explicit",
+            "pairs.glass/steel.rolling_model=cdt-explicit",
+        ][..],
+    ] {
+        let ov =
+            heapseg::scene::parse_overrides(&set.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+                .unwrap();
+        let scene = load_any("repose-slot-ci", &ov).unwrap();
+        match yade::generate(&scene, &ScriptOptions::default()) {
+            Err(Error::Input(m)) => assert!(
+                m.starts_with("pairs glass/glass: ") && m.contains("has no YADE equivalent"),
+                "{set:?}: {m}"
+            ),
+            Err(e) => panic!("{set:?}: expected an input error, got {e}"),
+            Ok(_) => panic!("{set:?}: accepted"),
+        }
+    }
+}

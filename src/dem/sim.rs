@@ -18,7 +18,7 @@
 //! The engine keeps the last [`Frame`] that passed the checks ([`Sim::last_good`]).
 
 use super::contact::history::ContactState;
-use super::contact::rolling::{RollingModel, cdt_torque};
+use super::contact::rolling::{RollingModel, cdt_explicit_torque, cdt_torque};
 use super::contact::{self, ContactKin, ContactParams};
 use super::neighbor::{self, CrossOut, Grid, PairList, WallSlot};
 use super::particles::{NewParticle, Particles};
@@ -90,6 +90,8 @@ pub struct Sim<D: Dim> {
     pub(super) cell_min: f64,
     pub(super) plane_y: f64,
     pub(super) any_cdt: bool,
+    /// The CDT pairs run `cdt-explicit` (validation keeps it apart from `cdt`).
+    pub(super) cdt_explicit: bool,
     pub(super) needs_w_mid: bool,
     pub(super) moving_walls: bool,
     pub(super) wall_disp_at_build: f64,
@@ -175,7 +177,8 @@ impl<D: Dim> Sim<D> {
             .collect();
         let all = params.iter().chain(wall_params.iter());
         let models: Vec<RollingModel> = all.map(|c| c.rolling).collect();
-        let any_cdt = models.contains(&RollingModel::Cdt);
+        let cdt_explicit = models.contains(&RollingModel::CdtExplicit);
+        let any_cdt = models.contains(&RollingModel::Cdt) || cdt_explicit;
         let needs_w_mid =
             models.contains(&RollingModel::Epsd) || models.contains(&RollingModel::CdtRelative);
         let d_min = scene
@@ -238,6 +241,7 @@ impl<D: Dim> Sim<D> {
             cell_min: d_max + skin,
             plane_y: scene.plane_y(),
             any_cdt,
+            cdt_explicit,
             needs_w_mid,
             moving_walls,
             wall_disp_at_build: 0.0,
@@ -816,6 +820,7 @@ impl<D: Dim> Sim<D> {
         let ns = self.ns;
         let need_mid = self.needs_w_mid;
         let any_cdt = self.any_cdt;
+        let cdt_explicit = self.cdt_explicit;
         let gravity = self.gravity;
         let time = self.time;
         let plane_y = self.plane_y;
@@ -1049,7 +1054,11 @@ impl<D: Dim> Sim<D> {
                         }
                     }
                     if any_cdt && cd > 0.0 {
-                        *t += cdt_torque::<D>(cd, omega[i], *t, inertia[i], dt);
+                        *t += if cdt_explicit {
+                            cdt_explicit_torque::<D>(cd, omega[i])
+                        } else {
+                            cdt_torque::<D>(cd, omega[i], *t, inertia[i], dt)
+                        };
                     }
                 });
         }

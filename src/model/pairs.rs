@@ -20,7 +20,7 @@
 
 use super::hertz::{beta_for, effective_shear, effective_youngs};
 use crate::error::{Error, Result};
-use crate::scene::{Material, RestitutionMode, RollingModel, Scene};
+use crate::scene::{CdtSwitches, Material, RestitutionMode, RollingModel, Scene};
 
 /// Contact properties of one pair of materials.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +38,9 @@ pub struct MaterialPair {
     pub mu_r: f64,
     /// The rolling model that runs (`None` when μr = 0).
     pub rolling: RollingModel,
+    /// Its resolved CDT switches (`rolling_arm`, `rolling_load`, `rolling_omega`; `None`
+    /// unless a CDT model runs).
+    pub cdt: Option<CdtSwitches>,
     /// Input restitution and its mode.
     pub restitution: f64,
     pub restitution_mode: RestitutionMode,
@@ -127,6 +130,7 @@ impl PairTable {
                 friction: pair.friction,
                 mu_r: pair.rolling_friction,
                 rolling: pair.effective_rolling(),
+                cdt: pair.cdt_switches(),
                 restitution: pair.restitution,
                 restitution_mode: pair.restitution_mode,
                 beta,

@@ -140,6 +140,11 @@ pub enum RollingModel {
     /// Elastic–plastic spring–dashpot: k_r = k_t R*², torque capped at μr |Fn| R*
     /// (LIGGGHTS `epsd2`, YADE Mindlin `includeMoment`).
     Epsd,
+    /// Eq. 35 taken literally as an explicit force law (issue 14, experiment 6): per
+    /// contact τ_i = −μr |Fn| L_i ω̂_i with the particle's own half-step ω, no limiter, so
+    /// a (nearly) stopped particle's ω flips sign every step. For the Δt-convergence
+    /// study against `cdt`'s set-valued form, not for production runs.
+    CdtExplicit,
 }
 
 impl RollingModel {
@@ -149,6 +154,76 @@ impl RollingModel {
             RollingModel::Cdt => "cdt",
             RollingModel::CdtRelative => "cdt-relative",
             RollingModel::Epsd => "epsd",
+            RollingModel::CdtExplicit => "cdt-explicit",
+        }
+    }
+    /// The models of constant directional torque (the ones `rolling_arm`, `rolling_load`
+    /// and `rolling_omega` act on).
+    pub fn is_cdt(self) -> bool {
+        matches!(
+            self,
+            RollingModel::Cdt | RollingModel::CdtRelative | RollingModel::CdtExplicit
+        )
+    }
+}
+
+/// Lever arm of a CDT torque (`rolling_arm`, issue 14 experiment 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RollingArm {
+    /// L_i, the distance from the centre to the contact point (`cdt`'s choice, Eq. 35).
+    Contact,
+    /// The effective radius R* (R_i at a wall; `cdt-relative`'s choice, LIGGGHTS).
+    RStar,
+}
+
+/// Normal load of a CDT torque (`rolling_load`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RollingLoad {
+    /// |F_n| with the normal dashpot (`cdt`'s choice, Eq. 35).
+    Total,
+    /// The elastic (Hertz) part k_n δ^{3/2} only (`cdt-relative`'s choice, LIGGGHTS).
+    Elastic,
+}
+
+/// Angular velocity a CDT torque opposes (`rolling_omega`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RollingOmega {
+    /// The particle's own ω, set-valued limiter per particle (`cdt`'s choice, Eq. 35).
+    Own,
+    /// ω_i − ω_j per contact with the per-contact cap I*|ω_r|/Δt and the torsion part
+    /// removed (`cdt-relative`'s choice, LIGGGHTS).
+    Relative,
+}
+
+/// The three CDT switches of a pair, each resolved to its value (the model's own choice
+/// where the scene leaves it unset).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct CdtSwitches {
+    pub arm: RollingArm,
+    pub load: RollingLoad,
+    pub omega: RollingOmega,
+}
+
+impl CdtSwitches {
+    /// Each model's own choices: `cdt` and `cdt-explicit` (contact, total, own),
+    /// `cdt-relative` (r-star, elastic, relative); `None` for the non-CDT models.
+    pub fn defaults(m: RollingModel) -> Option<Self> {
+        use {RollingArm as A, RollingLoad as L, RollingOmega as O};
+        match m {
+            RollingModel::Cdt | RollingModel::CdtExplicit => Some(Self {
+                arm: A::Contact,
+                load: L::Total,
+                omega: O::Own,
+            }),
+            RollingModel::CdtRelative => Some(Self {
+                arm: A::RStar,
+                load: L::Elastic,
+                omega: O::Relative,
+            }),
+            RollingModel::None | RollingModel::Epsd => None,
         }
     }
 }
@@ -183,6 +258,14 @@ pub struct Pair {
     pub rolling_friction: f64,
     #[serde(default, skip_serializing_if = "is_default")]
     pub rolling_model: RollingModel,
+    /// CDT switches (issue 14, experiment 5), each unset = the model's own choice; only
+    /// the CDT models read them (see [`CdtSwitches::defaults`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_arm: Option<RollingArm>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_load: Option<RollingLoad>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_omega: Option<RollingOmega>,
 }
 
 fn is_default<T: Default + PartialEq>(v: &T) -> bool {
@@ -197,6 +280,20 @@ impl Pair {
         } else {
             self.rolling_model
         }
+    }
+    /// The resolved CDT switches of the model that runs (`None` unless it is a CDT
+    /// model).
+    pub fn cdt_switches(&self) -> Option<CdtSwitches> {
+        let d = CdtSwitches::defaults(self.effective_rolling())?;
+        Some(CdtSwitches {
+            arm: self.rolling_arm.unwrap_or(d.arm),
+            load: self.rolling_load.unwrap_or(d.load),
+            omega: self.rolling_omega.unwrap_or(d.omega),
+        })
+    }
+    /// True when some CDT switch differs from the model's own choice.
+    pub fn cdt_switched(&self) -> bool {
+        self.cdt_switches() != CdtSwitches::defaults(self.effective_rolling())
     }
     pub fn matches(&self, a: &str, b: &str) -> bool {
         (self.materials[0] == a && self.materials[1] == b)

@@ -248,10 +248,11 @@ fn check_pairs(v: &mut V, s: &Scene) {
             && p.rolling_model == RollingModel::None
         {
             v.push(format!(
-                "{key}.rolling_friction = {}: rolling_model is \"none\", so this would be ignored; set rolling_model to \"cdt\", \"cdt-relative\" or \"epsd\", or rolling_friction to 0",
+                "{key}.rolling_friction = {}: rolling_model is \"none\", so this would be ignored; set rolling_model to \"cdt\", \"cdt-relative\", \"epsd\" or \"cdt-explicit\", or rolling_friction to 0",
                 p.rolling_friction
             ));
         }
+        check_cdt_switches(v, &key, p);
         if p.rolling_friction > 1.0 && p.rolling_friction.is_finite() {
             v.push(format!(
                 "{key}.rolling_friction = {}: must be at most 1 (a torque arm longer than the radius)",
@@ -259,6 +260,7 @@ fn check_pairs(v: &mut V, s: &Scene) {
             ));
         }
     }
+    check_cdt_explicit_alone(v, s);
     if s.materials.iter().all(|m| !m.name.is_empty()) {
         for (a, b) in s.pairs_in_use() {
             if s.material(&a).is_some() && s.material(&b).is_some() && s.pair(&a, &b).is_none() {
@@ -267,6 +269,71 @@ fn check_pairs(v: &mut V, s: &Scene) {
                 ));
             }
         }
+    }
+}
+
+/// The CDT switches (`rolling_arm`, `rolling_load`, `rolling_omega`) of one pair: only
+/// the CDT models read them, and `cdt-explicit` has no relative-ω form.
+fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
+    let m = p.rolling_model;
+    let set = [
+        (
+            "rolling_arm",
+            p.rolling_arm.map(|a| match a {
+                crate::scene::RollingArm::Contact => "contact",
+                crate::scene::RollingArm::RStar => "r-star",
+            }),
+        ),
+        (
+            "rolling_load",
+            p.rolling_load.map(|l| match l {
+                crate::scene::RollingLoad::Total => "total",
+                crate::scene::RollingLoad::Elastic => "elastic",
+            }),
+        ),
+        (
+            "rolling_omega",
+            p.rolling_omega.map(|o| match o {
+                crate::scene::RollingOmega::Own => "own",
+                crate::scene::RollingOmega::Relative => "relative",
+            }),
+        ),
+    ];
+    for (name, val) in set {
+        let Some(val) = val else { continue };
+        if !m.is_cdt() {
+            v.push(format!(
+                "{key}.{name} = \"{val}\": only the CDT rolling models read it, and rolling_model is \"{}\"; remove it or set rolling_model to \"cdt\", \"cdt-relative\" or \"cdt-explicit\"",
+                m.as_str()
+            ));
+        } else if m == RollingModel::CdtExplicit && name == "rolling_omega" && val == "relative" {
+            v.push(format!(
+                "{key}.rolling_omega = \"relative\": rolling_model \"cdt-explicit\" is the literal Eq. 35 with the particle's own ω; valid: \"own\" (for relative ω use \"cdt-relative\")"
+            ));
+        }
+    }
+}
+
+/// `cdt-explicit` and the limited own-ω CDT both sum their magnitudes per particle, so
+/// one scene runs one of them.
+fn check_cdt_explicit_alone(v: &mut V, s: &Scene) {
+    use crate::scene::RollingOmega;
+    let runs = |p: &&crate::scene::Pair| p.effective_rolling() != RollingModel::None;
+    let explicit = s
+        .pairs
+        .iter()
+        .filter(runs)
+        .find(|p| p.effective_rolling() == RollingModel::CdtExplicit);
+    let limited = s.pairs.iter().filter(runs).find(|p| {
+        p.effective_rolling() != RollingModel::CdtExplicit
+            && p.cdt_switches()
+                .is_some_and(|c| c.omega == RollingOmega::Own)
+    });
+    if let (Some(e), Some(l)) = (explicit, limited) {
+        v.push(format!(
+            "pairs {}/{}: rolling_model = \"cdt-explicit\", but pairs {}/{} run the own-ω \"cdt\" law with its limiter; both act per particle, so a scene uses one of them (set both pairs to \"cdt-explicit\" or neither)",
+            e.materials[0], e.materials[1], l.materials[0], l.materials[1]
+        ));
     }
 }
 

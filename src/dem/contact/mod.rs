@@ -24,7 +24,7 @@ pub mod tangential;
 
 use crate::math::{Dim, Vector};
 use crate::model::{MaterialPair, PairParams};
-use crate::scene::RollingModel;
+use crate::scene::{RollingArm, RollingLoad, RollingModel, RollingOmega};
 use history::ContactState;
 use normal::NormalLaw;
 use tangential::TangentialLaw;
@@ -47,8 +47,15 @@ pub struct ContactParams {
     pub tangential: Option<TangentialLaw>,
     /// 8 G* √R* (k_t = kt_sqrt √δ; `epsd` uses k_r = k_t R*²).
     pub kt_sqrt: f64,
-    /// The model that runs (none when μr = 0).
+    /// The law that runs (none when μr = 0): the pair's model, except that
+    /// `rolling_omega` picks the ω family — own ω runs the per-particle `cdt` law, relative
+    /// ω the per-contact `cdt-relative` law — whatever the model's name
+    /// ([`crate::scene::CdtSwitches`]).
     pub rolling: RollingModel,
+    /// CDT switches: the arm is R* (else L_i, L_j) and the load the elastic part of F_n
+    /// (else the total); the model's own choices unless the pair sets them.
+    pub cdt_arm_rstar: bool,
+    pub cdt_load_elastic: bool,
     pub mu_r: f64,
     /// Input restitution and the β the dashpots use.
     pub restitution: f64,
@@ -70,7 +77,13 @@ impl ContactParams {
             normal: NormalLaw::new(m.e_star, p.r_star, p.m_star, m.beta),
             tangential,
             kt_sqrt: 8.0 * m.g_star * p.r_star.sqrt(),
-            rolling: m.rolling,
+            rolling: match (m.rolling, m.cdt.map(|c| c.omega)) {
+                (RollingModel::Cdt, Some(RollingOmega::Relative)) => RollingModel::CdtRelative,
+                (RollingModel::CdtRelative, Some(RollingOmega::Own)) => RollingModel::Cdt,
+                (r, _) => r,
+            },
+            cdt_arm_rstar: m.cdt.is_some_and(|c| c.arm == RollingArm::RStar),
+            cdt_load_elastic: m.cdt.is_some_and(|c| c.load == RollingLoad::Elastic),
             mu_r: m.mu_r,
             restitution: m.restitution,
             beta: m.beta,
@@ -103,7 +116,8 @@ pub struct ContactOut<D: Dim> {
     /// Torque on i, on j.
     pub ti: D::A,
     pub tj: D::A,
-    /// `cdt` magnitudes μr |F_n| L for i and j (direction applied per particle).
+    /// `cdt` and `cdt-explicit` magnitudes μr |F_n| L for i and j (direction applied per
+    /// particle).
     pub cdt_i: f64,
     pub cdt_j: f64,
 }
@@ -160,22 +174,29 @@ pub fn evaluate<D: Dim>(
     }
     match p.rolling {
         RollingModel::None => {}
-        RollingModel::Cdt => {
-            out.cdt_i = p.mu_r * fn_tot * k.li;
-            out.cdt_j = p.mu_r * fn_tot * k.lj;
+        RollingModel::Cdt | RollingModel::CdtExplicit => {
+            // The switches are selects on the pair's flags (no extra work per contact).
+            let f = if p.cdt_load_elastic { fn_el } else { fn_tot };
+            let (ai, aj) = if p.cdt_arm_rstar {
+                (p.r_star, p.r_star)
+            } else {
+                (k.li, k.lj)
+            };
+            out.cdt_i = p.mu_r * f * ai;
+            out.cdt_j = p.mu_r * f * aj;
         }
         RollingModel::CdtRelative => {
-            let tau = rolling::cdt_relative_torque::<D>(
-                p.mu_r,
-                fn_el,
-                p.r_star,
-                k.w_rel_mid,
-                k.n,
-                p.i_star,
-                dt,
-            );
+            let f = if p.cdt_load_elastic { fn_el } else { fn_tot };
+            let arm = if p.cdt_arm_rstar { p.r_star } else { k.li };
+            let tau =
+                rolling::cdt_relative_torque::<D>(p.mu_r, f, arm, k.w_rel_mid, k.n, p.i_star, dt);
             out.ti += tau;
-            out.tj -= tau;
+            if p.cdt_arm_rstar {
+                out.tj -= tau;
+            } else {
+                // arm L_j on j: the same torque scaled by L_j / L_i (0 at a wall)
+                out.tj -= tau * (k.lj / k.li);
+            }
         }
         RollingModel::Epsd => {
             let m = rolling::epsd_torque::<D>(

@@ -14,6 +14,19 @@
 //!   (ω_i − ω_j) Δt (half-step ω), k_r = k_t R*² (k_t = 8 G* √(R* δ) as in Eq. 29, even when
 //!   μ = 0), kept in the tangent plane, and capped at μr k_n δ^{3/2} R*; no rolling dashpot.
 //!
+//! - [`RollingModel::CdtExplicit`] — Eq. 35 as a plain explicit force law (issue 14,
+//!   experiment 6): τ_i = −(Σ μr |F_n| L_i) ω̂_i with the half-step own ω, no limiter
+//!   ([`cdt_explicit_torque`]); per contact the direction is the same ω̂_i, so the sum
+//!   over contacts is taken first, as for `cdt`.
+//!
+//! The pair keys `rolling_arm` (`contact` = L_i | `r-star` = R*), `rolling_load` (`total`
+//! | `elastic` part of F_n) and `rolling_omega` (`own` | `relative`) switch one
+//! ingredient of the CDT models at a time (issue 14, experiment 5); unset, each is the
+//! model's own choice. The ω family carries its limiter with it: own ω is the
+//! per-particle set-valued limiter of `cdt` (one direction per particle), relative ω the
+//! per-contact cap of `cdt-relative` (one direction per contact, torsion part removed,
+//! reaction −τ on j, scaled by L_j/L_i with the contact arm).
+//!
 //! # The CDT limiter
 //! Explicit CDT applies a torque of fixed size against ω̂. On a particle that has (nearly)
 //! stopped rotating, a torque of full size reverses ω within one step, and ω then flips
@@ -53,6 +66,18 @@ pub fn cdt_torque<D: Dim>(t_sum: f64, w_mid: D::A, t_other: D::A, inertia: f64, 
         need
     } else {
         need * (t_sum / m)
+    }
+}
+
+/// `cdt-explicit` torque: −`t_sum` ω̂ with `w_mid` the half-step own angular velocity;
+/// none when ω = 0.
+#[inline]
+pub fn cdt_explicit_torque<D: Dim>(t_sum: f64, w_mid: D::A) -> D::A {
+    let w = w_mid.norm();
+    if w == 0.0 {
+        D::A::zero()
+    } else {
+        w_mid * (-t_sum / w)
     }
 }
 

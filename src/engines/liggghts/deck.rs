@@ -25,6 +25,8 @@
 //!   epsd2`. LIGGGHTS uses one rolling model for all pairs, so pairs with different
 //!   non-zero models are refused. The report's own-ω `cdt` has no LIGGGHTS equivalent:
 //!   the deck uses `cdt` (relative ω, elastic Fn, R*) instead and says so in a warning.
+//!   `cdt-explicit` and CDT pairs with `rolling_arm`, `rolling_load` or `rolling_omega`
+//!   set to anything but exactly LIGGGHTS's own choices are refused.
 //! - **Normal force**: `limitForce on` everywhere: LIGGGHTS' default lets the EDEM
 //!   dashpot pull at the end of a contact; heapseg's native engine clamps F_n ≥ 0, and
 //!   only with the clamp do the two codes integrate the same equation (e = 0.5 rebounds
@@ -301,7 +303,8 @@ fn rolling_of(scene: &Scene) -> Result<(RollingModel, bool)> {
         if m == RollingModel::None {
             continue;
         }
-        let lig = if m == RollingModel::Cdt {
+        refuse_cdt_variant(p)?;
+        let lig = if m.is_cdt() {
             RollingModel::CdtRelative
         } else {
             m
@@ -322,14 +325,44 @@ fn rolling_of(scene: &Scene) -> Result<(RollingModel, bool)> {
     let own = scene
         .pairs
         .iter()
-        .any(|p| p.effective_rolling() == RollingModel::Cdt);
+        .any(|p| p.effective_rolling() == RollingModel::Cdt && !p.cdt_switched());
     Ok((used.unwrap_or(RollingModel::None), own))
+}
+
+/// LIGGGHTS's `rolling_friction cdt` is `cdt-relative` (relative ω, elastic F_n, R*);
+/// plain `cdt` is replaced by it with a warning, as before. `cdt-explicit` and switched
+/// CDT ingredients (`rolling_arm`, `rolling_load`, `rolling_omega`) other than exactly
+/// LIGGGHTS's own are refused.
+fn refuse_cdt_variant(p: &crate::scene::Pair) -> Result<()> {
+    let m = p.effective_rolling();
+    let lig = crate::scene::CdtSwitches::defaults(RollingModel::CdtRelative);
+    let what = if m == RollingModel::CdtExplicit {
+        Some("rolling_model = \"cdt-explicit\" (Eq. 35 without limiter)".to_string())
+    } else if m.is_cdt() && p.cdt_switched() && p.cdt_switches() != lig {
+        let s = p.cdt_switches().expect("a CDT model");
+        Some(format!(
+            "rolling_model = \"{}\" with rolling_arm = {:?}, rolling_load = {:?}, rolling_omega = {:?}",
+            m.as_str(),
+            s.arm,
+            s.load,
+            s.omega
+        ))
+    } else {
+        None
+    };
+    match what {
+        Some(w) => Err(Error::Input(format!(
+            "pairs {}/{}: {w} has no LIGGGHTS equivalent: `rolling_friction cdt` uses the relative ω, the elastic part of Fn and R* (heapseg's \"cdt-relative\"); run this scene on the native engine",
+            p.materials[0], p.materials[1]
+        ))),
+        None => Ok(()),
+    }
 }
 
 fn model_string(rolling: RollingModel) -> &'static str {
     match rolling {
         RollingModel::None => "model hertz tangential history",
-        RollingModel::Cdt | RollingModel::CdtRelative => {
+        RollingModel::Cdt | RollingModel::CdtRelative | RollingModel::CdtExplicit => {
             "model hertz tangential history rolling_friction cdt"
         }
         RollingModel::Epsd => "model hertz tangential history rolling_friction epsd2",

@@ -76,7 +76,6 @@ pub fn export_with_model(
 
 /// Known model differences of YADE against the native model, for `scene`.
 pub fn model_notes(scene: &Scene) -> Vec<String> {
-    use crate::scene::RollingModel;
     let mut notes = Vec::new();
     if scene.materials_in_use().len() > 1 {
         notes.push(
@@ -84,12 +83,7 @@ pub fn model_notes(scene: &Scene) -> Vec<String> {
         );
     }
     notes.push("YADE takes the shear damping equal to the normal damping".into());
-    if scene.pairs.iter().any(|p| {
-        matches!(
-            p.effective_rolling(),
-            RollingModel::Cdt | RollingModel::CdtRelative
-        )
-    }) {
+    if scene.pairs.iter().any(|p| p.effective_rolling().is_cdt()) {
         notes.push("YADE has no CDT rolling model".into());
     }
     notes

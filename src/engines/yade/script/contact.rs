@@ -6,8 +6,11 @@ use super::{Ctx, py};
 use crate::scene::RollingModel;
 use std::fmt::Write as _;
 
-/// Sets `c.rolling` and warns for rolling models YADE cannot run; writes no script text.
-pub(super) fn check_rolling(c: &mut Ctx) {
+/// Sets `c.rolling` and warns for rolling models YADE cannot run (it runs `epsd` for
+/// `cdt` and `cdt-relative`); refuses `cdt-explicit` and switched CDT ingredients
+/// (`rolling_arm`, `rolling_load`, `rolling_omega`), which that substitution would drop
+/// silently; writes no script text.
+pub(super) fn check_rolling(c: &mut Ctx) -> crate::error::Result<()> {
     let rolling_pairs: Vec<_> = c
         .scene
         .pairs
@@ -16,6 +19,19 @@ pub(super) fn check_rolling(c: &mut Ctx) {
         .collect();
     for p in &rolling_pairs {
         let m = p.effective_rolling();
+        if m == RollingModel::CdtExplicit || p.cdt_switched() {
+            return Err(crate::error::Error::Input(format!(
+                "pairs {}/{}: rolling_model = \"{}\"{} has no YADE equivalent (YADE runs only the epsd-like moment of includeMoment); run this scene on the native engine",
+                p.materials[0],
+                p.materials[1],
+                m.as_str(),
+                if p.cdt_switched() {
+                    " with switched rolling_arm/rolling_load/rolling_omega"
+                } else {
+                    ""
+                }
+            )));
+        }
         if m == RollingModel::Cdt || m == RollingModel::CdtRelative {
             let w = format!(
                 "pairs {}/{}: rolling_model = \"{}\" has no YADE equivalent (Law2_ScGeom_MindlinPhys_Mindlin offers only the elastic-plastic moment of includeMoment; Law2_ScGeom_ViscElPhys_Basic with mRtype = 1 does not normalise the angular velocity, so its torque grows with spin); this script runs \"epsd\" (k_r = k_t R*^2, cap mu_r R* |Fn|) instead",
@@ -29,6 +45,7 @@ pub(super) fn check_rolling(c: &mut Ctx) {
         }
     }
     c.rolling = !rolling_pairs.is_empty();
+    Ok(())
 }
 
 /// A `MatchMaker` of (material i, material j, value) rows.

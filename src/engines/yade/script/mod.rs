@@ -433,7 +433,7 @@ pub fn generate_with(
     opts: &ScriptOptions,
 ) -> Result<Script> {
     let mut c = Ctx::new(scene, model, opts)?;
-    contact::check_rolling(&mut c);
+    contact::check_rolling(&mut c)?;
     materials::plan(&mut c)?;
     let pairs = materials::pair_tables(&c)?;
     c.write_header();
