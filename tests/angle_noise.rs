@@ -275,23 +275,9 @@ fn surface_points(
     Some(out)
 }
 
-/// Least squares y = a + b x: (a, b, residual sd).
+/// Least squares y = a + b x: (a, b, residual sd) — the analysis' own fit.
 fn linfit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
-    if pts.len() < 3 {
-        return None;
-    }
-    let nf = pts.len() as f64;
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / nf;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / nf;
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    if sxx <= 0.0 {
-        return None;
-    }
-    let b = sxy / sxx;
-    let a = my - b * mx;
-    let ss: f64 = pts.iter().map(|p| (p.1 - a - b * p.0).powi(2)).sum();
-    Some((a, b, (ss / (nf - 2.0)).sqrt()))
+    heapseg::analysis::heap::linfit(pts).map(|(a, b, _, sd)| (a, b, sd))
 }
 
 fn clipped(mut pts: Vec<(f64, f64)>) -> Option<f64> {

@@ -81,14 +81,44 @@ fn setup_with(
     Sim::<D3>::new(&sc).unwrap()
 }
 
-#[test]
-fn rolling_deceleration_per_model_and_rest_after_stopping() {
+/// The rolling sphere of the deceleration tests: radius, mass, arm L = R − δ at rest,
+/// inertia, μr, initial speed and time step.
+struct Rolling {
+    r: f64,
+    m: f64,
+    l: f64,
+    inertia: f64,
+    mu_r: f64,
+    v0: f64,
+    dt: f64,
+}
+
+fn rolling_case() -> Rolling {
     let r = 0.5 * DIA;
     let m = mass(&SOFT, DIA);
     let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
-    let l = r - (m * G / kn).powf(2.0 / 3.0);
-    let inertia = 0.4 * m * r * r;
-    let (mu_r, v0, dt) = (0.1, 0.1, 1e-6);
+    Rolling {
+        r,
+        m,
+        l: r - (m * G / kn).powf(2.0 / 3.0),
+        inertia: 0.4 * m * r * r,
+        mu_r: 0.1,
+        v0: 0.1,
+        dt: 1e-6,
+    }
+}
+
+#[test]
+fn rolling_deceleration_per_model_and_rest_after_stopping() {
+    let Rolling {
+        r,
+        m,
+        l,
+        inertia,
+        mu_r,
+        v0,
+        dt,
+    } = rolling_case();
     for model in ["cdt", "cdt-relative", "epsd"] {
         let mut sim = setup(model, 0.5, mu_r, v0, v0 / l, dt);
         sim.run_until(0.02).unwrap();
@@ -188,12 +218,15 @@ type Switches = &'static [(&'static str, &'static str)];
 
 #[test]
 fn cdt_switches_and_explicit_type_a_decelerate_with_their_arm() {
-    let r = 0.5 * DIA;
-    let m = mass(&SOFT, DIA);
-    let kn = 4.0 / 3.0 * e_star(&SOFT) * r.sqrt();
-    let l = r - (m * G / kn).powf(2.0 / 3.0);
-    let inertia = 0.4 * m * r * r;
-    let (mu_r, v0, dt) = (0.1, 0.1, 1e-6);
+    let Rolling {
+        r,
+        m,
+        l,
+        inertia,
+        mu_r,
+        v0,
+        dt,
+    } = rolling_case();
     let cases: [(&'static str, Switches, f64); 9] = [
         ("cdt", &[("rolling_arm", "r-star")], r),
         ("cdt", &[("rolling_load", "elastic")], l),

@@ -270,7 +270,7 @@ pub struct Flank {
 }
 
 /// Least squares line y = a + b x; returns (a, b, se_b, residual sd).
-fn linfit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64, f64)> {
+pub fn linfit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64, f64)> {
     let n = pts.len();
     if n < 3 {
         return None;
