@@ -28,55 +28,35 @@ fn pour3() -> String {
     binary_pour(0.15, 0.2, 0.04).toml().to_string()
 }
 
-/// A planar heap (tests/data/tiny-repose.toml in 2D, shorter; spelled out, as the fixture
-/// builder has no `plane_y`): epsd rolling springs, a rising feed tank, particles leaving
-/// the domain at the open end.
-const HEAP2: &str = r#"
-name = "heap2d"
-dimension = 2
-plane_y = 0.005
-gravity = [0.0, 0.0, -9.81]
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.05, 0.01, 0.06]
-[[materials]]
-name = "glass"
-density = 2500.0
-youngs_modulus = 1e7
-poisson_ratio = 0.25
-[[materials]]
-name = "steel"
-density = 7900.0
-youngs_modulus = 1e7
-poisson_ratio = 0.28
-[[pairs]]
-materials = ["glass", "glass"]
-restitution = 0.5
-friction = 0.5
-rolling_friction = 0.2
-rolling_model = "epsd"
-[[pairs]]
-materials = ["glass", "steel"]
-restitution = 0.5
-friction = 0.5
-rolling_friction = 0.5
-rolling_model = "epsd"
-[[species]]
-name = "coarse"
-diameter = 0.002
-material = "glass"
-[[walls]]
-kind = "plane"
-name = "floor"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "steel"
-[[walls]]
-kind = "plane"
-name = "symmetry"
-point = [0.0, 0.0, 0.0]
-normal = [1.0, 0.0, 0.0]
-material = "steel"
+/// A planar heap (tests/data/tiny-repose.toml in 2D, shorter): a 5 cm half slot in the
+/// plane y = 5 mm, glass on a steel floor and symmetry plane, epsd rolling springs (so the
+/// checkpoint carries them), a rising feed tank, particles leaving the domain at the open
+/// end.
+fn heap2() -> String {
+    SceneToml::new("heap2d", 2, [0.0; 3], [0.05, 0.01, 0.06])
+        .plane_y(0.005)
+        .gravity([0.0, 0.0, -9.81])
+        .glass(1e7)
+        .material("steel", 7900.0, 1e7, 0.28)
+        .pair(
+            "glass",
+            "glass",
+            0.5,
+            0.5,
+            "rolling_friction = 0.2\nrolling_model = \"epsd\"",
+        )
+        .pair(
+            "glass",
+            "steel",
+            0.5,
+            0.5,
+            "rolling_friction = 0.5\nrolling_model = \"epsd\"",
+        )
+        .species("coarse", 0.002, "glass")
+        .plane("floor", [0.0; 3], [0.0, 0.0, 1.0], "steel")
+        .plane("symmetry", [0.0; 3], [1.0, 0.0, 0.0], "steel")
+        .raw(
+            r#"
 [feed]
 region = { min = [0.0012, 0.0012, 0.012], max = [0.0068, 0.0088, 0.016] }
 coarse = "coarse"
@@ -90,7 +70,11 @@ time_step_fraction = 0.2
 duration = 0.6
 seed = 1
 output_interval = 0.1
-"#;
+"#,
+        )
+        .toml()
+        .to_string()
+}
 
 fn bin() -> PathBuf {
     assert_cmd::cargo::cargo_bin("heapseg")
@@ -152,7 +136,7 @@ fn reference(which: &'static str) -> &'static Reference {
         "pour" => (&POUR, pour3()),
         // the pour settling longer: time for several kills
         "pour-long" => (&LONG, pour3().replace("duration = 0.2", "duration = 0.3")),
-        _ => (&HEAP, HEAP2.to_string()),
+        _ => (&HEAP, heap2()),
     };
     cell.get_or_init(|| {
         let dir = scratch(&format!("reference-{which}"));
@@ -518,7 +502,7 @@ fn resume_without_a_checkpoint_starts_at_zero() {
 /// A small planar scene (a few initial particles and a short feed) whose set-up is cheap,
 /// for decoding many damaged checkpoints.
 fn small_scene() -> heapseg::scene::Scene {
-    let mut text = HEAP2.replace("stop = 0.5", "stop = 0.05");
+    let mut text = heap2().replace("stop = 0.5", "stop = 0.05");
     text = text.replace("duration = 0.6", "duration = 0.08");
     text = text.replace("output_interval = 0.1", "output_interval = 0.0");
     load_str(&text, "small", &[]).unwrap()

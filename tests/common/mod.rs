@@ -42,6 +42,17 @@ impl SceneToml {
         self
     }
 
+    /// The plane of a planar scene, y = `y` (default: the middle of the domain's y
+    /// range). Must come before any table.
+    pub fn plane_y(mut self, y: f64) -> Self {
+        let at = self
+            .text
+            .find("[domain]")
+            .expect("plane_y before the tables");
+        self.text.insert_str(at, &format!("plane_y = {y:?}\n"));
+        self
+    }
+
     /// A material.
     pub fn material(mut self, name: &str, density: f64, youngs: f64, poisson: f64) -> Self {
         let _ = write!(
