@@ -280,22 +280,9 @@ fn linfit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     heapseg::analysis::heap::linfit(pts).map(|(a, b, _, sd)| (a, b, sd))
 }
 
-fn clipped(mut pts: Vec<(f64, f64)>) -> Option<f64> {
-    let mut fit = linfit(&pts)?;
-    for _ in 0..3 {
-        let (a, b, sd) = fit;
-        let keep: Vec<(f64, f64)> = pts
-            .iter()
-            .copied()
-            .filter(|p| (p.1 - a - b * p.0).abs() <= 2.5 * sd)
-            .collect();
-        if keep.len() == pts.len() || keep.len() < 3 {
-            break;
-        }
-        pts = keep;
-        fit = linfit(&pts)?;
-    }
-    Some(fit.1)
+/// The slope of the analysis' own clipped fit.
+fn clipped(pts: Vec<(f64, f64)>) -> Option<f64> {
+    heapseg::analysis::heap::clipped_linfit(pts).map(|((_, b, _, _), _)| b)
 }
 
 /// Least absolute deviations slope by iteratively reweighted least squares (weights

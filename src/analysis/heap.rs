@@ -290,6 +290,31 @@ pub fn linfit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64, f64)> {
     Some((a, b, sd / sxx.sqrt(), sd))
 }
 
+/// [`linfit`] refitted up to three times without the points more than 2.5 residual sd
+/// off the line (a grain sitting on the surface, a gap read as surface); stops when
+/// nothing is dropped or fewer than 3 points would remain. Returns the fit and the
+/// number of points it kept.
+pub fn clipped_linfit(mut pts: Vec<(f64, f64)>) -> Option<((f64, f64, f64, f64), usize)> {
+    let mut fit = linfit(&pts)?;
+    for _ in 0..3 {
+        let (a, b, _, sd) = fit;
+        let keep: Vec<(f64, f64)> = pts
+            .iter()
+            .copied()
+            .filter(|p| (p.1 - a - b * p.0).abs() <= 2.5 * sd)
+            .collect();
+        if keep.len() == pts.len() || keep.len() < 3 {
+            break;
+        }
+        pts = keep;
+        match linfit(&pts) {
+            Some(f) => fit = f,
+            None => break,
+        }
+    }
+    Some((fit, pts.len()))
+}
+
 /// Find top and toe and fit the slope of one flank.
 pub fn fit_flank(surface: &Surface, set: &HeapSettings, side: i8) -> Result<Flank> {
     let filled: Vec<(f64, f64)> = surface
@@ -329,34 +354,17 @@ pub fn fit_flank(surface: &Surface, set: &HeapSettings, side: i8) -> Result<Flan
     }
     let dh = top_h - toe_h;
     let (lo, hi) = (toe_h + 0.15 * dh, top_h - 0.15 * dh);
-    let mut pts: Vec<(f64, f64)> = filled
+    let pts: Vec<(f64, f64)> = filled
         .iter()
         .copied()
         .filter(|p| p.0 >= top && p.0 <= toe && p.1 >= lo && p.1 <= hi)
         .collect();
-    let mut fit = linfit(&pts).ok_or_else(|| {
+    let n = pts.len();
+    let ((a, b, se_b, _), points) = clipped_linfit(pts).ok_or_else(|| {
         Error::Run(format!(
-            "heap analysis: only {} surface points between 15 % and 85 % of the flank height; too few for a slope",
-            pts.len()
+            "heap analysis: only {n} surface points between 15 % and 85 % of the flank height; too few for a slope"
         ))
     })?;
-    for _ in 0..3 {
-        let (a, b, _, sd) = fit;
-        let keep: Vec<(f64, f64)> = pts
-            .iter()
-            .copied()
-            .filter(|p| (p.1 - a - b * p.0).abs() <= 2.5 * sd)
-            .collect();
-        if keep.len() == pts.len() || keep.len() < 3 {
-            break;
-        }
-        pts = keep;
-        match linfit(&pts) {
-            Some(f) => fit = f,
-            None => break,
-        }
-    }
-    let (a, b, se_b, _) = fit;
     let angle = (-b).atan().to_degrees();
     let se = (se_b / (1.0 + b * b)).to_degrees();
     Ok(Flank {
@@ -367,7 +375,7 @@ pub fn fit_flank(surface: &Surface, set: &HeapSettings, side: i8) -> Result<Flan
         toe_height: toe_h,
         angle_deg: angle,
         stderr_deg: se,
-        points: pts.len(),
+        points,
         slope: b,
         intercept: a,
     })
