@@ -670,7 +670,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
             b => Err(format!("bad flag {b}")),
         })
         .collect::<R<_>>()?;
-    let mut p = Particles::<D>::new(sim.any_cdt);
+    let mut p = Particles::<D>::new(sim.any_cdt, sim.p.kinds.clone());
     for i in 0..n {
         let (radius, mass) = sim
             .species_props(species[i] as usize)

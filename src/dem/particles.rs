@@ -1,6 +1,37 @@
 //! Structure-of-arrays particle state.
+//!
+//! Every particle of a species has the species' diameter and material (a scene has no
+//! per-particle size), so mass, moment of inertia and their inverses live once per
+//! species in [`Kind`], not once per particle (32 bytes per particle less in 3D; issue 13).
+//! They are computed by the same expressions as before (`1/m`, `0.4 m r²`, `1/I`), so
+//! the numbers are the same bits. The radius stays per particle: the neighbour search
+//! and the wall lists read it as a slice.
 
 use crate::math::{Dim, Vector};
+
+/// What all particles of one species share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kind {
+    pub radius: f64,
+    pub mass: f64,
+    pub inv_mass: f64,
+    pub inertia: f64,
+    pub inv_inertia: f64,
+}
+
+impl Kind {
+    /// The kind of a sphere of `radius` and `mass` (inertia `D::inertia`).
+    pub fn new<D: Dim>(radius: f64, mass: f64) -> Self {
+        let inertia = D::inertia(mass, radius);
+        Self {
+            radius,
+            mass,
+            inv_mass: 1.0 / mass,
+            inertia,
+            inv_inertia: 1.0 / inertia,
+        }
+    }
+}
 
 /// All particles, one array per quantity. Index order changes at every neighbour-list
 /// rebuild (sorted by cell for locality); `id` is the stable identity.
@@ -9,10 +40,8 @@ pub struct Particles<D: Dim> {
     pub id: Vec<u64>,
     pub species: Vec<u32>,
     pub radius: Vec<f64>,
-    pub mass: Vec<f64>,
-    pub inv_mass: Vec<f64>,
-    pub inertia: Vec<f64>,
-    pub inv_inertia: Vec<f64>,
+    /// Per species (index: `species[i]`).
+    pub kinds: Vec<Kind>,
     pub pos: Vec<D::V>,
     /// Full-step velocity between steps; the half-step velocity during the force pass.
     pub vel: Vec<D::V>,
@@ -46,16 +75,13 @@ pub struct NewParticle<D: Dim> {
 }
 
 impl<D: Dim> Particles<D> {
-    /// Empty; `cdt`: keep the CDT scratch array.
-    pub fn new(cdt: bool) -> Self {
+    /// Empty, for species `kinds`; `cdt`: keep the CDT scratch array.
+    pub fn new(cdt: bool, kinds: Vec<Kind>) -> Self {
         Self {
             id: Vec::new(),
             species: Vec::new(),
             radius: Vec::new(),
-            mass: Vec::new(),
-            inv_mass: Vec::new(),
-            inertia: Vec::new(),
-            inv_inertia: Vec::new(),
+            kinds,
             pos: Vec::new(),
             vel: Vec::new(),
             omega: Vec::new(),
@@ -77,15 +103,19 @@ impl<D: Dim> Particles<D> {
         self.id.is_empty()
     }
 
+    /// The kind of particle `i`.
+    #[inline(always)]
+    pub fn kind(&self, i: usize) -> &Kind {
+        &self.kinds[self.species[i] as usize]
+    }
+
+    /// Append `p`, whose radius and mass must be its species' (as [`Kind`] holds them).
     pub fn push(&mut self, p: NewParticle<D>) {
-        let inertia = D::inertia(p.mass, p.radius);
+        let k = &self.kinds[p.species as usize];
+        debug_assert!(k.radius == p.radius && k.mass == p.mass);
         self.id.push(p.id);
         self.species.push(p.species);
         self.radius.push(p.radius);
-        self.mass.push(p.mass);
-        self.inv_mass.push(1.0 / p.mass);
-        self.inertia.push(inertia);
-        self.inv_inertia.push(1.0 / inertia);
         self.pos.push(p.pos);
         self.vel.push(p.vel);
         self.omega.push(p.omega);
@@ -109,10 +139,6 @@ impl<D: Dim> Particles<D> {
         take(&mut self.id, perm);
         take(&mut self.species, perm);
         take(&mut self.radius, perm);
-        take(&mut self.mass, perm);
-        take(&mut self.inv_mass, perm);
-        take(&mut self.inertia, perm);
-        take(&mut self.inv_inertia, perm);
         take(&mut self.pos, perm);
         take(&mut self.vel, perm);
         take(&mut self.omega, perm);
@@ -135,7 +161,8 @@ impl<D: Dim> Particles<D> {
         let a = size_of::<D::A>();
         self.id.capacity() * 8
             + self.species.capacity() * 4
-            + self.radius.capacity() * 8 * 5
+            + self.radius.capacity() * 8
+            + self.kinds.capacity() * size_of::<Kind>()
             + (self.pos.capacity()
                 + self.vel.capacity()
                 + self.vpred.capacity()

@@ -21,7 +21,7 @@ use super::contact::history::ContactState;
 use super::contact::rolling::{RollingModel, cdt_explicit_torque, cdt_torque};
 use super::contact::{self, ContactKin, ContactParams};
 use super::neighbor::{self, CrossOut, Grid, PairList, WallSlot};
-use super::particles::{NewParticle, Particles};
+use super::particles::{Kind, NewParticle, Particles};
 use super::walls::{WallDef, WallGeom};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, Particle};
@@ -234,9 +234,22 @@ impl<D: Dim> Sim<D> {
             })
         });
         let moving_walls = walls.iter().any(|w| w.moving());
+        let kinds = scene
+            .species
+            .iter()
+            .map(|sp| {
+                let rho = scene
+                    .material(&sp.material)
+                    .map(|m| m.density)
+                    .ok_or_else(|| {
+                        Error::Input(format!("species {}: unknown material", sp.name))
+                    })?;
+                Ok(Kind::new::<D>(sp.radius(), rho * sp.volume()))
+            })
+            .collect::<Result<Vec<_>>>()?;
         let mut sim = Sim {
             scene: scene.clone(),
-            p: Particles::new(any_cdt),
+            p: Particles::new(any_cdt, kinds),
             pairs: PairList::default(),
             params,
             wall_params,
@@ -314,13 +327,13 @@ impl<D: Dim> Sim<D> {
     /// Radius and mass of a particle of species `s` (also used by a checkpoint's restore,
     /// which recomputes them rather than storing them: the same bits either way).
     pub(super) fn species_props(&self, s: usize) -> Result<(f64, f64)> {
-        let sp = &self.scene.species[s];
-        let rho = self
-            .scene
-            .material(&sp.material)
-            .map(|m| m.density)
-            .ok_or_else(|| Error::Input(format!("species {}: unknown material", sp.name)))?;
-        Ok((sp.radius(), rho * sp.volume()))
+        let k = self.p.kinds.get(s).ok_or_else(|| {
+            Error::Input(format!(
+                "species index {s}: the scene has {} species",
+                self.p.kinds.len()
+            ))
+        })?;
+        Ok((k.radius, k.mass))
     }
 
     fn energy_of(&self, p: &NewParticle<D>) -> f64 {
@@ -408,7 +421,8 @@ impl<D: Dim> Sim<D> {
         let p = &self.p;
         let mut e = 0.0;
         for i in 0..p.len() {
-            e += 0.5 * p.mass[i] * p.vel[i].norm_sq() + 0.5 * p.inertia[i] * p.omega[i].norm_sq();
+            let k = p.kind(i);
+            e += 0.5 * k.mass * p.vel[i].norm_sq() + 0.5 * k.inertia * p.omega[i].norm_sq();
         }
         e
     }
@@ -419,7 +433,7 @@ impl<D: Dim> Sim<D> {
         let mut e = self.kinetic_energy();
         for i in 0..p.len() {
             let x = v3(D::to3(p.pos[i], self.plane_y));
-            e += p.mass[i] * (self.g_dot_low - self.g3.dot(&x));
+            e += p.kind(i).mass * (self.g_dot_low - self.g3.dot(&x));
         }
         e
     }
@@ -472,11 +486,12 @@ impl<D: Dim> Sim<D> {
                 wpred,
                 force,
                 torque,
-                inv_mass,
-                inv_inertia,
+                species,
+                kinds,
                 pos_at_build,
                 ..
             } = &mut self.p;
+            let (species, kinds) = (&*species, &*kinds);
             let h = 0.5 * dt;
             pos.par_iter_mut()
                 .zip(vel.par_iter_mut())
@@ -486,11 +501,12 @@ impl<D: Dim> Sim<D> {
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .map(|(i, ((((x, v), vp), w), wp))| {
-                    let a = force[i] * inv_mass[i];
+                    let k = &kinds[species[i] as usize];
+                    let a = force[i] * k.inv_mass;
                     *v += a * h;
                     *x += *v * dt;
                     *vp = *v + a * h;
-                    let al = torque[i] * inv_inertia[i];
+                    let al = torque[i] * k.inv_inertia;
                     *w += al * h;
                     *wp = *w + al * h;
                     (*x - pos_at_build[i]).norm_sq()
@@ -527,18 +543,20 @@ impl<D: Dim> Sim<D> {
                 omega,
                 force,
                 torque,
-                inv_mass,
-                inv_inertia,
+                species,
+                kinds,
                 ..
             } = &mut self.p;
+            let (species, kinds) = (&*species, &*kinds);
             let h = 0.5 * dt;
             vel.par_iter_mut()
                 .zip(omega.par_iter_mut())
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .map(|(i, (v, w))| {
-                    *v += force[i] * (inv_mass[i] * h);
-                    *w += torque[i] * (inv_inertia[i] * h);
+                    let k = &kinds[species[i] as usize];
+                    *v += force[i] * (k.inv_mass * h);
+                    *w += torque[i] * (k.inv_inertia * h);
                     if v.is_finite() && w.is_finite() && pos[i].is_finite() {
                         usize::MAX
                     } else {
@@ -589,8 +607,9 @@ impl<D: Dim> Sim<D> {
                 let mut worst = 0;
                 let mut wk = -1.0;
                 for i in 0..p.len() {
-                    let k = 0.5 * p.mass[i] * p.vel[i].norm_sq()
-                        + 0.5 * p.inertia[i] * p.omega[i].norm_sq();
+                    let kd = p.kind(i);
+                    let k = 0.5 * kd.mass * p.vel[i].norm_sq()
+                        + 0.5 * kd.inertia * p.omega[i].norm_sq();
                     if k > wk {
                         wk = k;
                         worst = i;
@@ -759,7 +778,7 @@ impl<D: Dim> Sim<D> {
                         id: 0,
                         species: 0,
                         radius: self.p.radius[i],
-                        mass: self.p.mass[i],
+                        mass: self.p.kind(i).mass,
                         pos: self.p.pos[i],
                         vel: self.p.vel[i],
                         omega: self.p.omega[i],
@@ -921,7 +940,7 @@ impl<D: Dim> Sim<D> {
                 wpred,
                 force,
                 torque,
-                mass,
+                kinds,
                 radius,
                 species,
                 touched,
@@ -934,7 +953,7 @@ impl<D: Dim> Sim<D> {
                 (0..nchunks).map(|_| <&mut [f64]>::default()).collect()
             };
             let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
-            let (mass, radius, species) = (&*mass, &*radius, &*species);
+            let (kinds, radius, species) = (&*kinds, &*radius, &*species);
             let results: Vec<((f64, usize), (f64, usize))> = force
                 .par_chunks_mut(chunk)
                 .zip(torque.par_chunks_mut(chunk))
@@ -957,7 +976,7 @@ impl<D: Dim> Sim<D> {
                     // The rolling spring of a scene without `epsd` (never read).
                     let mut no_roll = D::A::zero();
                     for (k, f) in fc.iter_mut().enumerate() {
-                        *f = gravity * mass[lo + k];
+                        *f = gravity * kinds[species[lo + k] as usize].mass;
                     }
                     tc.fill(D::A::zero());
                     uc.fill(false);
@@ -1126,12 +1145,13 @@ impl<D: Dim> Sim<D> {
                 omega,
                 force,
                 torque,
-                inertia,
+                species,
+                kinds,
                 touched,
                 cdt,
                 ..
             } = &mut self.p;
-            let (omega, inertia, cdt) = (&*omega, &*inertia, &*cdt);
+            let (omega, species, kinds, cdt) = (&*omega, &*species, &*kinds, &*cdt);
             force
                 .par_iter_mut()
                 .zip(torque.par_iter_mut())
@@ -1154,7 +1174,13 @@ impl<D: Dim> Sim<D> {
                         *t += if cdt_explicit {
                             cdt_explicit_torque::<D>(cd, omega[i])
                         } else {
-                            cdt_torque::<D>(cd, omega[i], *t, inertia[i], dt)
+                            cdt_torque::<D>(
+                                cd,
+                                omega[i],
+                                *t,
+                                kinds[species[i] as usize].inertia,
+                                dt,
+                            )
                         };
                     }
                 });
