@@ -14,9 +14,13 @@
 //!   since — no rebuild per insertion.
 //! - Pairs are stored by first particle (CSR, `first_start`), so the pairs of a fixed
 //!   block ("chunk") of particles are contiguous. The force pass runs one chunk per task:
-//!   a pair whose both particles lie in the chunk adds its force to both directly; a pair
-//!   whose second particle lies in another chunk writes what that particle receives to a
-//!   [`CrossOut`] slot, gathered afterwards in pair order ([`PairList::cross_in`]). The
+//!   a pair whose both particles lie in the chunk adds its force to both directly; a
+//!   *touching* pair whose second particle lies in another chunk appends what that
+//!   particle receives to its chunk's [`CrossOut`] buffer ([`PairList::cross`]), and the
+//!   buffers are added afterwards chunk by chunk, in pair order. So every particle gets
+//!   its cross-chunk contributions in global pair order, as from a per-particle index of
+//!   all cross pairs (the design before, which kept 64 bytes per cross pair, touching or
+//!   not, plus the index: ~55 of the pour's bytes per particle against ~20 now). The
 //!   chunk size depends only on the particle count, never on the thread count, so every
 //!   sum is taken in the same order and results are bit-identical for any number of
 //!   threads.
@@ -35,27 +39,17 @@ pub struct PairSlot<D: Dim> {
     pub state: ContactState<D>,
 }
 
-/// What a pair whose particles lie in different chunks hands to its second particle.
+/// What a touching pair whose particles lie in different chunks hands to its second
+/// particle `j`.
 #[derive(Debug, Clone, Copy)]
 pub struct CrossOut<D: Dim> {
-    /// Force on the first particle (the second receives −f).
+    /// Force on the first particle (`j` receives −f).
     pub f: D::V,
-    /// Torque on the second particle.
+    /// Torque on `j`.
     pub tj: D::A,
-    /// `cdt` magnitude μr |F_n| L_j for the second particle.
+    /// `cdt` magnitude μr |F_n| L_j for `j`.
     pub cdt_j: f64,
-    pub touching: bool,
-}
-
-impl<D: Dim> Default for CrossOut<D> {
-    fn default() -> Self {
-        Self {
-            f: D::V::zero(),
-            tj: D::A::zero(),
-            cdt_j: 0.0,
-            touching: false,
-        }
-    }
+    pub j: u32,
 }
 
 /// A (particle, wall) entry: the walls a particle may reach before the next rebuild.
@@ -79,14 +73,9 @@ pub struct PairList<D: Dim> {
     pub first_start: Vec<u32>,
     /// Particles per chunk.
     pub chunk: usize,
-    /// Cross pairs of chunk c (numbered in pair order): `cross_start[c]..cross_start[c+1]`.
-    pub cross_start: Vec<u32>,
-    /// Cross-pair outputs, one per cross pair.
-    pub cross_out: Vec<CrossOut<D>>,
-    /// Cross pairs by second particle j, in increasing order:
-    /// `cross_in[cross_in_start[j]..cross_in_start[j + 1]]`.
-    pub cross_in: Vec<u32>,
-    pub cross_in_start: Vec<u32>,
+    /// Scratch of the force pass, one buffer per chunk: the outputs of the chunk's
+    /// touching cross-chunk pairs, in pair order.
+    pub cross: Vec<Vec<CrossOut<D>>>,
     /// Wall entries sorted by particle: `walls[wall_start[i]..wall_start[i + 1]]`.
     pub walls: Vec<WallSlot<D>>,
     pub wall_start: Vec<u32>,
@@ -114,10 +103,7 @@ impl<D: Dim> Default for PairList<D> {
             slots: Vec::new(),
             first_start: Vec::new(),
             chunk: 0,
-            cross_start: Vec::new(),
-            cross_out: Vec::new(),
-            cross_in: Vec::new(),
-            cross_in_start: Vec::new(),
+            cross: Vec::new(),
             walls: Vec::new(),
             wall_start: Vec::new(),
             with_roll: false,
@@ -132,15 +118,15 @@ impl<D: Dim> PairList<D> {
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
         self.slots.capacity() * size_of::<PairSlot<D>>()
-            + self.cross_out.capacity() * size_of::<CrossOut<D>>()
+            + self.cross.capacity() * size_of::<Vec<CrossOut<D>>>()
+            + self
+                .cross
+                .iter()
+                .map(|c| c.capacity() * size_of::<CrossOut<D>>())
+                .sum::<usize>()
             + self.walls.capacity() * size_of::<WallSlot<D>>()
             + (self.roll.capacity() + self.wall_roll.capacity()) * size_of::<D::A>()
-            + (self.first_start.capacity()
-                + self.cross_start.capacity()
-                + self.cross_in.capacity()
-                + self.cross_in_start.capacity()
-                + self.wall_start.capacity())
-                * 4
+            + (self.first_start.capacity() + self.wall_start.capacity()) * 4
             + self
                 .search
                 .as_ref()
@@ -167,51 +153,26 @@ impl<D: Dim> PairList<D> {
         self.first_start[lo] as usize..self.first_start[hi] as usize
     }
 
-    /// Recount the cross pairs (after a build or an append): which pairs cross a chunk
-    /// boundary, their numbering per chunk and the per-particle gather lists.
+    /// One cross-output buffer per chunk (after a build or an append; buffers keep their
+    /// capacity).
     pub fn index_cross(&mut self) {
+        let chunks = self.chunks();
+        self.cross.resize_with(chunks, Vec::new);
+    }
+
+    /// Pairs of the list whose particles lie in different chunks.
+    pub fn cross_pair_count(&self) -> usize {
         let n = self.len();
         let chunk = self.chunk.max(1);
-        let chunks = self.chunks();
-        self.cross_start.clear();
-        self.cross_start.resize(chunks + 1, 0);
-        let mut in_count = vec![0u32; n + 1];
-        for c in 0..chunks {
-            let lo = c * chunk;
-            let hi = (lo + chunk).min(n);
-            let mut k = 0u32;
-            for s in &self.slots[self.pair_range(lo, hi)] {
-                let j = s.j as usize;
-                if j < lo || j >= hi {
-                    k += 1;
-                    in_count[j + 1] += 1;
-                }
-            }
-            self.cross_start[c + 1] = self.cross_start[c] + k;
-        }
-        for k in 1..=n {
-            in_count[k] += in_count[k - 1];
-        }
-        let total = self.cross_start[chunks] as usize;
-        let mut fill = in_count.clone();
-        self.cross_in.clear();
-        self.cross_in.resize(total, 0);
-        let mut x = 0u32;
-        for c in 0..chunks {
-            let lo = c * chunk;
-            let hi = (lo + chunk).min(n);
-            for s in &self.slots[self.pair_range(lo, hi)] {
-                let j = s.j as usize;
-                if j < lo || j >= hi {
-                    self.cross_in[fill[j] as usize] = x;
-                    fill[j] += 1;
-                    x += 1;
-                }
-            }
-        }
-        self.cross_in_start = in_count;
-        self.cross_out.clear();
-        self.cross_out.resize(total, CrossOut::default());
+        (0..self.chunks())
+            .map(|c| {
+                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
+                self.slots[self.pair_range(lo, hi)]
+                    .iter()
+                    .filter(|s| (s.j as usize) < lo || s.j as usize >= hi)
+                    .count()
+            })
+            .sum()
     }
 
     /// Append particle `i` = the last of `pos` (inserted since the build): its pairs with

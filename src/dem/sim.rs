@@ -907,8 +907,7 @@ impl<D: Dim> Sim<D> {
                 slots,
                 first_start,
                 chunk,
-                cross_start,
-                cross_out,
+                cross,
                 walls: wall_slots,
                 wall_start,
                 with_roll,
@@ -930,8 +929,7 @@ impl<D: Dim> Sim<D> {
             let roll_parts_p = parts_or_empty(with_roll, roll, ends(first_start), nchunks);
             let roll_parts_w = parts_or_empty(with_roll, wall_roll, ends(wall_start), nchunks);
             let wall_start = &*wall_start;
-            let cross_parts =
-                neighbor::split_parts(cross_out, (1..=nchunks).map(|c| cross_start[c] as usize));
+            debug_assert_eq!(cross.len(), nchunks);
             let Particles {
                 pos,
                 vel,
@@ -960,7 +958,7 @@ impl<D: Dim> Sim<D> {
                 .zip(touched.par_chunks_mut(chunk))
                 .zip(slot_parts.into_par_iter())
                 .zip(wall_parts.into_par_iter())
-                .zip(cross_parts.into_par_iter())
+                .zip(cross.par_iter_mut())
                 .zip(cdt_parts.into_par_iter())
                 .zip(
                     roll_parts_p
@@ -981,8 +979,8 @@ impl<D: Dim> Sim<D> {
                     tc.fill(D::A::zero());
                     uc.fill(false);
                     cc.fill(0.0);
+                    xc.clear();
                     let mut worst = (0.0f64, usize::MAX);
-                    let mut x = 0usize;
                     let mut q = 0usize;
                     for i in lo..hi {
                         let end = first_start[i + 1] as usize - p0;
@@ -1001,10 +999,6 @@ impl<D: Dim> Sim<D> {
                                     if with_roll {
                                         rp[q - 1] = D::A::zero();
                                     }
-                                }
-                                if cross {
-                                    xc[x] = CrossOut::default();
-                                    x += 1;
                                 }
                                 continue;
                             }
@@ -1046,13 +1040,12 @@ impl<D: Dim> Sim<D> {
                                 cc[a] += out.cdt_i;
                             }
                             if cross {
-                                xc[x] = CrossOut {
+                                xc.push(CrossOut {
                                     f: out.f,
                                     tj: out.tj,
                                     cdt_j: out.cdt_j,
-                                    touching: true,
-                                };
-                                x += 1;
+                                    j: j as u32,
+                                });
                             } else {
                                 let b = j - lo;
                                 fc[b] -= out.f;
@@ -1133,44 +1126,43 @@ impl<D: Dim> Sim<D> {
         };
         let tm = Instant::now();
         self.timers.pairs += tm - t0;
-        // Contributions of pairs from other chunks, then the CDT torque.
-        if !self.pairs.cross_out.is_empty() || any_cdt {
-            let PairList {
-                cross_out,
-                cross_in,
-                cross_in_start,
-                ..
-            } = &self.pairs;
+        // Contributions of pairs from other chunks, chunk by chunk in pair order (so each
+        // particle receives them in global pair order), then the CDT torque.
+        {
             let Particles {
-                omega,
                 force,
                 torque,
-                species,
-                kinds,
                 touched,
                 cdt,
                 ..
             } = &mut self.p;
+            for c in self.pairs.cross.iter().flatten() {
+                let j = c.j as usize;
+                force[j] -= c.f;
+                torque[j] += c.tj;
+                touched[j] = true;
+                if any_cdt {
+                    cdt[j] += c.cdt_j;
+                }
+            }
+        }
+        if any_cdt {
+            let Particles {
+                omega,
+                torque,
+                species,
+                kinds,
+                cdt,
+                ..
+            } = &mut self.p;
             let (omega, species, kinds, cdt) = (&*omega, &*species, &*kinds, &*cdt);
-            force
+            torque
                 .par_iter_mut()
-                .zip(torque.par_iter_mut())
-                .zip(touched.par_iter_mut())
                 .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(i, ((f, t), u))| {
-                    let mut cd = if any_cdt { cdt[i] } else { 0.0 };
-                    for &k in &cross_in[cross_in_start[i] as usize..cross_in_start[i + 1] as usize]
-                    {
-                        let c = &cross_out[k as usize];
-                        if c.touching {
-                            *f -= c.f;
-                            *t += c.tj;
-                            cd += c.cdt_j;
-                            *u = true;
-                        }
-                    }
-                    if any_cdt && cd > 0.0 {
+                .for_each(|(i, t)| {
+                    let cd = cdt[i];
+                    if cd > 0.0 {
                         *t += if cdt_explicit {
                             cdt_explicit_torque::<D>(cd, omega[i])
                         } else {
@@ -1241,7 +1233,7 @@ impl<D: Dim> Sim<D> {
         );
         m.insert(
             "pairs_across_chunks".into(),
-            (self.pairs.cross_out.len() as u64).into(),
+            (self.pairs.cross_pair_count() as u64).into(),
         );
         m.insert(
             "wall_entries".into(),
