@@ -63,7 +63,7 @@
 //! with one thread count and resumed with another ends in the same bits.
 
 use super::contact::history::ContactState;
-use super::neighbor::{Grid, PairList, PairSlot, Search, WallSlot};
+use super::neighbor::{Grid, PairList, Search, WallSlot};
 use super::particles::{NewParticle, Particles};
 use super::sim::Sim;
 use crate::error::{Error, Result};
@@ -376,9 +376,11 @@ pub fn encode<D: Dim>(sim: &Sim<D>, progress: &Progress) -> Vec<u8> {
         e.var(u64::from(pairs.first_start[i + 1] - pairs.first_start[i]));
     }
     let roll = |v: &[D::A], k: usize| if pairs.with_roll { v[k] } else { D::A::zero() };
-    for (k, s) in pairs.slots.iter().enumerate() {
-        e.u32(s.j);
-        e.state::<D>(&s.state, roll(&pairs.roll, k));
+    for i in 0..n {
+        for k in pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize {
+            e.u32(pairs.slots[k].j);
+            e.state::<D>(&pairs.state_at(i, k), roll(&pairs.roll, k));
+        }
     }
     for i in 0..n {
         e.var(u64::from(pairs.wall_start[i + 1] - pairs.wall_start[i]));
@@ -671,6 +673,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
         })
         .collect::<R<_>>()?;
     let mut p = Particles::<D>::new(sim.any_cdt, sim.p.kinds.clone());
+    p.reserve_exact(n);
     for i in 0..n {
         let (radius, mass) = sim
             .species_props(species[i] as usize)
@@ -716,7 +719,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
     for _ in 0..npairs {
         let j = d.index("pair partner", n)?;
         let (state, r) = d.state::<D>()?;
-        slots.push(PairSlot { j, state });
+        slots.push((j, state));
         if with_roll {
             roll.push(r);
         }
@@ -781,7 +784,6 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
         b => return Err(format!("bad flag {b}")),
     };
     let mut list = PairList {
-        slots,
         first_start,
         chunk,
         walls,
@@ -792,7 +794,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
         search,
         ..Default::default()
     };
-    list.index_cross();
+    list.set_slots(slots);
     sim.p = p;
     sim.pairs = list;
     sim.last_good = sim.frame();

@@ -28,15 +28,61 @@
 //!   list is searched by first particle; no hashing).
 
 use super::contact::history::ContactState;
+use super::particles::push_lean;
 use crate::math::{Dim, Vector};
 use rayon::prelude::*;
 
-/// One neighbour pair (its first particle i is the row: `first_start`) and its contact
-/// state.
-#[derive(Debug, Clone, Copy)]
-pub struct PairSlot<D: Dim> {
+/// One neighbour pair: its second particle `j` (the first, i, is the row:
+/// `first_start`) and where its contact state is, `h` (an entry of its chunk's
+/// [`Pool`], or [`FREE`] while the two are not touching). Most pairs of a Verlet list are
+/// not touching (on the pour ~2 of ~4 per particle), so the state lives only where there
+/// is one: 8 bytes per pair plus 24 per touching pair in 3D, against 32 per pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PairSlot {
     pub j: u32,
-    pub state: ContactState<D>,
+    pub h: u32,
+}
+
+/// [`PairSlot::h`] of a pair that is not touching.
+pub const FREE: u32 = u32::MAX;
+
+/// The tangential spring displacements of one chunk's touching pairs; entries of pairs
+/// that separated are reused (last freed, first reused: the same order whatever the
+/// thread count, since a chunk is one task). Rebuilt compact at every list build.
+#[derive(Debug, Clone)]
+pub struct Pool<D: Dim> {
+    pub disp: Vec<D::V>,
+    pub free: Vec<u32>,
+}
+
+impl<D: Dim> Default for Pool<D> {
+    fn default() -> Self {
+        Self {
+            disp: Vec::new(),
+            free: Vec::new(),
+        }
+    }
+}
+
+impl<D: Dim> Pool<D> {
+    /// Store `d`; its entry.
+    #[inline]
+    pub fn alloc(&mut self, d: D::V) -> u32 {
+        match self.free.pop() {
+            Some(h) => {
+                self.disp[h as usize] = d;
+                h
+            }
+            None => {
+                self.disp.push(d);
+                (self.disp.len() - 1) as u32
+            }
+        }
+    }
+    #[inline]
+    pub fn release(&mut self, h: u32) {
+        self.free.push(h);
+    }
 }
 
 /// What a touching pair whose particles lie in different chunks hands to its second
@@ -68,7 +114,9 @@ pub fn chunk_size(n: usize) -> usize {
 #[derive(Debug, Clone)]
 pub struct PairList<D: Dim> {
     /// Sorted by first particle `i`.
-    pub slots: Vec<PairSlot<D>>,
+    pub slots: Vec<PairSlot>,
+    /// Contact states of the touching pairs, one pool per chunk.
+    pub pools: Vec<Pool<D>>,
     /// Pairs with first particle i: `slots[first_start[i]..first_start[i + 1]]`.
     pub first_start: Vec<u32>,
     /// Particles per chunk.
@@ -101,6 +149,7 @@ impl<D: Dim> Default for PairList<D> {
     fn default() -> Self {
         Self {
             slots: Vec::new(),
+            pools: Vec::new(),
             first_start: Vec::new(),
             chunk: 0,
             cross: Vec::new(),
@@ -117,7 +166,13 @@ impl<D: Dim> Default for PairList<D> {
 impl<D: Dim> PairList<D> {
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
-        self.slots.capacity() * size_of::<PairSlot<D>>()
+        self.slots.capacity() * size_of::<PairSlot>()
+            + self.pools.capacity() * size_of::<Pool<D>>()
+            + self
+                .pools
+                .iter()
+                .map(|p| p.disp.capacity() * size_of::<D::V>() + p.free.capacity() * 4)
+                .sum::<usize>()
             + self.cross.capacity() * size_of::<Vec<CrossOut<D>>>()
             + self
                 .cross
@@ -153,11 +208,48 @@ impl<D: Dim> PairList<D> {
         self.first_start[lo] as usize..self.first_start[hi] as usize
     }
 
-    /// One cross-output buffer per chunk (after a build or an append; buffers keep their
-    /// capacity).
+    /// One cross-output buffer and one state pool per chunk (after a build or an append;
+    /// buffers keep their capacity).
     pub fn index_cross(&mut self) {
         let chunks = self.chunks();
         self.cross.resize_with(chunks, Vec::new);
+        self.pools.resize_with(chunks, Pool::default);
+    }
+
+    /// The contact state of slot `k`, whose first particle (row) is `i`.
+    pub fn state_at(&self, i: usize, k: usize) -> ContactState<D> {
+        match self.slots[k].h {
+            FREE => ContactState::default(),
+            h => ContactState {
+                touching: true,
+                disp: self.pools[i / self.chunk.max(1)].disp[h as usize],
+            },
+        }
+    }
+
+    /// Set `slots` from (j, state) entries in list order (rows `first_start`, chunks
+    /// `chunk` already set): the touching ones get pool entries, in list order.
+    pub fn set_slots(&mut self, full: Vec<(u32, ContactState<D>)>) {
+        let n = self.len();
+        let chunk = self.chunk.max(1);
+        self.pools = (0..self.chunks()).map(|_| Pool::default()).collect();
+        self.slots = Vec::with_capacity(full.len());
+        for i in 0..n {
+            let pool = &mut self.pools[i / chunk];
+            let (a, b) = (
+                self.first_start[i] as usize,
+                self.first_start[i + 1] as usize,
+            );
+            for &(j, st) in &full[a..b] {
+                let h = if st.touching {
+                    pool.alloc(st.disp)
+                } else {
+                    FREE
+                };
+                self.slots.push(PairSlot { j, h });
+            }
+        }
+        self.index_cross();
     }
 
     /// Pairs of the list whose particles lie in different chunks.
@@ -195,23 +287,23 @@ impl<D: Dim> PairList<D> {
             }
         });
         for j in found {
-            self.slots.push(PairSlot {
-                j,
-                state: ContactState::default(),
-            });
+            push_lean(&mut self.slots, PairSlot { j, h: FREE });
         }
-        self.first_start.push(self.slots.len() as u32);
+        push_lean(&mut self.first_start, self.slots.len() as u32);
         for &w in walls_of {
-            self.walls.push(WallSlot {
-                w,
-                state: ContactState::default(),
-            });
+            push_lean(
+                &mut self.walls,
+                WallSlot {
+                    w,
+                    state: ContactState::default(),
+                },
+            );
         }
         if self.with_roll {
             self.roll.resize(self.slots.len(), D::A::zero());
             self.wall_roll.resize(self.walls.len(), D::A::zero());
         }
-        self.wall_start.push(self.walls.len() as u32);
+        push_lean(&mut self.wall_start, self.walls.len() as u32);
     }
 }
 
@@ -405,10 +497,7 @@ pub fn build_pairs<D: Dim>(
                 for j in a.max(i + 1)..b.max(i + 1) {
                     let cut = ri + radius[j] + skin;
                     if (pi - pos[j]).norm_sq() < cut * cut {
-                        out.push(PairSlot {
-                            j: j as u32,
-                            state: keep(i, j),
-                        });
+                        out.push((j as u32, keep(i, j)));
                     }
                 }
             }
@@ -419,7 +508,7 @@ pub fn build_pairs<D: Dim>(
             let mut r = Vec::with_capacity(slots.len());
             for i in 0..n {
                 for s in &slots[first_start[i] as usize..first_start[i + 1] as usize] {
-                    r.push(f(i, s.j as usize));
+                    r.push(f(i, s.0 as usize));
                 }
             }
             r
@@ -427,7 +516,6 @@ pub fn build_pairs<D: Dim>(
         None => Vec::new(),
     };
     let mut list = PairList {
-        slots,
         first_start,
         with_roll: keep_roll.is_some(),
         roll,
@@ -439,7 +527,7 @@ pub fn build_pairs<D: Dim>(
         }),
         ..Default::default()
     };
-    list.index_cross();
+    list.set_slots(slots);
     list
 }
 

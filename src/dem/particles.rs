@@ -9,6 +9,19 @@
 
 use crate::math::{Dim, Vector};
 
+/// `v.push(x)`, growing a full vector by 1/16 of its length (at least 16) instead of
+/// doubling it: a pour inserts particles one by one between list builds, and doubling
+/// would leave every array up to twice the size it needs (bytes per particle are counted
+/// by capacity). A reallocation copies the vector, so a push costs 16 element copies on
+/// average, against the thousands of steps between insertions.
+#[inline]
+pub fn push_lean<T>(v: &mut Vec<T>, x: T) {
+    if v.len() == v.capacity() {
+        v.reserve_exact(v.len() / 16 + 16);
+    }
+    v.push(x);
+}
+
 /// What all particles of one species share.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kind {
@@ -109,24 +122,43 @@ impl<D: Dim> Particles<D> {
         &self.kinds[self.species[i] as usize]
     }
 
+    /// Room for `n` more particles, exactly (before pushing a known number of them).
+    pub fn reserve_exact(&mut self, n: usize) {
+        self.id.reserve_exact(n);
+        self.species.reserve_exact(n);
+        self.radius.reserve_exact(n);
+        self.pos.reserve_exact(n);
+        self.vel.reserve_exact(n);
+        self.omega.reserve_exact(n);
+        self.vpred.reserve_exact(n);
+        self.wpred.reserve_exact(n);
+        self.force.reserve_exact(n);
+        self.torque.reserve_exact(n);
+        self.pos_at_build.reserve_exact(n);
+        self.touched.reserve_exact(n);
+        if self.with_cdt {
+            self.cdt.reserve_exact(n);
+        }
+    }
+
     /// Append `p`, whose radius and mass must be its species' (as [`Kind`] holds them).
     pub fn push(&mut self, p: NewParticle<D>) {
         let k = &self.kinds[p.species as usize];
         debug_assert!(k.radius == p.radius && k.mass == p.mass);
-        self.id.push(p.id);
-        self.species.push(p.species);
-        self.radius.push(p.radius);
-        self.pos.push(p.pos);
-        self.vel.push(p.vel);
-        self.omega.push(p.omega);
-        self.vpred.push(p.vel);
-        self.wpred.push(p.omega);
-        self.force.push(D::V::zero());
-        self.torque.push(D::A::zero());
-        self.pos_at_build.push(p.pos);
-        self.touched.push(false);
+        push_lean(&mut self.id, p.id);
+        push_lean(&mut self.species, p.species);
+        push_lean(&mut self.radius, p.radius);
+        push_lean(&mut self.pos, p.pos);
+        push_lean(&mut self.vel, p.vel);
+        push_lean(&mut self.omega, p.omega);
+        push_lean(&mut self.vpred, p.vel);
+        push_lean(&mut self.wpred, p.omega);
+        push_lean(&mut self.force, D::V::zero());
+        push_lean(&mut self.torque, D::A::zero());
+        push_lean(&mut self.pos_at_build, p.pos);
+        push_lean(&mut self.touched, false);
         if self.with_cdt {
-            self.cdt.push(0.0);
+            push_lean(&mut self.cdt, 0.0);
         }
     }
 

@@ -289,6 +289,7 @@ impl<D: Dim> Sim<D> {
             crit,
             timers: Timers::default(),
         };
+        sim.p.reserve_exact(scene.particles.len());
         for ip in &scene.particles {
             let s = scene
                 .species_index(&ip.species)
@@ -413,7 +414,11 @@ impl<D: Dim> Sim<D> {
 
     /// Pairs of the neighbour list in contact at the last force evaluation.
     pub fn touching_count(&self) -> usize {
-        self.pairs.slots.iter().filter(|s| s.state.touching).count()
+        self.pairs
+            .slots
+            .iter()
+            .filter(|s| s.h != neighbor::FREE)
+            .count()
     }
 
     /// Kinetic energy (translational + rotational), J; summed in index order.
@@ -798,8 +803,9 @@ impl<D: Dim> Sim<D> {
         old_of_new = perm.iter().map(|&k| old_of_new[k as usize]).collect();
         let old = std::mem::take(&mut self.pairs);
         let old_has = old.first_start.len() == n_old + 1;
-        // The old slot of pair (oi, oj), in either order (true: stored as (oj, oi)).
-        let find = |oi: usize, oj: usize| -> Option<(usize, bool)> {
+        // The old slot of pair (oi, oj) and its row, in either order (true: stored as
+        // (oj, oi)).
+        let find = |oi: usize, oj: usize| -> Option<(usize, usize, bool)> {
             let slot = |a: usize, b: usize| {
                 let lo = old.first_start[a] as usize;
                 old.slots[lo..old.first_start[a + 1] as usize]
@@ -811,18 +817,18 @@ impl<D: Dim> Sim<D> {
                 return None;
             }
             slot(oi, oj)
-                .map(|k| (k, false))
-                .or_else(|| slot(oj, oi).map(|k| (k, true)))
+                .map(|k| (oi, k, false))
+                .or_else(|| slot(oj, oi).map(|k| (oj, k, true)))
         };
         let old_of = |i: usize, j: usize| find(old_of_new[i] as usize, old_of_new[j] as usize);
         let keep_state = |i: usize, j: usize| match old_of(i, j) {
-            Some((k, false)) => old.slots[k].state,
-            Some((k, true)) => old.slots[k].state.flipped(),
+            Some((a, k, false)) => old.state_at(a, k),
+            Some((a, k, true)) => old.state_at(a, k).flipped(),
             None => ContactState::default(),
         };
         let keep_roll = |i: usize, j: usize| match old_of(i, j) {
-            Some((k, false)) if old.with_roll => old.roll[k],
-            Some((k, true)) if old.with_roll => -old.roll[k],
+            Some((_, k, false)) if old.with_roll => old.roll[k],
+            Some((_, k, true)) if old.with_roll => -old.roll[k],
             _ => D::A::zero(),
         };
         let mut list = neighbor::build_pairs::<D>(
@@ -905,6 +911,7 @@ impl<D: Dim> Sim<D> {
             let nw = walls.len();
             let PairList {
                 slots,
+                pools,
                 first_start,
                 chunk,
                 cross,
@@ -958,7 +965,7 @@ impl<D: Dim> Sim<D> {
                 .zip(touched.par_chunks_mut(chunk))
                 .zip(slot_parts.into_par_iter())
                 .zip(wall_parts.into_par_iter())
-                .zip(cross.par_iter_mut())
+                .zip(cross.par_iter_mut().zip(pools.par_iter_mut()))
                 .zip(cdt_parts.into_par_iter())
                 .zip(
                     roll_parts_p
@@ -966,151 +973,166 @@ impl<D: Dim> Sim<D> {
                         .zip(roll_parts_w.into_par_iter()),
                 )
                 .enumerate()
-                .map(|(c, (((((((fc, tc), uc), sc), wc), xc), cc), (rp, rw)))| {
-                    let lo = c * chunk;
-                    let hi = lo + fc.len();
-                    let p0 = first_start[lo] as usize;
-                    let w0 = wall_start[lo] as usize;
-                    // The rolling spring of a scene without `epsd` (never read).
-                    let mut no_roll = D::A::zero();
-                    for (k, f) in fc.iter_mut().enumerate() {
-                        *f = gravity * kinds[species[lo + k] as usize].mass;
-                    }
-                    tc.fill(D::A::zero());
-                    uc.fill(false);
-                    cc.fill(0.0);
-                    xc.clear();
-                    let mut worst = (0.0f64, usize::MAX);
-                    let mut q = 0usize;
-                    for i in lo..hi {
-                        let end = first_start[i + 1] as usize - p0;
-                        while q < end {
-                            let s = &mut sc[q];
-                            let j = s.j as usize;
-                            q += 1;
-                            let cross = j < lo || j >= hi;
-                            let d = pos[i] - pos[j];
-                            let (ri, rj) = (radius[i], radius[j]);
-                            let dist2 = d.norm_sq();
-                            let sum = ri + rj;
-                            if dist2 >= sum * sum {
-                                if s.state.touching {
-                                    s.state.reset();
-                                    if with_roll {
-                                        rp[q - 1] = D::A::zero();
+                .map(
+                    |(c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw)))| {
+                        let lo = c * chunk;
+                        let hi = lo + fc.len();
+                        let p0 = first_start[lo] as usize;
+                        let w0 = wall_start[lo] as usize;
+                        // The rolling spring of a scene without `epsd` (never read).
+                        let mut no_roll = D::A::zero();
+                        for (k, f) in fc.iter_mut().enumerate() {
+                            *f = gravity * kinds[species[lo + k] as usize].mass;
+                        }
+                        tc.fill(D::A::zero());
+                        uc.fill(false);
+                        cc.fill(0.0);
+                        xc.clear();
+                        let mut worst = (0.0f64, usize::MAX);
+                        let mut q = 0usize;
+                        for i in lo..hi {
+                            let end = first_start[i + 1] as usize - p0;
+                            while q < end {
+                                let s = &mut sc[q];
+                                let j = s.j as usize;
+                                q += 1;
+                                let cross = j < lo || j >= hi;
+                                let d = pos[i] - pos[j];
+                                let (ri, rj) = (radius[i], radius[j]);
+                                let dist2 = d.norm_sq();
+                                let sum = ri + rj;
+                                if dist2 >= sum * sum {
+                                    if s.h != neighbor::FREE {
+                                        pool.release(s.h);
+                                        s.h = neighbor::FREE;
+                                        if with_roll {
+                                            rp[q - 1] = D::A::zero();
+                                        }
                                     }
+                                    continue;
                                 }
-                                continue;
-                            }
-                            let dist = dist2.sqrt();
-                            let delta = sum - dist;
-                            let nrm = d * (1.0 / dist);
-                            let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                            let cp = &params[species[i] as usize * ns + species[j] as usize];
-                            let arm = omega[i] * li + omega[j] * lj;
-                            let arm_p = wpred[i] * li + wpred[j] * lj;
-                            let kin = ContactKin::<D> {
-                                n: nrm,
-                                delta,
-                                li,
-                                lj,
-                                v_mid: vel[i] - vel[j] - D::cross_av(arm, nrm),
-                                v_pred: vpred[i] - vpred[j] - D::cross_av(arm_p, nrm),
-                                w_rel_mid: if need_mid {
-                                    omega[i] - omega[j]
+                                let dist = dist2.sqrt();
+                                let delta = sum - dist;
+                                let nrm = d * (1.0 / dist);
+                                let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+                                let cp = &params[species[i] as usize * ns + species[j] as usize];
+                                let arm = omega[i] * li + omega[j] * lj;
+                                let arm_p = wpred[i] * li + wpred[j] * lj;
+                                let kin = ContactKin::<D> {
+                                    n: nrm,
+                                    delta,
+                                    li,
+                                    lj,
+                                    v_mid: vel[i] - vel[j] - D::cross_av(arm, nrm),
+                                    v_pred: vpred[i] - vpred[j] - D::cross_av(arm_p, nrm),
+                                    w_rel_mid: if need_mid {
+                                        omega[i] - omega[j]
+                                    } else {
+                                        D::A::zero()
+                                    },
+                                };
+                                let roll = if with_roll {
+                                    &mut rp[q - 1]
                                 } else {
-                                    D::A::zero()
-                                },
-                            };
-                            let roll = if with_roll {
-                                &mut rp[q - 1]
-                            } else {
-                                &mut no_roll
-                            };
-                            let out = contact::evaluate(cp, &kin, &mut s.state, roll, dt);
-                            let ov = delta / ri.min(rj);
-                            if ov > worst.0 {
-                                worst = (ov, p0 + q - 1);
-                            }
-                            let a = i - lo;
-                            fc[a] += out.f;
-                            tc[a] += out.ti;
-                            uc[a] = true;
-                            if any_cdt {
-                                cc[a] += out.cdt_i;
-                            }
-                            if cross {
-                                xc.push(CrossOut {
-                                    f: out.f,
-                                    tj: out.tj,
-                                    cdt_j: out.cdt_j,
-                                    j: j as u32,
-                                });
-                            } else {
-                                let b = j - lo;
-                                fc[b] -= out.f;
-                                tc[b] += out.tj;
-                                uc[b] = true;
-                                if any_cdt {
-                                    cc[b] += out.cdt_j;
+                                    &mut no_roll
+                                };
+                                let mut state = match s.h {
+                                    neighbor::FREE => ContactState::default(),
+                                    h => ContactState {
+                                        touching: true,
+                                        disp: pool.disp[h as usize],
+                                    },
+                                };
+                                let out = contact::evaluate(cp, &kin, &mut state, roll, dt);
+                                match s.h {
+                                    neighbor::FREE => s.h = pool.alloc(state.disp),
+                                    h => pool.disp[h as usize] = state.disp,
                                 }
-                            }
-                        }
-                    }
-                    let mut worst_w = (0.0f64, usize::MAX);
-                    let mut q = 0usize;
-                    for i in lo..hi {
-                        let end = wall_start[i + 1] as usize - w0;
-                        while q < end {
-                            let s = &mut wc[q];
-                            let w = s.w as usize;
-                            q += 1;
-                            let wall = &walls[w];
-                            let r = radius[i];
-                            let x3 = v3(D::to3(pos[i], plane_y));
-                            let Some((d, nrm)) = wall_contact::<D>(wall, x3, time, r) else {
-                                if s.state.touching {
-                                    s.state.reset();
-                                    if with_roll {
-                                        rw[q - 1] = D::A::zero();
+                                let ov = delta / ri.min(rj);
+                                if ov > worst.0 {
+                                    worst = (ov, p0 + q - 1);
+                                }
+                                let a = i - lo;
+                                fc[a] += out.f;
+                                tc[a] += out.ti;
+                                uc[a] = true;
+                                if any_cdt {
+                                    cc[a] += out.cdt_i;
+                                }
+                                if cross {
+                                    xc.push(CrossOut {
+                                        f: out.f,
+                                        tj: out.tj,
+                                        cdt_j: out.cdt_j,
+                                        j: j as u32,
+                                    });
+                                } else {
+                                    let b = j - lo;
+                                    fc[b] -= out.f;
+                                    tc[b] += out.tj;
+                                    uc[b] = true;
+                                    if any_cdt {
+                                        cc[b] += out.cdt_j;
                                     }
                                 }
-                                continue;
-                            };
-                            let delta = r - d;
-                            let ov = delta / r;
-                            if ov > worst_w.0 {
-                                worst_w = (ov, i);
-                            }
-                            let li = d.max(0.0);
-                            let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
-                            let cp = &wall_params[species[i] as usize * nw + w];
-                            let kin = ContactKin::<D> {
-                                n: nrm,
-                                delta,
-                                li,
-                                lj: 0.0,
-                                v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
-                                v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
-                                w_rel_mid: omega[i],
-                            };
-                            let roll = if with_roll {
-                                &mut rw[q - 1]
-                            } else {
-                                &mut no_roll
-                            };
-                            let out = contact::evaluate(cp, &kin, &mut s.state, roll, dt);
-                            let a = i - lo;
-                            fc[a] += out.f;
-                            tc[a] += out.ti;
-                            uc[a] = true;
-                            if any_cdt {
-                                cc[a] += out.cdt_i;
                             }
                         }
-                    }
-                    (worst, worst_w)
-                })
+                        let mut worst_w = (0.0f64, usize::MAX);
+                        let mut q = 0usize;
+                        for i in lo..hi {
+                            let end = wall_start[i + 1] as usize - w0;
+                            while q < end {
+                                let s = &mut wc[q];
+                                let w = s.w as usize;
+                                q += 1;
+                                let wall = &walls[w];
+                                let r = radius[i];
+                                let x3 = v3(D::to3(pos[i], plane_y));
+                                let Some((d, nrm)) = wall_contact::<D>(wall, x3, time, r) else {
+                                    if s.state.touching {
+                                        s.state.reset();
+                                        if with_roll {
+                                            rw[q - 1] = D::A::zero();
+                                        }
+                                    }
+                                    continue;
+                                };
+                                let delta = r - d;
+                                let ov = delta / r;
+                                if ov > worst_w.0 {
+                                    worst_w = (ov, i);
+                                }
+                                let li = d.max(0.0);
+                                let vw =
+                                    D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
+                                let cp = &wall_params[species[i] as usize * nw + w];
+                                let kin = ContactKin::<D> {
+                                    n: nrm,
+                                    delta,
+                                    li,
+                                    lj: 0.0,
+                                    v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
+                                    v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
+                                    w_rel_mid: omega[i],
+                                };
+                                let roll = if with_roll {
+                                    &mut rw[q - 1]
+                                } else {
+                                    &mut no_roll
+                                };
+                                let out = contact::evaluate(cp, &kin, &mut s.state, roll, dt);
+                                let a = i - lo;
+                                fc[a] += out.f;
+                                tc[a] += out.ti;
+                                uc[a] = true;
+                                if any_cdt {
+                                    cc[a] += out.cdt_i;
+                                }
+                            }
+                        }
+                        (worst, worst_w)
+                    },
+                )
                 .collect();
             let pick = |a: (f64, usize), b: (f64, usize)| {
                 if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
