@@ -279,6 +279,57 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     }
 }
 
+/// A scene LIGGGHTS 3.8 refuses (a restitution at or below 0.05) is a limit of that
+/// code: verify says "not compared" and why, runs nothing for it and does not count it as
+/// a failed run (which would make the exit code 1).
+#[test]
+fn a_scene_liggghts_refuses_is_not_compared_rather_than_failed() {
+    use heapseg::analysis::equivalence::Verdict;
+    use heapseg::verify::{self, Case, Source, VerifyOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene::load(
+        SCENE,
+        &scene::parse_overrides(&["pairs.0.restitution=0.04".into()]).unwrap(),
+    )
+    .unwrap();
+    let opts = VerifyOptions {
+        engines: vec![Engine::Native, Engine::Liggghts],
+        seeds: 2,
+        live: true,
+        reference_root: dir.path().join("reference"),
+        out: dir.path().join("out"),
+        threads: None,
+        jobs: 1,
+        perturb: Vec::new(),
+        live_budget_s: None,
+    };
+    let case = Case {
+        label: "tiny-repose".into(),
+        scene: s,
+    };
+    let o = verify::outcome(&case, Engine::Liggghts, &opts, &mut |e| {
+        panic!("nothing may run for a refused scene: {e:?}")
+    })
+    .unwrap();
+    assert_eq!(o.source, Source::Unavailable);
+    assert!(!o.failed, "a refusal is not a failed run");
+    let why = o.error.clone().unwrap_or_default();
+    assert!(
+        why.contains("cannot run this scene") && why.contains("0.05"),
+        "{why}"
+    );
+    let rows = verify::compare("tiny-repose", &[o], &verify::Margins::default());
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0].comparison.verdict, Verdict::NotCompared);
+    assert!(rows[0].note.contains("restitution"), "{}", rows[0].note);
+    // YADE runs restitutions that low: it is not refused.
+    assert_eq!(Engine::Yade.refuses(&case.scene), None);
+    assert_eq!(
+        Engine::Liggghts.refuses(&scene::load(SCENE, &[]).unwrap()),
+        None
+    );
+}
+
 /// The same tiny heap on live YADE agrees with native (when written: native 32.57 ±
 /// 2.14°, YADE 32.22 ± 2.02°, packing 0.372 vs 0.353, 3 seeds each).
 #[test]

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 #[command(
     after_help = "Verdicts per metric: equivalent (90 % CI of the difference inside ±margin), \
 different (entirely outside), inconclusive (neither; the table says how many seeds would decide), \
-not compared (fewer than 2 seeds).\n\nExit codes: 0 every compared row equivalent; 1 any row \
+not compared (fewer than 2 seeds, or a scene the other code cannot run: why in the note).\n\nExit codes: 0 every compared row equivalent; 1 any row \
 different or any run failed; 3 otherwise (something inconclusive); 2 bad input."
 )]
 pub struct VerifyArgs {

@@ -108,6 +108,28 @@ impl Engine {
         }
     }
 
+    /// Why this engine cannot run `scene` at all — a value it refuses or a model it lacks
+    /// (LIGGGHTS 3.8: a restitution at or below 0.05) — found by generating its input
+    /// without running anything; `None` when it can. A scene whose [`Model`] fails is
+    /// refused by every engine alike, so that is not this engine's limit: `None` too, and
+    /// the run reports the error.
+    pub fn refuses(self, scene: &Scene) -> Option<String> {
+        let model = Model::new(scene).ok()?;
+        let made = match self {
+            Engine::Native => return None,
+            Engine::Liggghts => {
+                liggghts::deck::generate_with(scene, &model, &Default::default()).map(|_| ())
+            }
+            Engine::Yade => {
+                yade::script::generate_with(scene, &model, &Default::default()).map(|_| ())
+            }
+        };
+        match made {
+            Err(Error::Input(why)) => Some(why),
+            _ => None,
+        }
+    }
+
     /// Write the engine's input for `scene` to `dir` (external engines only; `ranks`
     /// lays a LIGGGHTS deck out for `mpirun -np ranks`).
     pub fn export(self, scene: &Scene, dir: &Path, ranks: usize) -> Result<Export> {

@@ -12,7 +12,9 @@
 //! - `different` when its 90 % CI lies entirely outside ±m;
 //! - `inconclusive` otherwise, with the seeds per engine that would decide it at the
 //!   measured spread;
-//! - `not compared` with fewer than 2 seeds on a side, or no numbers.
+//! - `not compared` with fewer than 2 seeds on a side, or no numbers: among them a
+//!   scene the other code refuses ([`crate::engines::Engine::refuses`], e.g. LIGGGHTS
+//!   3.8 and a restitution ≤ 0.05), which is a limit of that code, not a failed run.
 //!
 //! A wide interval can only make a row inconclusive, never equivalent: noise cannot pass
 //! a check. Per-seed pairing is not used: only YADE receives native's feed schedule
@@ -338,6 +340,15 @@ pub fn outcome(
             }
             _ => {}
         }
+    }
+    // A scene this engine refuses is a limit of the engine, not a failed run: the row
+    // says "not compared" and why, and verify's exit code does not count it as a failure.
+    if let Some(why) = engine.refuses(&scene) {
+        return Ok(unavailable(
+            engine,
+            notes,
+            format!("not compared: {engine} cannot run this scene: {why}"),
+        ));
     }
     if !engine.available() {
         return Ok(unavailable(
