@@ -180,7 +180,18 @@ pub fn parse_legacy(text: &str, file: &str) -> Result<(RawFrame, String)> {
             format!("expected `# vtk DataFile Version …`, found {first:?}"),
         ));
     }
-    let enc = lines.get(2).map(|l| l.trim()).unwrap_or("");
+    if lines.len() < 3 {
+        // the first missing line (a truncated file must not be blamed on a line it lacks)
+        return Err(perr(
+            file,
+            lines.len() + 1,
+            format!(
+                "the file ends after line {}: a legacy VTK header has a title on line 2 and ASCII or BINARY on line 3",
+                lines.len()
+            ),
+        ));
+    }
+    let enc = lines[2].trim();
     match enc {
         "ASCII" => {}
         "BINARY" => {
