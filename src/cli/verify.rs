@@ -642,6 +642,15 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
             failed.sort_by_key(|f| f.seed);
             for f in &failed {
                 failures.push(format!("{} / {e} seed {}", case.label, f.seed));
+                // why, on one line (a run's log tail went to the progress output already)
+                say(
+                    &pb,
+                    format!(
+                        "{} / {e}: {}",
+                        case.label,
+                        f.reason.lines().next().unwrap_or_default()
+                    ),
+                );
             }
             if kept.is_empty() {
                 say(

@@ -389,7 +389,12 @@ fn plan_feed(scene: &Scene, feed: &Feed, dt: f64) -> Result<FeedPlan> {
     }
     let start = feed.start;
     let stop = feed.stop_time(&scene.run).min(scene.run.duration);
-    let nparticles = (total_rate * (stop - start).max(0.0)).round() as u64;
+    // As many as the native engine and YADE insert: the feed plan's count. Each species
+    // stream is scheduled on its own (t_k = start + (k + ½)/r_s < stop), so the count can
+    // exceed round(r·T) of the total rate by one; a deck asking for round(r·T) made every
+    // run of a scene like segregation case 1 (573 scheduled, 572 asked) fail verify's
+    // particle accounting.
+    let nparticles = crate::model::feed::plan(scene)?.insertions.len() as u64;
     let reg = feed.region;
     let vol_region: f64 = (0..3).map(|k| reg.max[k] - reg.min[k]).product();
     let coarse = scene.species_by_name(&feed.coarse);
