@@ -382,3 +382,25 @@ fn cdt_variants_liggghts_cannot_run_are_refused() {
     assert_eq!(body(&plain.input), body(&same.input));
     assert!(same.warnings.is_empty(), "{:?}", same.warnings);
 }
+
+/// A finished external run is reused only under the fingerprint of the input it was made
+/// from: the same scene gives the same fingerprint, a seed or a friction that changes
+/// the deck gives another, and native has none (its runs are keyed by the build).
+#[test]
+fn input_fingerprint_follows_the_generated_deck() {
+    use heapseg::engines::Engine;
+    let a = load("segregation-slot-case1-ci", &[]);
+    let fa = Engine::Liggghts.input_fingerprint(&a).unwrap();
+    assert_eq!(fa.len(), 16);
+    assert_eq!(Engine::Liggghts.input_fingerprint(&a).unwrap(), fa);
+    for set in ["run.seed=2", "pairs.0.friction=0.4"] {
+        let b = load("segregation-slot-case1-ci", &[set]);
+        assert_ne!(Engine::Liggghts.input_fingerprint(&b).unwrap(), fa, "{set}");
+    }
+    assert_eq!(Engine::Native.input_fingerprint(&a), None);
+    let y = Engine::Yade.input_fingerprint(&a).unwrap();
+    assert_ne!(y, fa);
+    // a scene LIGGGHTS refuses has no deck, so nothing of it can be reused
+    let low = load("segregation-slot-case1-ci", &["pairs.0.restitution=0.04"]);
+    assert_eq!(Engine::Liggghts.input_fingerprint(&low), None);
+}

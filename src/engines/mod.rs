@@ -130,6 +130,37 @@ impl Engine {
         }
     }
 
+    /// SHA-256 (first 16 hex digits) of the input heapseg generates for `scene` on this
+    /// external engine (deck or script and their extra files, default options); `None`
+    /// for native or when the input cannot be generated. A finished external run is
+    /// reused only under the same fingerprint: a changed bridge (a fixed deck) must not
+    /// reuse runs made from the old input.
+    pub fn input_fingerprint(self, scene: &Scene) -> Option<String> {
+        use sha2::{Digest, Sha256};
+        let model = Model::new(scene).ok()?;
+        let (text, files) = match self {
+            Engine::Native => return None,
+            Engine::Liggghts => {
+                let d = liggghts::deck::generate_with(scene, &model, &Default::default()).ok()?;
+                (d.input, d.files)
+            }
+            Engine::Yade => {
+                let s = yade::script::generate_with(scene, &model, &Default::default()).ok()?;
+                (s.text, s.files)
+            }
+        };
+        let mut h = Sha256::new();
+        h.update(text.as_bytes());
+        for (name, body) in &files {
+            h.update([0u8]);
+            h.update(name.as_bytes());
+            h.update([0u8]);
+            h.update(body.as_bytes());
+        }
+        let d = h.finalize();
+        Some(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
+    }
+
     /// Write the engine's input for `scene` to `dir` (external engines only; `ranks`
     /// lays a LIGGGHTS deck out for `mpirun -np ranks`).
     pub fn export(self, scene: &Scene, dir: &Path, ranks: usize) -> Result<Export> {

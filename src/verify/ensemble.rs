@@ -240,7 +240,8 @@ pub fn run_seeds(
         let s = seeded(scene, seed);
         let reused = identity
             .as_ref()
-            .and_then(|v| reuse(engine, &s, &seed_dir(out, seed), v));
+            .map(|v| seed_version(engine, v, &s))
+            .and_then(|v| reuse(engine, &s, &seed_dir(out, seed), &v));
         if reused.is_none() {
             todo.push((i, seed));
         }
@@ -273,7 +274,12 @@ pub fn run_seeds(
                 loop {
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&(i, seed)) = todo.get(k) else { break };
-                    let r = run_one(engine, scene, seed, out, threads, key_version);
+                    let kv = if key_version.is_empty() {
+                        String::new()
+                    } else {
+                        seed_version(engine, key_version, &seeded(scene, seed))
+                    };
+                    let r = run_one(engine, scene, seed, out, threads, &kv);
                     if tx.send((i, seed, r)).is_err() {
                         break;
                     }
@@ -368,6 +374,17 @@ fn analyse(frame: &Frame, s: &Scene, dir: &Path, engine: Engine) -> Result<heap:
         &hm,
     )?;
     Ok(hm)
+}
+
+/// [`RunKey::engine_version`] of one seed's run: the engine's identity and, for an
+/// external engine, the fingerprint of the input heapseg generates for the seeded scene
+/// ([`Engine::input_fingerprint`]), so that runs made from another deck or script are
+/// not reused.
+fn seed_version(engine: Engine, identity: &str, s: &Scene) -> String {
+    match engine.input_fingerprint(s) {
+        Some(f) => format!("{identity}; input {f}"),
+        None => identity.to_string(),
+    }
 }
 
 /// A finished run in `dir` whose key matches, re-analysed; `None` when there is none
