@@ -37,7 +37,18 @@
 //! The centre rule is used rather than volume shares: the report counts "all particles
 //! in the box", and with boxes ≫ particles the two differ by an edge term that averages
 //! out. The fine fraction of a box is M_j = Σ m_fine / Σ m (Eq. 91; by volume with equal
-//! densities). The packing fraction of a box is the solid volume of its particles over
+//! densities).
+//!
+//! **A box needs [`MIN_BOX_PARTICLES`] particles for its M_j to count** in the profile
+//! and in I_s (Eqs. 94–95); a box with fewer (the toe boxes of a CI-scale heap hold 2–6)
+//! keeps its raw M_j in `profile.csv` but is left out, like an empty box. The report's
+//! boxes hold hundreds of particles and never meet this. Why: M_j of a box of n
+//! particles is a fraction of a handful, and with fines 27× lighter than the coarse one
+//! fine sphere decides it — a toe box of two fine spheres has M_j = 1, which alone made a
+//! LIGGGHTS case-2 seed's I_s 3.0 against 0.5–0.8 for the other four seeds. Ten
+//! particles bound the count noise of M_j near √(M(1−M)/10) ≈ 0.07 at M = 0.05: still
+//! large, but no longer a single particle's.
+//! The packing fraction of a box is the solid volume of its particles over
 //! the box volume Δs · width · depth / cos θ (in a planar scene: the discs' area over
 //! Δs · depth / cos θ).
 
@@ -45,6 +56,10 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::scene::Scene;
 use serde::Serialize;
+
+/// Fewest particles in a sampling box for its fine fraction to enter the profile and the
+/// segregation index (see the module docs).
+pub const MIN_BOX_PARTICLES: usize = 10;
 
 /// Heap-line coordinates.
 #[derive(Debug, Clone, Copy)]
@@ -586,7 +601,10 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
             }
         })
         .collect();
-    let profile: Vec<Option<f64>> = combined.iter().map(|b| b.fine_fraction).collect();
+    let profile: Vec<Option<f64>> = combined
+        .iter()
+        .map(|b| b.fine_fraction.filter(|_| b.particles >= MIN_BOX_PARTICLES))
+        .collect();
     let seg = match (mi, set.fine) {
         (Some(mi), Some(_)) => {
             let present: Vec<f64> = profile.iter().flatten().copied().collect();

@@ -17,13 +17,13 @@ pub fn write_heap_outputs(dir: &Path, title: &str, m: &HeapMetrics) -> Result<()
     let io = |e: std::io::Error| Error::io(&path, e);
     writeln!(
         f,
-        "box,s_start_m,s_end_m,s_mid_m,particles,fine_particles,fine_fraction,packing_fraction"
+        "box,s_start_m,s_end_m,s_mid_m,particles,fine_particles,fine_fraction,packing_fraction,in_profile"
     )
     .map_err(io)?;
     for (j, b) in m.boxes.iter().enumerate() {
         writeln!(
             f,
-            "{},{:?},{:?},{:?},{},{},{},{:?}",
+            "{},{:?},{:?},{:?},{},{},{},{:?},{}",
             j + 1,
             b.s_start,
             b.s_end,
@@ -33,7 +33,9 @@ pub fn write_heap_outputs(dir: &Path, title: &str, m: &HeapMetrics) -> Result<()
             b.fine_fraction
                 .map(|v| format!("{v:?}"))
                 .unwrap_or_default(),
-            b.packing_fraction
+            b.packing_fraction,
+            // counted in the profile and I_s (enough particles: heap::MIN_BOX_PARTICLES)
+            m.fine_fraction_profile.get(j).copied().flatten().is_some()
         )
         .map_err(io)?;
     }

@@ -59,7 +59,18 @@ impl ParaView {
     }
 
     /// Run a pvbatch Python script with arguments; the error holds ParaView's output.
+    ///
+    /// Runs under `xvfb-run` are taken one at a time within this process: `xvfb-run -a`
+    /// picks a free display by looking for lock files, so two started together can pick
+    /// the same one, and when the first finishes its server goes away under the second
+    /// (pvbatch then aborts creating its window; seen with two renders in parallel
+    /// tests).
     pub fn run_script(&self, script: &Path, args: &[&std::ffi::OsStr]) -> Result<String> {
+        static XVFB: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _one_at_a_time = self
+            .xvfb
+            .as_ref()
+            .map(|_| XVFB.lock().unwrap_or_else(|e| e.into_inner()));
         let mut cmd = match &self.xvfb {
             Some(x) => {
                 let mut c = Command::new(x);
