@@ -658,7 +658,10 @@ fn check_slm(p: &SlmParams) -> Result<(), TestCaseError> {
 }
 
 fn reference_seeds() -> Vec<String> {
-    let mut v = Vec::new();
+    // A legacy summary kept as a fixture (a copy of YADE's segregation case 2), so the
+    // corruption test keeps a seed when the last one in `reference/` is regenerated as
+    // frames.
+    let mut v = vec!["tests/data/reference/legacy/summary.json".to_string()];
     for case in std::fs::read_dir("reference").unwrap() {
         let case = case.unwrap().path();
         if case.ends_with("scenes") {
