@@ -1,11 +1,13 @@
-//! VTK output read back by VTK itself (Debian `python3-vtk9`): the `.vtu` particle
-//! frame must have the right point count, the arrays `radius`, `species`, `id`,
-//! `velocity`, `omega` with the values written; the walls `.vtp` must hold one polygon
-//! set per wall; the `.pvd` series must list every frame. Also the CSV frame must read
-//! back bit-identical with heapseg's own reader.
+//! VTK output read back by VTK itself (the VTK modules of Debian's `python3-paraview`,
+//! or `python3-vtk9`, which conflicts with it): the `.vtu` particle frame must have the
+//! right point count, the arrays `radius`, `species`, `id`, `velocity`, `omega` with the
+//! values written; the walls `.vtp` must hold one polygon set per wall; the `.pvd` series
+//! must list every frame. Also the CSV frame must read back bit-identical with heapseg's
+//! own reader.
 //!
 //! The test needs `/usr/bin/python3` with `vtk`; it skips only when that is missing and
-//! the `CI` variable is unset (CI installs python3-vtk9, so there it always runs).
+//! the `CI` variable is unset (CI installs python3-paraview, which brings it, so there it
+//! always runs).
 
 use heapseg::frame::{Frame, Particle};
 use heapseg::output::vtk::{write_frame_vtu, write_pvd, write_walls_vtp};
@@ -26,9 +28,9 @@ fn require_vtk() -> bool {
         return true;
     }
     if std::env::var_os("CI").is_some() {
-        panic!("CI is set but {PY} cannot import vtk: install python3-vtk9");
+        panic!("CI is set but {PY} cannot import vtk: install python3-paraview (or python3-vtk9)");
     }
-    eprintln!("skipping: {PY} cannot import vtk (apt-get install python3-vtk9); CI unset");
+    eprintln!("skipping: {PY} cannot import vtk (apt-get install python3-paraview); CI unset");
     false
 }
 
