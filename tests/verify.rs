@@ -200,12 +200,14 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         engine: Engine::Yade,
         engine_version: "test".into(),
         scene_hash: s.content_hash(),
+        input_fingerprint: Engine::Yade.input_fingerprint(&s),
         command: "test".into(),
         date: "today".into(),
         failed: Vec::new(),
         notes: Vec::new(),
         imported: false,
     };
+    assert!(nr.input_fingerprint.is_some());
     reference::write(&root, &nr, &s, &frames).unwrap();
     assert!(root.join("tiny-repose/yade/PROVENANCE").exists());
     assert!(root.join("tiny-repose/yade/seed-1.csv.gz").exists());
@@ -247,6 +249,28 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
     {
         assert_eq!(r.comparison.difference, 0.0, "{r:?}");
     }
+    // A reference made from another generated script (the bridge changed since) is stale
+    // as well: it is not used, and the note says why.
+    let root_b = dir.path().join("reference-old-bridge");
+    let old_bridge = NewReference {
+        input_fingerprint: Some("0123456789abcdef".into()),
+        ..nr.clone()
+    };
+    reference::write(&root_b, &old_bridge, &s, &frames).unwrap();
+    let opts_b = VerifyOptions {
+        engines: vec![Engine::Yade],
+        seeds: 1,
+        reference_root: root_b,
+        live_budget_s: Some(1.0),
+        ..opts.clone()
+    };
+    let ob = verify::outcome(&case, Engine::Yade, &opts_b, &mut |_| {}).unwrap();
+    assert_ne!(ob.source, Source::Stored);
+    assert!(
+        ob.notes.iter().any(|n| n.contains("the bridge changed")),
+        "{:?}",
+        ob.notes
+    );
     // A changed scene makes the stored reference stale: it is not used.
     let changed = scene::load(
         SCENE,

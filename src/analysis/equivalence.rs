@@ -729,6 +729,22 @@ pub struct Comparison {
     pub paired: bool,
 }
 
+impl Comparison {
+    /// The smallest |difference of the means| that these seed counts, at the measured
+    /// spread, would call [`Verdict::Different`]: the margin plus the half-width of the
+    /// 90 % interval (a difference must clear the margin by the whole half-width). This
+    /// is the power of the row: a true difference below it can at best come out
+    /// inconclusive. NaN when the row has no interval.
+    pub fn detectable_difference(&self) -> f64 {
+        let half = 0.5 * (self.ci90[1] - self.ci90[0]);
+        if half.is_finite() && self.margin.is_finite() && self.margin >= 0.0 {
+            self.margin + half
+        } else {
+            f64::NAN
+        }
+    }
+}
+
 /// Compare engine a's values with engine b's at equivalence margin `margin`; `paired`
 /// asks for per-seed differences (`a[i]` and `b[i]` from the same seed). Rows that cannot be
 /// computed (fewer than 2 values on either side, non-finite values, unequal lengths when
@@ -1276,5 +1292,26 @@ mod tests {
             assert_eq!(serde_json::from_str::<Verdict>(&s).unwrap(), v);
         }
         assert_eq!(Verdict::NotCompared.as_str(), "not-compared");
+    }
+
+    #[test]
+    fn detectable_difference_is_the_edge_of_different() {
+        // The half-width depends only on the spreads and counts, so shifting b's mean
+        // moves the verdict across `detectable_difference` exactly.
+        let (sd, n, margin) = (1.3, 5, 2.0);
+        let at = |d: f64| {
+            let w = welch_from_stats((d, sd, n), (0.0, sd, n)).unwrap();
+            comparison_of(Some(w), [n, n], margin, false)
+        };
+        let edge = at(0.0).detectable_difference();
+        let t = student_t_quantile(0.95, at(0.0).dof);
+        let expect = margin + t * (2.0 * sd * sd / n as f64).sqrt();
+        assert!((edge - expect).abs() < 1e-12, "{edge} vs {expect}");
+        assert_eq!(at(edge + 1e-6).verdict, Verdict::Different);
+        assert_eq!(at(-edge - 1e-6).verdict, Verdict::Different);
+        assert_ne!(at(edge - 1e-6).verdict, Verdict::Different);
+        assert!(comparison_of(None, [1, 1], margin, false)
+            .detectable_difference()
+            .is_nan());
     }
 }

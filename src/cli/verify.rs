@@ -26,8 +26,10 @@ different or any run failed; 3 otherwise (something inconclusive); 2 bad input."
 pub struct VerifyArgs {
     /// Scenes (files or built-in names); default: the built-in CI-scale set.
     pub scenes: Vec<String>,
-    /// Seeds per engine and scene (an ensemble; at least 2 for a verdict).
-    #[arg(long, default_value_t = 2)]
+    /// Seeds per engine and scene (an ensemble; at least 2 for a verdict). The default, 5,
+    /// is what the stored references hold: with 2 native seeds (t = 6.3 at 90 %) no angle
+    /// row of the built-in set can be decided.
+    #[arg(long, default_value_t = 5)]
     pub seeds: usize,
     /// Engines to compare (native is always the baseline).
     #[arg(
@@ -107,7 +109,8 @@ pub struct ImportArgs {
 pub struct RegenerateArgs {
     /// Cases (default: the built-in set).
     pub scenes: Vec<String>,
-    #[arg(long, default_value_t = 2)]
+    /// Seeds per engine and case (the stored references of the built-in set hold 5).
+    #[arg(long, default_value_t = 5)]
     pub seeds: usize,
     #[arg(
         long,
@@ -676,6 +679,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 engine: *e,
                 engine_version: version,
                 scene_hash: case.scene.content_hash(),
+                input_fingerprint: e.input_fingerprint(&case.scene),
                 command: command.clone(),
                 date: date.clone(),
                 failed,
@@ -980,6 +984,7 @@ fn import(a: ImportArgs) -> Result<()> {
         engine: a.engine,
         engine_version: versions.join(" / "),
         scene_hash: case.scene.content_hash(),
+        input_fingerprint: None,
         command: format!(
             "heapseg reference import {} --engine {} {}",
             case.label,

@@ -287,10 +287,33 @@ pub fn outcome(
     }
     let hash = scene.content_hash();
     if engine.is_external() && !o.live {
+        let input = engine.input_fingerprint(&scene);
         match reference::find(&o.reference_root, &case.label, engine)? {
+            Some(reference::Stored::Frames { provenance, .. })
+                if provenance.scene_hash == hash
+                    && provenance
+                        .input_fingerprint
+                        .as_ref()
+                        .is_some_and(|f| Some(f) != input.as_ref()) =>
+            {
+                notes.push(format!(
+                    "the stored reference in {} was made from a different {} input than heapseg generates today (input {} then, {} now: the bridge changed), so it is not used; regenerate it: heapseg reference regenerate {} --engines {engine}",
+                    reference_dir(&o.reference_root, &case.label, engine).display(),
+                    engine,
+                    provenance.input_fingerprint.as_deref().unwrap_or("?"),
+                    input.as_deref().unwrap_or("none"),
+                    case.label
+                ));
+            }
             Some(reference::Stored::Frames { dir, provenance })
                 if provenance.scene_hash == hash =>
             {
+                if provenance.input_fingerprint.is_none() && !provenance.imported {
+                    notes.push(
+                        "stored reference made before references recorded their generated input: not checked against today's bridge"
+                            .into(),
+                    );
+                }
                 let runs = reference::load(&dir, &provenance, &scene)?;
                 each(ensemble::Event::Stored { seeds: o.seeds });
                 if runs.len() < o.seeds {
@@ -648,6 +671,7 @@ impl Row {
             "verdict": c.verdict.as_str(),
             "seeds": [c.seeds[1], c.seeds[0]],
             "seeds_to_decide": c.seeds_to_decide,
+            "detectable_difference": num(c.detectable_difference()),
             "note": self.note,
         })
     }
@@ -746,7 +770,7 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome], margins: &Margins) -> Vec
 /// snapshots (3 decimals for fractions, 2 for degrees).
 pub fn table_markdown(rows: &[Row]) -> String {
     let mut s = String::from(
-        "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference [90 % CI] | margin | verdict | seeds to decide | notes |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference [90 % CI] | margin | verdict | seeds to decide | detects ≥ | notes |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let fmt = |m: &str, v: f64| {
         if !v.is_finite() {
@@ -790,8 +814,14 @@ pub fn table_markdown(rows: &[Row]) -> String {
             (Verdict::Inconclusive, None) => "> 1000 (on the margin)".into(),
             _ => "—".into(),
         };
+        let detect = c.detectable_difference();
+        let detect = if detect.is_finite() {
+            fmt(&r.metric, detect)
+        } else {
+            "—".into()
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.case,
             r.metric,
             r.engine,
@@ -802,6 +832,7 @@ pub fn table_markdown(rows: &[Row]) -> String {
             fmt(&r.metric, c.margin),
             verdict,
             decide,
+            detect,
             r.note
         ));
     }

@@ -102,6 +102,12 @@ pub struct Provenance {
     pub engine_version: String,
     /// [`Scene::content_hash`] of the case's scene (before seeding).
     pub scene_hash: String,
+    /// [`Engine::input_fingerprint`] of the deck or script heapseg generated for the
+    /// case's scene: verify uses the reference only while today's bridge writes the same
+    /// input (a fixed bridge makes its old references stale). `None` for references made
+    /// before it was recorded (2026-12-18) and for imported runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_fingerprint: Option<String>,
     pub seeds: Vec<u64>,
     pub command: String,
     pub date: String,
@@ -299,6 +305,8 @@ pub struct NewReference {
     pub engine: Engine,
     pub engine_version: String,
     pub scene_hash: String,
+    /// See [`Provenance::input_fingerprint`].
+    pub input_fingerprint: Option<String>,
     pub command: String,
     pub date: String,
     pub failed: Vec<FailedSeed>,
@@ -360,6 +368,7 @@ pub fn write(
         engine: r.engine,
         engine_version: r.engine_version.clone(),
         scene_hash: r.scene_hash.clone(),
+        input_fingerprint: r.input_fingerprint.clone(),
         seeds: stored.iter().map(|s| s.seed).collect(),
         command: r.command.clone(),
         date: r.date.clone(),
