@@ -1310,8 +1310,10 @@ mod tests {
         assert_eq!(at(edge + 1e-6).verdict, Verdict::Different);
         assert_eq!(at(-edge - 1e-6).verdict, Verdict::Different);
         assert_ne!(at(edge - 1e-6).verdict, Verdict::Different);
-        assert!(comparison_of(None, [1, 1], margin, false)
-            .detectable_difference()
-            .is_nan());
+        assert!(
+            comparison_of(None, [1, 1], margin, false)
+                .detectable_difference()
+                .is_nan()
+        );
     }
 }
