@@ -280,3 +280,51 @@ fn cdt_switches_and_explicit_type_a_decelerate_with_their_arm() {
         }
     }
 }
+
+/// The `epsd` cap is μr |F_n| R* with the *total* normal force (elastic + dashpot, as
+/// LIGGGHTS `epsd2` and YADE cap it); `rolling_load = "elastic"` caps with k_n δ^{3/2}.
+/// One contact of the sphere on the floor, evaluated alone: approaching at 0.05 m/s the
+/// dashpot adds to the load, so the two caps differ, and a relative spin of 5000 rad/s
+/// saturates the spring within the step (k_r ω Δt ≈ 3.6e-6 N·m, 6× the larger cap). μ = 0, so the torque on the
+/// sphere is the rolling torque alone.
+#[test]
+fn epsd_cap_takes_the_total_normal_force_unless_switched() {
+    use heapseg::dem::contact::{ContactKin, evaluate, history::ContactState};
+    use heapseg::math::V3 as Vector3;
+    let dt = 1e-6;
+    let mu_r = 0.3;
+    let r = 0.5 * DIA;
+    for (switches, elastic) in [(&[][..], false), (&[("rolling_load", "elastic")][..], true)] {
+        let sim = setup_with("epsd", switches, 0.0, mu_r, 0.0, 0.0, dt);
+        let p = sim.wall_params(0, 0);
+        assert_eq!(p.rolling_load_elastic, elastic);
+        let delta = 2e-6;
+        let n = Vector3::new(0.0, 0.0, 1.0);
+        let kin = ContactKin::<D3> {
+            n,
+            delta,
+            li: r - delta,
+            lj: 0.0,
+            v_mid: Vector3::new(0.0, 0.0, -0.05),
+            v_pred: Vector3::new(0.0, 0.0, -0.05),
+            w_rel_mid: Vector3::new(0.0, 5000.0, 0.0),
+        };
+        let mut state = ContactState::<D3>::default();
+        let mut roll = Vector3::zeros();
+        let out = evaluate(p, &kin, &mut state, &mut roll, dt);
+        let f_total = out.f.dot(&n);
+        let f_elastic = p.normal.kn * delta.powf(1.5);
+        assert!(
+            f_total > 1.2 * f_elastic,
+            "the dashpot must load the contact: {f_total} vs {f_elastic}"
+        );
+        let load = if elastic { f_elastic } else { f_total };
+        let cap = mu_r * load * p.r_star;
+        let t = out.ti.norm();
+        println!(
+            "elastic = {elastic}: |τ| = {t:.6e}, cap {cap:.6e} (F_tot {f_total:.4e}, F_el {f_elastic:.4e})"
+        );
+        assert!((t / cap - 1.0).abs() < 1e-12, "{t} vs {cap}");
+        assert!(out.ti[1] < 0.0, "the torque opposes the spin: {:?}", out.ti);
+    }
+}

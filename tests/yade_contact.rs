@@ -518,3 +518,84 @@ duration = 2e-5
     }
     assert_eq!(seen, 3, "{out}");
 }
+
+/// A contact whose pair has no rolling resistance carries no moment. The sphere spins
+/// (ω = 50 rad/s about y) at rest on a frictionless plane of a material whose pair with
+/// glass has μr = 0, while glass/glass has μr = 0.5 (so YADE's single Ip2 functor makes
+/// every new contact with a rolling stiffness and the runner has to undo it). Nothing
+/// can then change ω: no tangential force, no rolling torque. Before the runner reset
+/// the moment stored in the contact's first step (with `maxBendPl = 0` YADE applies no
+/// cap and with `kr = 0` it never changes), that moment braked this spin by about 200
+/// rad/s per 0.1 s; with the reset alone the first steps' moment still took 0.09 rad/s
+/// (the runner skipped iteration 0, and the law had applied the moment before the
+/// runner saw the contact), so the runner now starts at iteration 0 and takes back the
+/// moment of the step in which it sets the contact up.
+#[test]
+fn a_contact_without_rolling_friction_keeps_no_moment() {
+    if !yade_or_skip("no_rolling_moment") {
+        return;
+    }
+    let g = 9.81;
+    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let kn = 4.0 / 3.0 * effective_youngs(E, NU, E, NU) * R.sqrt();
+    let delta = (m * g / kn).powf(2.0 / 3.0);
+    let w0 = 50.0;
+    let text = format!(
+        r#"
+name = "yade-no-rolling-moment"
+dimension = 3
+gravity = [0.0, 0.0, -{g}]
+[domain]
+min = [-0.01, -0.01, -0.002]
+max = [0.01, 0.01, 0.02]
+[[materials]]
+name = "glass"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+[[materials]]
+name = "mirror"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+[[pairs]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.5
+rolling_model = "epsd"
+[[pairs]]
+materials = ["glass", "mirror"]
+restitution = 0.5
+friction = 0.0
+rolling_friction = 0.0
+[[species]]
+name = "s"
+diameter = {d}
+material = "glass"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "mirror"
+[[particles]]
+species = "s"
+position = [0.0, 0.0, {z}]
+velocity = [0.0, 0.0, 0.0]
+omega = [0.0, {w0}, 0.0]
+[run]
+time_step_fraction = 0.1
+duration = 0.05
+output_interval = 0.05
+"#,
+        d = 2.0 * R,
+        z = R - delta,
+    );
+    let scene = load_str(&text, "no rolling moment", &[]).unwrap();
+    let r = run(&scene, ScriptOptions::default(), "no-rolling-moment");
+    let p = r.final_frame.particles[0];
+    let w = p.omega.unwrap();
+    eprintln!("spin on a mu_r = 0 plane after 0.05 s: omega = {w:?} (started at {w0} about y)");
+    assert!((w[1] - w0).abs() < 1e-6 * w0, "the spin changed: {w:?}");
+    assert!(w[0].abs() < 1e-6 * w0 && w[2].abs() < 1e-6 * w0, "{w:?}");
+}

@@ -20,7 +20,7 @@
 
 use super::hertz::{beta_for, effective_shear, effective_youngs};
 use crate::error::{Error, Result};
-use crate::scene::{CdtSwitches, Material, RestitutionMode, RollingModel, Scene};
+use crate::scene::{CdtSwitches, Material, RestitutionMode, RollingLoad, RollingModel, Scene};
 
 /// Contact properties of one pair of materials.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +41,8 @@ pub struct MaterialPair {
     /// Its resolved CDT switches (`rolling_arm`, `rolling_load`, `rolling_omega`; `None`
     /// unless a CDT model runs).
     pub cdt: Option<CdtSwitches>,
+    /// The load of the `epsd` cap (`None` unless `epsd` runs).
+    pub epsd_load: Option<RollingLoad>,
     /// Input restitution and its mode.
     pub restitution: f64,
     pub restitution_mode: RestitutionMode,
@@ -131,6 +133,7 @@ impl PairTable {
                 mu_r: pair.rolling_friction,
                 rolling: pair.effective_rolling(),
                 cdt: pair.cdt_switches(),
+                epsd_load: pair.epsd_load(),
                 restitution: pair.restitution,
                 restitution_mode: pair.restitution_mode,
                 beta,

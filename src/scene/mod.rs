@@ -177,13 +177,14 @@ pub enum RollingArm {
     RStar,
 }
 
-/// Normal load of a CDT torque (`rolling_load`).
+/// Normal load of a CDT torque or of the `epsd` cap (`rolling_load`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RollingLoad {
     /// |F_n| with the normal dashpot (`cdt`'s choice, Eq. 35).
     Total,
-    /// The elastic (Hertz) part k_n δ^{3/2} only (`cdt-relative`'s choice, LIGGGHTS).
+    /// The elastic (Hertz) part k_n δ^{3/2} only (`cdt-relative`'s choice, LIGGGHTS; for
+    /// `epsd`, heapseg's cap before 2026-12-18).
     Elastic,
 }
 
@@ -290,6 +291,13 @@ impl Pair {
             load: self.rolling_load.unwrap_or(d.load),
             omega: self.rolling_omega.unwrap_or(d.omega),
         })
+    }
+    /// The normal load of the `epsd` torque cap when `epsd` runs (`None` otherwise):
+    /// `rolling_load`, unset = the total normal force (LIGGGHTS `epsd2` and YADE's
+    /// `includeMoment` both cap with the total, clamped ≥ 0; see `dem::contact::rolling`).
+    pub fn epsd_load(&self) -> Option<RollingLoad> {
+        (self.effective_rolling() == RollingModel::Epsd)
+            .then(|| self.rolling_load.unwrap_or(RollingLoad::Total))
     }
     /// True when some CDT switch differs from the model's own choice.
     pub fn cdt_switched(&self) -> bool {

@@ -273,7 +273,8 @@ fn check_pairs(v: &mut V, s: &Scene) {
 }
 
 /// The CDT switches (`rolling_arm`, `rolling_load`, `rolling_omega`) of one pair: only
-/// the CDT models read them, and `cdt-explicit` has no relative-ω form.
+/// the CDT models read them (and `epsd` reads `rolling_load`, the load of its cap), and
+/// `cdt-explicit` has no relative-ω form.
 fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
     let m = p.rolling_model;
     let set = [
@@ -301,7 +302,9 @@ fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
     ];
     for (name, val) in set {
         let Some(val) = val else { continue };
-        if !m.is_cdt() {
+        if m == RollingModel::Epsd && name == "rolling_load" {
+            // the load of the epsd cap: total (its default) or elastic
+        } else if !m.is_cdt() {
             v.push(format!(
                 "{key}.{name} = \"{val}\": only the CDT rolling models read it, and rolling_model is \"{}\"; remove it or set rolling_model to \"cdt\", \"cdt-relative\" or \"cdt-explicit\"",
                 m.as_str()

@@ -96,7 +96,13 @@ def heapseg_roll():
         mu_r, es, gs = ROLL[(ma, mb) if ma <= mb else (mb, ma)]
         p = I.phys
         if mu_r == 0.0:
-            p.kr = 0.0; p.maxBendPl = 0.0
+            # this step's law ran with the Ip2 defaults and already applied its moment
+            # (-M on id1, +M on id2): take it back before Newton integrates, and drop it,
+            # or (kr = 0 and maxBendPl = 0, which means no cap) it would act for the
+            # whole contact
+            m0 = p.momentBend
+            O.forces.addT(a, m0); O.forces.addT(b, -m0)
+            p.kr = 0.0; p.maxBendPl = 0.0; p.momentBend = yade.Vector3.Zero
             continue
         ra, rb = RAD[a], RAD[b]
         if KIND[a] == 'w':
@@ -186,7 +192,7 @@ O.engines = [
     ForceResetter(),
     InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Wall_Aabb()], verletDist=0.0000666666666666667),
     InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()], [ip2], [law]),
-    PyRunner(command='heapseg_roll()', iterPeriod=1, label='roll'),
+    PyRunner(command='heapseg_roll()', iterPeriod=1, initRun=True, label='roll'),
     NewtonIntegrator(damping=0.0, gravity=GRAVITY),
 ]
 

@@ -52,10 +52,12 @@ pub struct ContactParams {
     /// ω the per-contact `cdt-relative` law — whatever the model's name
     /// ([`crate::scene::CdtSwitches`]).
     pub rolling: RollingModel,
-    /// CDT switches: the arm is R* (else L_i, L_j) and the load the elastic part of F_n
-    /// (else the total); the model's own choices unless the pair sets them.
+    /// CDT switches: the arm is R* (else L_i, L_j); the model's own choice unless the
+    /// pair sets it.
     pub cdt_arm_rstar: bool,
-    pub cdt_load_elastic: bool,
+    /// The CDT torque and the `epsd` cap take the elastic part of F_n (else the total):
+    /// `rolling_load`, else the model's own choice (`epsd`: total).
+    pub rolling_load_elastic: bool,
     pub mu_r: f64,
     /// Input restitution and the β the dashpots use.
     pub restitution: f64,
@@ -83,7 +85,8 @@ impl ContactParams {
                 (r, _) => r,
             },
             cdt_arm_rstar: m.cdt.is_some_and(|c| c.arm == RollingArm::RStar),
-            cdt_load_elastic: m.cdt.is_some_and(|c| c.load == RollingLoad::Elastic),
+            rolling_load_elastic: m.cdt.is_some_and(|c| c.load == RollingLoad::Elastic)
+                || m.epsd_load == Some(RollingLoad::Elastic),
             mu_r: m.mu_r,
             restitution: m.restitution,
             beta: m.beta,
@@ -178,7 +181,11 @@ pub fn evaluate<D: Dim>(
         RollingModel::None => {}
         RollingModel::Cdt | RollingModel::CdtExplicit => {
             // The switches are selects on the pair's flags (no extra work per contact).
-            let f = if p.cdt_load_elastic { fn_el } else { fn_tot };
+            let f = if p.rolling_load_elastic {
+                fn_el
+            } else {
+                fn_tot
+            };
             let (ai, aj) = if p.cdt_arm_rstar {
                 (p.r_star, p.r_star)
             } else {
@@ -188,7 +195,11 @@ pub fn evaluate<D: Dim>(
             out.cdt_j = p.mu_r * f * aj;
         }
         RollingModel::CdtRelative => {
-            let f = if p.cdt_load_elastic { fn_el } else { fn_tot };
+            let f = if p.rolling_load_elastic {
+                fn_el
+            } else {
+                fn_tot
+            };
             let arm = if p.cdt_arm_rstar { p.r_star } else { k.li };
             let tau =
                 rolling::cdt_relative_torque::<D>(p.mu_r, f, arm, k.w_rel_mid, k.n, p.i_star, dt);
@@ -201,11 +212,16 @@ pub fn evaluate<D: Dim>(
             }
         }
         RollingModel::Epsd => {
+            let load = if p.rolling_load_elastic {
+                fn_el
+            } else {
+                fn_tot
+            };
             let m = rolling::epsd_torque::<D>(
                 roll,
                 new_contact,
                 p.mu_r,
-                fn_el,
+                load,
                 p.r_star,
                 p.kt_sqrt,
                 sq,

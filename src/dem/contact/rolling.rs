@@ -12,7 +12,19 @@
 //! - [`RollingModel::Epsd`] — an elastic–plastic spring (LIGGGHTS `epsd2`, YADE Mindlin
 //!   `includeMoment`): the torque is incremented by −k_r Δθ_r with Δθ_r the rolling part of
 //!   (ω_i − ω_j) Δt (half-step ω), k_r = k_t R*² (k_t = 8 G* √(R* δ) as in Eq. 29, even when
-//!   μ = 0), kept in the tangent plane, and capped at μr k_n δ^{3/2} R*; no rolling dashpot.
+//!   μ = 0), kept in the tangent plane, and capped at μr |F_n| R* with F_n the total normal
+//!   force (elastic + dashpot, clamped ≥ 0); no rolling dashpot.
+//!
+//!   *Decision (2026-12-18): the cap's load is the total normal force.* The report has no
+//!   epsd (it is a model of the codes, after Ai et al. 2011, whose cap is μr R* f_n with
+//!   the contact's normal force), and the two codes heapseg compares with both use the
+//!   total: LIGGGHTS 3.8 `rolling_model_epsd2.h` caps at `fabs(sidata.Fn)*reff*rmu` with
+//!   `Fn` = k_n δ − γ_n v_n clamped at 0 by `limitForce on` (`normal_model_hertz.h`), and
+//!   YADE's Mindlin law caps `momentBend` with the normal force after its viscous part.
+//!   Until then heapseg capped with the elastic part k_n δ^{3/2} only, a model difference
+//!   in the one rolling model the built-in verification set uses because all three codes
+//!   implement it. `rolling_load = "elastic"` keeps the old cap (native only: the decks
+//!   refuse it).
 //!
 //! - [`RollingModel::CdtExplicit`] — Eq. 35 as a plain explicit force law (issue 14,
 //!   experiment 6): τ_i = −(Σ μr |F_n| L_i) ω̂_i with the half-step own ω, no limiter
@@ -22,7 +34,7 @@
 //! The pair keys `rolling_arm` (`contact` = L_i | `r-star` = R*), `rolling_load` (`total`
 //! | `elastic` part of F_n) and `rolling_omega` (`own` | `relative`) switch one
 //! ingredient of the CDT models at a time (issue 14, experiment 5); unset, each is the
-//! model's own choice. The ω family carries its limiter with it: own ω is the
+//! model's own choice. `epsd` reads `rolling_load` too (the load of its cap). The ω family carries its limiter with it: own ω is the
 //! per-particle set-valued limiter of `cdt` (one direction per particle), relative ω the
 //! per-contact cap of `cdt-relative` (one direction per contact, torsion part removed,
 //! reaction −τ on j, scaled by L_j/L_i with the contact arm).
@@ -103,14 +115,15 @@ pub fn cdt_relative_torque<D: Dim>(
 
 /// `epsd` torque on i (on j it is the negative). `hist` is the stored torque, updated in
 /// place; `w_rel_mid` the half-step relative angular velocity; `kt_sqrt` = 8 G* √R* so that
-/// k_r = kt_sqrt √δ R*²; `new_contact` resets the spring.
+/// k_r = kt_sqrt √δ R*²; `load` the normal force of the cap μr load R*; `new_contact`
+/// resets the spring.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn epsd_torque<D: Dim>(
     hist: &mut D::A,
     new_contact: bool,
     mu_r: f64,
-    fn_elastic: f64,
+    load: f64,
     r_star: f64,
     kt_sqrt: f64,
     sqrt_delta: f64,
@@ -132,7 +145,7 @@ pub fn epsd_torque<D: Dim>(
         h
     };
     let mut m = old - D::ang_tangential(w_rel_mid, n) * (kr * dt);
-    let cap = mu_r * fn_elastic * r_star;
+    let cap = mu_r * load * r_star;
     let m2 = m.norm_sq();
     if m2 > cap * cap && m2 > 0.0 {
         m = m * (cap / m2.sqrt());

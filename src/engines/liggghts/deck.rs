@@ -332,10 +332,17 @@ fn rolling_of(scene: &Scene) -> Result<(RollingModel, bool)> {
 /// LIGGGHTS's `rolling_friction cdt` is `cdt-relative` (relative ω, elastic F_n, R*);
 /// plain `cdt` is replaced by it with a warning, as before. `cdt-explicit` and switched
 /// CDT ingredients (`rolling_arm`, `rolling_load`, `rolling_omega`) other than exactly
-/// LIGGGHTS's own are refused.
+/// LIGGGHTS's own are refused, and so is `epsd` with the elastic load (`epsd2` caps
+/// with the total normal force).
 fn refuse_cdt_variant(p: &crate::scene::Pair) -> Result<()> {
     let m = p.effective_rolling();
     let lig = crate::scene::CdtSwitches::defaults(RollingModel::CdtRelative);
+    if p.epsd_load() == Some(crate::scene::RollingLoad::Elastic) {
+        return Err(Error::Input(format!(
+            "pairs {}/{}: rolling_model = \"epsd\" with rolling_load = \"elastic\" has no LIGGGHTS equivalent: `rolling_friction epsd2` caps the torque with the total normal force (remove rolling_load, or run this scene on the native engine)",
+            p.materials[0], p.materials[1]
+        )));
+    }
     let what = if m == RollingModel::CdtExplicit {
         Some("rolling_model = \"cdt-explicit\" (Eq. 35 without limiter)".to_string())
     } else if m.is_cdt() && p.cdt_switched() && p.cdt_switches() != lig {

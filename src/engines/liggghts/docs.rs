@@ -203,7 +203,9 @@ const DIFFERENCES: &str = r#"
   torque so that it can at most stop the relative rotation in one step (I*|ω_r|/Δt);
   LIGGGHTS has no such limiter, so a resting sphere's ω can flip sign every step there.
 - **Rolling `epsd2`**: LIGGGHTS caps the spring torque at μr |F_n| R* with the total
-  (clamped) normal force; heapseg's `epsd` caps at μr k_n δ^{3/2} R* (elastic part).
+  (clamped) normal force, and so does heapseg's `epsd` since 2026-12-18 (before, it
+  capped with the elastic part k_n δ^{3/2}; `rolling_load = "elastic"` keeps that on the
+  native engine and the deck refuses it).
 - **Normal force clamp**: without `limitForce on` LIGGGHTS lets the EDEM dashpot pull at
   the end of a contact; the rebound ratio at zero overlap then equals the input e exactly
   (0.5 → 0.5), while heapseg clamps F_n ≥ 0 and gets 0.550 for e = 0.5. With the clamp the

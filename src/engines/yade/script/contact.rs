@@ -19,7 +19,8 @@ pub(super) fn check_rolling(c: &mut Ctx) -> crate::error::Result<()> {
         .collect();
     for p in &rolling_pairs {
         let m = p.effective_rolling();
-        if m == RollingModel::CdtExplicit || p.cdt_switched() {
+        let epsd_elastic = p.epsd_load() == Some(crate::scene::RollingLoad::Elastic);
+        if m == RollingModel::CdtExplicit || p.cdt_switched() || epsd_elastic {
             return Err(crate::error::Error::Input(format!(
                 "pairs {}/{}: rolling_model = \"{}\"{} has no YADE equivalent (YADE runs only the epsd-like moment of includeMoment); run this scene on the native engine",
                 p.materials[0],
@@ -27,6 +28,8 @@ pub(super) fn check_rolling(c: &mut Ctx) -> crate::error::Result<()> {
                 m.as_str(),
                 if p.cdt_switched() {
                     " with switched rolling_arm/rolling_load/rolling_omega"
+                } else if epsd_elastic {
+                    " with rolling_load = \"elastic\" (YADE caps the moment with the total normal force)"
                 } else {
                     ""
                 }
@@ -153,7 +156,13 @@ const ROLL_BODY: &str = r#"        if not I.isReal or I.iterMadeReal <= last:
         mu_r, es, gs = ROLL[(ma, mb) if ma <= mb else (mb, ma)]
         p = I.phys
         if mu_r == 0.0:
-            p.kr = 0.0; p.maxBendPl = 0.0
+            # this step's law ran with the Ip2 defaults and already applied its moment
+            # (-M on id1, +M on id2): take it back before Newton integrates, and drop it,
+            # or (kr = 0 and maxBendPl = 0, which means no cap) it would act for the
+            # whole contact
+            m0 = p.momentBend
+            O.forces.addT(a, m0); O.forces.addT(b, -m0)
+            p.kr = 0.0; p.maxBendPl = 0.0; p.momentBend = yade.Vector3.Zero
             continue
         ra, rb = RAD[a], RAD[b]
         if KIND[a] == 'w':

@@ -81,7 +81,9 @@ pub(super) fn write_engines(c: &mut Ctx) {
     if c.rolling {
         let _ = writeln!(
             w,
-            "    PyRunner(command='heapseg_roll()', iterPeriod=1, label='roll'),"
+            // initRun: a PyRunner skips iteration 0 unless told, and a contact made
+            // real there would keep the Ip2 defaults for two steps
+            "    PyRunner(command='heapseg_roll()', iterPeriod=1, initRun=True, label='roll'),"
         );
     }
     let _ = writeln!(w, "    NewtonIntegrator(damping=0.0, gravity=GRAVITY),");
