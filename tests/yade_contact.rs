@@ -267,6 +267,56 @@ fn wall_and_facet_stiffness_match_hertz_with_r_star_equal_r() {
     }
 }
 
+/// One glass sphere (E, NU, RHO, radius R) resting on a plane z = 0 at the Hertz overlap
+/// of its weight (g = 9.81), started with `velocity` and `omega`; `body` holds the pairs,
+/// the walls and any further materials.
+fn sphere_on_plane(
+    name: &str,
+    max_x: f64,
+    body: &str,
+    velocity: [f64; 3],
+    omega: [f64; 3],
+    duration: f64,
+    output_interval: f64,
+) -> heapseg::scene::Scene {
+    let g = 9.81;
+    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let kn = 4.0 / 3.0 * effective_youngs(E, NU, E, NU) * R.sqrt();
+    let delta = (m * g / kn).powf(2.0 / 3.0);
+    let text = format!(
+        r#"
+name = "{name}"
+dimension = 3
+gravity = [0.0, 0.0, -{g}]
+[domain]
+min = [-0.01, -0.01, -0.002]
+max = [{max_x}, 0.01, 0.02]
+[[materials]]
+name = "glass"
+density = {RHO}
+youngs_modulus = {E}
+poisson_ratio = {NU}
+{body}
+[[species]]
+name = "s"
+diameter = {d}
+material = "glass"
+[[particles]]
+species = "s"
+position = [0.0, 0.0, {z}]
+velocity = {velocity:?}
+omega = {omega:?}
+[run]
+time_step_fraction = 0.1
+duration = {duration}
+output_interval = {output_interval}
+"#,
+        d = 2.0 * R,
+        z = R - delta,
+    );
+    load_str(&text, name, &[]).unwrap()
+}
+
 /// Rolling resistance at a wall: a sphere rolling on a plane with the `epsd` moment at its
 /// cap μr R* |Fn| (R* = R at a wall, |Fn| = m g) decelerates at a = μr g / (1 + 2/5) =
 /// (5/7) μr g while it rolls without slipping. This checks the per-contact fix-up
@@ -278,49 +328,26 @@ fn rolling_sphere_on_plane_decelerates_at_five_sevenths_mu_r_g() {
         return;
     }
     let (mu_r, g) = (0.1, 9.81);
-    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
-    let kn = 4.0 / 3.0 * effective_youngs(E, NU, E, NU) * R.sqrt();
-    let delta = (m * g / kn).powf(2.0 / 3.0);
     let v0 = 0.1;
-    let text = format!(
+    let body = format!(
         r#"
-name = "yade-rolling"
-dimension = 3
-gravity = [0.0, 0.0, -{g}]
-[domain]
-min = [-0.01, -0.01, -0.002]
-max = [0.03, 0.01, 0.02]
-[[materials]]
-name = "glass"
-density = {RHO}
-youngs_modulus = {E}
-poisson_ratio = {NU}
 [[pairs]]
 materials = ["glass", "glass"]
 restitution = 0.5
 friction = 0.5
 rolling_friction = {mu_r}
 rolling_model = "epsd"
-[[species]]
-name = "s"
-diameter = {d}
-material = "glass"
-{PLANE}
-[[particles]]
-species = "s"
-position = [0.0, 0.0, {z}]
-velocity = [{v0}, 0.0, 0.0]
-omega = [0.0, {w}, 0.0]
-[run]
-time_step_fraction = 0.1
-duration = 0.06
-output_interval = 0.01
-"#,
-        d = 2.0 * R,
-        z = R - delta,
-        w = v0 / R
+{PLANE}"#
     );
-    let scene = load_str(&text, "rolling", &[]).unwrap();
+    let scene = sphere_on_plane(
+        "yade-rolling",
+        0.03,
+        &body,
+        [v0, 0.0, 0.0],
+        [0.0, v0 / R, 0.0],
+        0.06,
+        0.01,
+    );
     let dir = tempfile::tempdir().unwrap();
     let mut opts = RunOptions::new(dir.path());
     opts.vtk = false;
@@ -535,29 +562,13 @@ fn a_contact_without_rolling_friction_keeps_no_moment() {
     if !yade_or_skip("no_rolling_moment") {
         return;
     }
-    let g = 9.81;
-    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
-    let kn = 4.0 / 3.0 * effective_youngs(E, NU, E, NU) * R.sqrt();
-    let delta = (m * g / kn).powf(2.0 / 3.0);
     let w0 = 50.0;
-    let text = format!(
-        r#"
-name = "yade-no-rolling-moment"
-dimension = 3
-gravity = [0.0, 0.0, -{g}]
-[domain]
-min = [-0.01, -0.01, -0.002]
-max = [0.01, 0.01, 0.02]
-[[materials]]
-name = "glass"
-density = {RHO}
-youngs_modulus = {E}
-poisson_ratio = {NU}
+    let body = r#"
 [[materials]]
 name = "mirror"
-density = {RHO}
-youngs_modulus = {E}
-poisson_ratio = {NU}
+density = 2500.0
+youngs_modulus = 1e7
+poisson_ratio = 0.25
 [[pairs]]
 materials = ["glass", "glass"]
 restitution = 0.5
@@ -569,29 +580,21 @@ materials = ["glass", "mirror"]
 restitution = 0.5
 friction = 0.0
 rolling_friction = 0.0
-[[species]]
-name = "s"
-diameter = {d}
-material = "glass"
 [[walls]]
 kind = "plane"
 point = [0.0, 0.0, 0.0]
 normal = [0.0, 0.0, 1.0]
 material = "mirror"
-[[particles]]
-species = "s"
-position = [0.0, 0.0, {z}]
-velocity = [0.0, 0.0, 0.0]
-omega = [0.0, {w0}, 0.0]
-[run]
-time_step_fraction = 0.1
-duration = 0.05
-output_interval = 0.05
-"#,
-        d = 2.0 * R,
-        z = R - delta,
+"#;
+    let scene = sphere_on_plane(
+        "yade-no-rolling-moment",
+        0.01,
+        body,
+        [0.0; 3],
+        [0.0, w0, 0.0],
+        0.05,
+        0.05,
     );
-    let scene = load_str(&text, "no rolling moment", &[]).unwrap();
     let r = run(&scene, ScriptOptions::default(), "no-rolling-moment");
     let p = r.final_frame.particles[0];
     let w = p.omega.unwrap();
