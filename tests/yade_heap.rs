@@ -96,3 +96,112 @@ fn small_repose_heap_runs_settles_and_is_analysed() {
         Err(e) => panic!("heap analysis of the YADE frame failed: {e}"),
     }
 }
+
+/// A feed place that stays taken: the particle waits at the feed region, is dropped
+/// 0.5 s after its time (`dem::sim::RETRY_LIMIT`), and holds up no later particle — the
+/// same on the native engine and in the YADE script. Without gravity a sphere of 2 mm
+/// sits at rest at the bottom face of the feed region while 1 mm spheres are fed upward
+/// at 0.2 m/s (all with the same velocity and none below the obstacle's centre, so no
+/// fed sphere ever touches another or the obstacle once placed). Every scheduled place that overlaps the obstacle must be
+/// dropped and every other one inserted. The script before 2026-12-21 stopped the feed
+/// at the first blocked particle and, once it was dropped, placed the backlog along its
+/// free-flight path: it dropped one particle instead of all that overlap.
+#[test]
+fn a_blocked_feed_place_waits_and_holds_up_no_one_on_both_engines() {
+    if !common::require(yade::available(), "`yade`", "blocked_feed") {
+        return;
+    }
+    let centre = [0.003, 0.003, 0.0025];
+    let scene = common::SceneToml::new("blocked-feed", 3, [0.0; 3], [0.006, 0.006, 0.25])
+        .gravity([0.0, 0.0, 0.0])
+        .glass(1e6)
+        .pair("glass", "glass", 0.5, 0.5, "")
+        .species("small", 0.001, "glass")
+        .species("big", 0.002, "glass")
+        .raw(&format!(
+            r#"
+[[particles]]
+species = "big"
+position = {centre:?}
+velocity = [0.0, 0.0, 0.0]
+[feed]
+region = {{ min = [0.0005, 0.0005, 0.0025], max = [0.0055, 0.0055, 0.0055] }}
+coarse = "small"
+rates = {{ coarse = 100.0 }}
+velocity = [0.0, 0.0, 0.2]
+stop = 0.4
+[run]
+time_step_fraction = 0.2
+duration = 0.95
+seed = 5
+output_interval = 0.95
+"#
+        ))
+        .load();
+    let schedule = heapseg::model::feed::schedule(&scene).unwrap();
+    let overlaps = |p: [f64; 3]| {
+        let d2: f64 = (0..3).map(|c| (p[c] - centre[c]).powi(2)).sum();
+        d2 < 0.0015f64.powi(2)
+    };
+    let blocked = schedule.iter().filter(|i| overlaps(i.position)).count();
+    assert!(
+        blocked >= 3 && blocked + 10 < schedule.len(),
+        "{blocked} of {} scheduled places overlap the obstacle",
+        schedule.len()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = RunOptions::new(dir.path().join("native"));
+    opts.vtk = false;
+    let native = heapseg::engines::native::run(&scene, &opts).unwrap();
+    let mut opts = RunOptions::new(dir.path().join("yade"));
+    opts.vtk = false;
+    let yade = yade::run(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let feed = yade.metrics.extra.get("feed").cloned().unwrap_or_default();
+    eprintln!(
+        "blocked feed: {blocked} of {} places overlap; native {:?} dropped, yade feed {feed}",
+        schedule.len(),
+        native.metrics.extra.get("feed_dropped_at_insertion")
+    );
+    assert_eq!(
+        native.metrics.extra.get("feed_dropped_at_insertion"),
+        Some(&serde_json::Value::from(blocked as u64))
+    );
+    assert!(
+        feed.to_string().contains(&format!("dropped={blocked} ")),
+        "yade: {feed}"
+    );
+    for (name, r) in [("native", &native), ("yade", &yade)] {
+        let f = &r.final_frame;
+        assert_eq!(f.len(), 1 + schedule.len() - blocked, "{name}");
+        // the obstacle was never touched
+        let big = f.particles.iter().find(|p| p.radius == 0.001).unwrap();
+        for (x, c) in big.position.iter().zip(centre) {
+            assert!((x - c).abs() < 1e-12, "{name}: {big:?}");
+        }
+    }
+    // the same particles on both engines, each where its free flight from its time put it
+    let ids = |f: &heapseg::frame::Frame| {
+        let mut v: Vec<(u64, f64)> = f
+            .particles
+            .iter()
+            .filter(|p| p.radius < 0.001)
+            .map(|p| (p.id, p.position[2]))
+            .collect();
+        v.sort_by_key(|a| a.0);
+        v
+    };
+    let (a, b) = (ids(&native.final_frame), ids(&yade.final_frame));
+    assert_eq!(
+        a.iter().map(|x| x.0).collect::<Vec<_>>(),
+        b.iter().map(|x| x.0).collect::<Vec<_>>()
+    );
+    for (x, y) in a.iter().zip(&b) {
+        assert!(
+            (x.1 - y.1).abs() < 1e-6,
+            "particle {}: native z {} yade z {}",
+            x.0,
+            x.1,
+            y.1
+        );
+    }
+}

@@ -132,7 +132,8 @@ REGION_MIN = (0.0012, 0.0012, 0.012)
 REGION_MAX = (0.0068, 0.0088, 0.016)
 TANK = (0.004, 0.01)  # clearance_min, clearance_max in m
 REST_V2 = 0.019620000000000002  # (rest speed sqrt(g d_c))^2, m^2/s^2
-FEED_STATE = {'next': 0, 'offset': 0.0, 'retries': 0, 'dropped': 0}
+RETRY_LIMIT = 0.5  # s: a blocked particle is dropped this long after its time
+FEED_STATE = {'next': 0, 'offset': 0.0, 'retries': 0, 'dropped': 0, 'inserted': 0, 'pending': []}
 
 def heapseg_tank():
     # heap top: highest sphere under the region's footprint that is in contact now and slower than sqrt(g d_c)
@@ -154,17 +155,28 @@ def heapseg_tank():
             FEED_STATE['offset'] = top + TANK[1] - REGION_MIN[2]
 
 def heapseg_feed():
+    # native rule (dem::sim insert_due): a due particle's first try is its free flight from
+    # the scheduled time (less than a step); one whose place is taken waits at the feed
+    # region and is tried again every step at its feed position and velocity, without
+    # holding up later ones, and is dropped when still blocked RETRY_LIMIT after its time
     t = O.time
     st = FEED_STATE
     k = st['next']
-    if k >= len(FEED) or FEED[k][0] > t + 1e-12 * t:
+    due = k < len(FEED) and FEED[k][0] <= t + 1e-12 * t
+    if not due and not st['pending']:
         return
     if TANK is not None:
         heapseg_tank()
-    g = GRAVITY
+    queue = [(j, True) for j in st['pending']]
+    st['pending'] = []
     while k < len(FEED) and FEED[k][0] <= t + 1e-12 * t:
-        t0, sp, x, y, z, vx, vy, vz = FEED[k]
-        s = t - t0
+        queue.append((k, False))
+        k += 1
+    st['next'] = k
+    g = GRAVITY
+    for j, retry in queue:
+        t0, sp, x, y, z, vx, vy, vz = FEED[j]
+        s = 0.0 if retry else t - t0
         pos = (x + vx * s + 0.5 * g[0] * s * s, y + vy * s + 0.5 * g[1] * s * s, z + vz * s + 0.5 * g[2] * s * s + st['offset'])
         vel = (vx + g[0] * s, vy + g[1] * s, vz + g[2] * s)
         r = SPECIES[sp][0]
@@ -177,14 +189,13 @@ def heapseg_feed():
                 break
         if blocked:
             st['retries'] += 1
-            if s > 0.5:
+            if t - t0 > RETRY_LIMIT:
                 st['dropped'] += 1
-                k += 1
-                continue
-            break
+            else:
+                st['pending'].append(j)
+            continue
         add_sphere(sp, pos, vel, (0.0, 0.0, 0.0))
-        k += 1
-    st['next'] = k
+        st['inserted'] += 1
 
 # engines
 O.engines = [
@@ -251,6 +262,6 @@ while O.iter < STEPS:
         stop = 'settled'
         break
 heapseg_write('post/final.txt')
-print('heapseg: feed inserted=%d retries=%d dropped=%d offset=%.17g' % (FEED_STATE['next'] - FEED_STATE['dropped'], FEED_STATE['retries'], FEED_STATE['dropped'], FEED_STATE['offset']), flush=True)
+print('heapseg: feed inserted=%d retries=%d dropped=%d offset=%.17g' % (FEED_STATE['inserted'], FEED_STATE['retries'], FEED_STATE['dropped'], FEED_STATE['offset']), flush=True)
 print('heapseg: removed=%d' % REMOVED[0], flush=True)
 print('heapseg: stop=' + stop, flush=True)

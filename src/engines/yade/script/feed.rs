@@ -6,7 +6,7 @@ use crate::error::Result;
 use std::fmt::Write as _;
 
 /// The feed state, the tank update and the insertion runner (`heapseg_feed()`).
-const FEED_RUNNERS: &str = r#"FEED_STATE = {'next': 0, 'offset': 0.0, 'retries': 0, 'dropped': 0}
+const FEED_RUNNERS: &str = r#"FEED_STATE = {'next': 0, 'offset': 0.0, 'retries': 0, 'dropped': 0, 'inserted': 0, 'pending': []}
 
 def heapseg_tank():
     # heap top: highest sphere under the region's footprint that is in contact now and slower than sqrt(g d_c)
@@ -28,17 +28,28 @@ def heapseg_tank():
             FEED_STATE['offset'] = top + TANK[1] - REGION_MIN[2]
 
 def heapseg_feed():
+    # native rule (dem::sim insert_due): a due particle's first try is its free flight from
+    # the scheduled time (less than a step); one whose place is taken waits at the feed
+    # region and is tried again every step at its feed position and velocity, without
+    # holding up later ones, and is dropped when still blocked RETRY_LIMIT after its time
     t = O.time
     st = FEED_STATE
     k = st['next']
-    if k >= len(FEED) or FEED[k][0] > t + 1e-12 * t:
+    due = k < len(FEED) and FEED[k][0] <= t + 1e-12 * t
+    if not due and not st['pending']:
         return
     if TANK is not None:
         heapseg_tank()
-    g = GRAVITY
+    queue = [(j, True) for j in st['pending']]
+    st['pending'] = []
     while k < len(FEED) and FEED[k][0] <= t + 1e-12 * t:
-        t0, sp, x, y, z, vx, vy, vz = FEED[k]
-        s = t - t0
+        queue.append((k, False))
+        k += 1
+    st['next'] = k
+    g = GRAVITY
+    for j, retry in queue:
+        t0, sp, x, y, z, vx, vy, vz = FEED[j]
+        s = 0.0 if retry else t - t0
         pos = (x + vx * s + 0.5 * g[0] * s * s, y + vy * s + 0.5 * g[1] * s * s, z + vz * s + 0.5 * g[2] * s * s + st['offset'])
         vel = (vx + g[0] * s, vy + g[1] * s, vz + g[2] * s)
         r = SPECIES[sp][0]
@@ -51,14 +62,13 @@ def heapseg_feed():
                 break
         if blocked:
             st['retries'] += 1
-            if s > 0.5:
+            if t - t0 > RETRY_LIMIT:
                 st['dropped'] += 1
-                k += 1
-                continue
-            break
+            else:
+                st['pending'].append(j)
+            continue
         add_sphere(sp, pos, vel, (0.0, 0.0, 0.0))
-        k += 1
-    st['next'] = k
+        st['inserted'] += 1
 
 "#;
 
@@ -152,6 +162,11 @@ pub(super) fn write_feed(c: &mut Ctx) -> Result<()> {
             let _ = writeln!(w, "TANK = None");
         }
     }
+    let _ = writeln!(
+        w,
+        "RETRY_LIMIT = {}  # s: a blocked particle is dropped this long after its time",
+        py(crate::dem::sim::RETRY_LIMIT)
+    );
     w.push_str(FEED_RUNNERS);
     if tank.is_some() {
         c.map(

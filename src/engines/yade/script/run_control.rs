@@ -185,7 +185,7 @@ pub(super) fn write_run_loop(c: &mut Ctx) {
     if scene.feed.is_some() {
         let _ = writeln!(
             w,
-            "print('heapseg: feed inserted=%d retries=%d dropped=%d offset=%.17g' % (FEED_STATE['next'] - FEED_STATE['dropped'], FEED_STATE['retries'], FEED_STATE['dropped'], FEED_STATE['offset']), flush=True)"
+            "print('heapseg: feed inserted=%d retries=%d dropped=%d offset=%.17g' % (FEED_STATE['inserted'], FEED_STATE['retries'], FEED_STATE['dropped'], FEED_STATE['offset']), flush=True)"
         );
     }
     let _ = writeln!(w, "print('heapseg: removed=%d' % REMOVED[0], flush=True)");
