@@ -271,6 +271,28 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         "{:?}",
         ob.notes
     );
+    // What the provenance notes about a reference (a known flaw of the bridge it was
+    // made with) reaches the verdict rows' notes.
+    let root_n = dir.path().join("reference-noted");
+    let noted = NewReference {
+        notes: vec!["made with a script that braked spheres at the mirror".into()],
+        ..nr.clone()
+    };
+    reference::write(&root_n, &noted, &s, &frames).unwrap();
+    let opts_n = VerifyOptions {
+        engines: vec![Engine::Yade],
+        reference_root: root_n,
+        ..opts.clone()
+    };
+    let on = verify::outcome(&case, Engine::Yade, &opts_n, &mut |_| {}).unwrap();
+    assert_eq!(on.source, Source::Stored);
+    assert!(
+        on.notes
+            .iter()
+            .any(|n| n == "stored reference: made with a script that braked spheres at the mirror"),
+        "{:?}",
+        on.notes
+    );
     // A changed scene makes the stored reference stale: it is not used.
     let changed = scene::load(
         SCENE,

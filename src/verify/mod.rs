@@ -314,6 +314,14 @@ pub fn outcome(
                             .into(),
                     );
                 }
+                // what the provenance says about the reference (a known flaw of the
+                // bridge it was made with, say) belongs beside its rows
+                notes.extend(
+                    provenance
+                        .notes
+                        .iter()
+                        .map(|n| format!("stored reference: {n}")),
+                );
                 let runs = reference::load(&dir, &provenance, &scene)?;
                 each(ensemble::Event::Stored { seeds: o.seeds });
                 if runs.len() < o.seeds {
