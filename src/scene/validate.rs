@@ -302,9 +302,9 @@ fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
     ];
     for (name, val) in set {
         let Some(val) = val else { continue };
-        if m == RollingModel::Epsd && name == "rolling_load" {
-            // the load of the epsd cap: total (its default) or elastic
-        } else if !m.is_cdt() {
+        // epsd reads rolling_load too: the load of its cap, total (its default) or elastic
+        let read = m.is_cdt() || (m == RollingModel::Epsd && name == "rolling_load");
+        if !read {
             v.push(format!(
                 "{key}.{name} = \"{val}\": only the CDT rolling models read it, and rolling_model is \"{}\"; remove it or set rolling_model to \"cdt\", \"cdt-relative\" or \"cdt-explicit\"",
                 m.as_str()

@@ -177,32 +177,35 @@ pub fn evaluate<D: Dim>(
         out.ti = nxf * (-k.li);
         out.tj = nxf * (-k.lj);
     }
+    // the normal load of the rolling torque or cap: a select on the pair's flag
+    let load = if p.rolling_load_elastic {
+        fn_el
+    } else {
+        fn_tot
+    };
     match p.rolling {
         RollingModel::None => {}
         RollingModel::Cdt | RollingModel::CdtExplicit => {
             // The switches are selects on the pair's flags (no extra work per contact).
-            let f = if p.rolling_load_elastic {
-                fn_el
-            } else {
-                fn_tot
-            };
             let (ai, aj) = if p.cdt_arm_rstar {
                 (p.r_star, p.r_star)
             } else {
                 (k.li, k.lj)
             };
-            out.cdt_i = p.mu_r * f * ai;
-            out.cdt_j = p.mu_r * f * aj;
+            out.cdt_i = p.mu_r * load * ai;
+            out.cdt_j = p.mu_r * load * aj;
         }
         RollingModel::CdtRelative => {
-            let f = if p.rolling_load_elastic {
-                fn_el
-            } else {
-                fn_tot
-            };
             let arm = if p.cdt_arm_rstar { p.r_star } else { k.li };
-            let tau =
-                rolling::cdt_relative_torque::<D>(p.mu_r, f, arm, k.w_rel_mid, k.n, p.i_star, dt);
+            let tau = rolling::cdt_relative_torque::<D>(
+                p.mu_r,
+                load,
+                arm,
+                k.w_rel_mid,
+                k.n,
+                p.i_star,
+                dt,
+            );
             out.ti += tau;
             if p.cdt_arm_rstar {
                 out.tj -= tau;
@@ -212,11 +215,6 @@ pub fn evaluate<D: Dim>(
             }
         }
         RollingModel::Epsd => {
-            let load = if p.rolling_load_elastic {
-                fn_el
-            } else {
-                fn_tot
-            };
             let m = rolling::epsd_torque::<D>(
                 roll,
                 new_contact,
