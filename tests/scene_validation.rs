@@ -181,7 +181,17 @@ fn unknown_key_suggests_nearest() {
             "did you mean `mixing_ratio`?",
         ],
     );
+    // the key path names the key once (serde's path already ends with it)
+    assert!(!msg.contains("mixing_ration.mixing_ration"), "{msg}");
     assert!(e.is_input());
+}
+
+#[test]
+fn unknown_key_path_is_not_doubled() {
+    let e = err_set(&["run.end_time=0.8"]);
+    assert!(e.contains("run.end_time"), "{e}");
+    assert!(!e.contains("end_time.end_time"), "{e}");
+    assert!(e.contains(". Valid keys here: "), "{e}");
 }
 
 #[test]
@@ -690,6 +700,19 @@ fn cdt_switches_are_checked() {
             "pairs.glass/glass.rolling_omega=\"relative\"",
         ]),
         &["pairs[0].rolling_omega = \"relative\"", "valid: \"own\""],
+    );
+    // epsd reads rolling_load (the load of its cap); a model that reads neither says so
+    let none_load = err_set(&[
+        "pairs.glass/glass.rolling_model=\"none\"",
+        "pairs.glass/glass.rolling_friction=0.0",
+        "pairs.glass/glass.rolling_load=\"elastic\"",
+    ]);
+    has(
+        &none_load,
+        &[
+            "pairs[0].rolling_load = \"elastic\": only the CDT rolling models and epsd read it",
+            "\"cdt-explicit\" or \"epsd\"",
+        ],
     );
     // cdt-explicit and the limited own-ω cdt do not mix in one scene
     has(

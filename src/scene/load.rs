@@ -93,8 +93,13 @@ fn describe_serde_error(text: &str, path: &str, msg: &str) -> String {
     if let Some(rest) = msg.strip_prefix("unknown field ") {
         let bad = ticks.first().copied().unwrap_or("?");
         let valid: Vec<&str> = ticks.iter().skip(1).copied().collect();
-        let full = if here.is_empty() {
-            bad.to_string()
+        // serde_path_to_error's path already ends with the unknown key itself
+        let full = if here.is_empty() || here == bad || here.ends_with(&format!(".{bad}")) {
+            if here.is_empty() {
+                bad.to_string()
+            } else {
+                here.clone()
+            }
         } else {
             format!("{here}.{bad}")
         };
@@ -108,7 +113,7 @@ fn describe_serde_error(text: &str, path: &str, msg: &str) -> String {
         let list = if valid.is_empty() {
             " (this table takes no keys)".to_string()
         } else {
-            format!(" Valid keys here: {}", valid.join(", "))
+            format!(". Valid keys here: {}", valid.join(", "))
         };
         let _ = rest;
         return format!("{full}{line}: unknown key{hint}{list}");

@@ -305,8 +305,19 @@ fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
         // epsd reads rolling_load too: the load of its cap, total (its default) or elastic
         let read = m.is_cdt() || (m == RollingModel::Epsd && name == "rolling_load");
         if !read {
+            let (readers, valid) = if name == "rolling_load" {
+                (
+                    "only the CDT rolling models and epsd read it",
+                    "\"cdt\", \"cdt-relative\", \"cdt-explicit\" or \"epsd\"",
+                )
+            } else {
+                (
+                    "only the CDT rolling models read it",
+                    "\"cdt\", \"cdt-relative\" or \"cdt-explicit\"",
+                )
+            };
             v.push(format!(
-                "{key}.{name} = \"{val}\": only the CDT rolling models read it, and rolling_model is \"{}\"; remove it or set rolling_model to \"cdt\", \"cdt-relative\" or \"cdt-explicit\"",
+                "{key}.{name} = \"{val}\": {readers}, and rolling_model is \"{}\"; remove it or set rolling_model to {valid}",
                 m.as_str()
             ));
         } else if m == RollingModel::CdtExplicit && name == "rolling_omega" && val == "relative" {

@@ -287,21 +287,23 @@ pub fn outcome(
     }
     let hash = scene.content_hash();
     if engine.is_external() && !o.live {
-        let input = engine.input_fingerprint(&scene);
+        // the generated deck or script, built only for a reference that records its own
+        let input_cell = std::cell::OnceCell::new();
+        let input = || input_cell.get_or_init(|| engine.input_fingerprint(&scene));
         match reference::find(&o.reference_root, &case.label, engine)? {
             Some(reference::Stored::Frames { provenance, .. })
                 if provenance.scene_hash == hash
                     && provenance
                         .input_fingerprint
                         .as_ref()
-                        .is_some_and(|f| Some(f) != input.as_ref()) =>
+                        .is_some_and(|f| Some(f) != input().as_ref()) =>
             {
                 notes.push(format!(
                     "the stored reference in {} was made from a different {} input than heapseg generates today (input {} then, {} now: the bridge changed), so it is not used; regenerate it: heapseg reference regenerate {} --engines {engine}",
                     reference_dir(&o.reference_root, &case.label, engine).display(),
                     engine,
                     provenance.input_fingerprint.as_deref().unwrap_or("?"),
-                    input.as_deref().unwrap_or("none"),
+                    input().as_deref().unwrap_or("none"),
                     case.label
                 ));
             }
