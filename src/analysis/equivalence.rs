@@ -576,6 +576,28 @@ impl Welch {
             ..*self
         }
     }
+
+    /// The same comparison with side `side` (0: a, 1: b) run over `n` seeds and the
+    /// other side as measured (a stored reference is fixed; a live ensemble is not).
+    /// Paired results have no such projection: both sides share the seeds, so this is
+    /// [`Welch::projected`].
+    pub fn projected_side(&self, side: usize, n: usize) -> Welch {
+        if self.paired {
+            return self.projected(n);
+        }
+        let mut ns = self.n;
+        ns[side.min(1)] = n;
+        let (va, vb) = (
+            self.sd[0].powi(2) / ns[0] as f64,
+            self.sd[1].powi(2) / ns[1] as f64,
+        );
+        Welch {
+            se: (va + vb).sqrt(),
+            dof: welch_dof(va, vb, ns[0], ns[1]),
+            n: ns,
+            ..*self
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -681,6 +703,38 @@ pub fn seeds_to_decide(w: &Welch, margin: f64, max: usize) -> Option<usize> {
     Some(hi)
 }
 
+/// Like [`seeds_to_decide`], but only side `side` (0: a, 1: b) gets more seeds; the
+/// other keeps its measured count. A fixed side bounds the half-width from below
+/// (t·sd/√n of its own), so many rows cannot be decided this way: `None` then, and
+/// when `max` is below the side's current count. Paired results: `None` (both sides
+/// share the seeds; use [`seeds_to_decide`]).
+pub fn seeds_to_decide_side(w: &Welch, margin: f64, max: usize, side: usize) -> Option<usize> {
+    if w.paired || !(margin_ok(margin) && w.difference.is_finite() && w.se.is_finite()) {
+        return None;
+    }
+    let side = side.min(1);
+    let decides = |n: usize| {
+        matches!(
+            decide(&w.projected_side(side, n), margin),
+            Verdict::Equivalent | Verdict::Different
+        )
+    };
+    let n0 = w.n[side].max(2);
+    if max < n0 || !decides(max) {
+        return None;
+    }
+    let (mut lo, mut hi) = (n0 - 1, max);
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if decides(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi)
+}
+
 // ---------------------------------------------------------------------------------------
 // Report rows
 // ---------------------------------------------------------------------------------------
@@ -722,6 +776,11 @@ pub struct Comparison {
     /// For an `Inconclusive` row, [`seeds_to_decide`] up to [`MAX_SEEDS_TO_DECIDE`];
     /// `None` otherwise.
     pub seeds_to_decide: Option<usize>,
+    /// For an `Inconclusive` row, the seeds of b alone that would decide it with a's
+    /// seeds as they are ([`seeds_to_decide_side`]): in `verify` b is the live native
+    /// ensemble and a a stored reference, so this is what `--seeds` alone can buy.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds_to_decide_b: Option<usize>,
     /// Degrees of freedom of the intervals.
     #[serde(with = "nan_as_null")]
     pub dof: f64,
@@ -790,14 +849,18 @@ pub fn comparison_of(w: Option<Welch>, seeds: [usize; 2], margin: f64, paired: b
             verdict: Verdict::NotCompared,
             seeds,
             seeds_to_decide: None,
+            seeds_to_decide_b: None,
             dof: f64::NAN,
             paired,
         };
     };
     let verdict = decide(&w, margin);
-    let seeds_to_decide = match verdict {
-        Verdict::Inconclusive => self::seeds_to_decide(&w, margin, MAX_SEEDS_TO_DECIDE),
-        _ => None,
+    let (seeds_to_decide, seeds_to_decide_b) = match verdict {
+        Verdict::Inconclusive => (
+            self::seeds_to_decide(&w, margin, MAX_SEEDS_TO_DECIDE),
+            seeds_to_decide_side(&w, margin, MAX_SEEDS_TO_DECIDE, 1),
+        ),
+        _ => (None, None),
     };
     Comparison {
         difference: w.difference,
@@ -807,6 +870,7 @@ pub fn comparison_of(w: Option<Welch>, seeds: [usize; 2], margin: f64, paired: b
         verdict,
         seeds,
         seeds_to_decide,
+        seeds_to_decide_b,
         dof: w.dof,
         paired: w.paired,
     }
@@ -1141,6 +1205,49 @@ mod tests {
         assert_rel(w.difference, 1.0, 1e-12, "Δ");
         let on_margin = w.difference;
         assert_eq!(seeds_to_decide(&w, on_margin, 100_000), None);
+    }
+
+    #[test]
+    fn seeds_to_decide_on_one_side_only() {
+        // a: a stored reference, 20 seeds of sd 1 (fixed); b: 5 live seeds of sd 2.
+        // Δ = 0.5 at margin 2: equivalence needs h90 < 1.5; with b → ∞ the half-width
+        // falls to t(0.95, 19)·1/√20 = 1.729·0.2236 = 0.387, so b alone can decide.
+        let w = welch_from_stats((0.5, 1.0, 20), (0.0, 2.0, 5)).unwrap();
+        assert_eq!(decide(&w, 2.0), Verdict::Inconclusive);
+        let nb = seeds_to_decide_side(&w, 2.0, 1000, 1).unwrap();
+        let at = |n| w.projected_side(1, n);
+        assert_eq!(at(nb).n, [20, nb]);
+        assert_eq!(decide(&at(nb), 2.0), Verdict::Equivalent);
+        assert_eq!(decide(&at(nb - 1), 2.0), Verdict::Inconclusive);
+        // by hand at the answer: se² = 1/20 + 4/nb, h = t(0.95, ν) se < 1.5
+        let se = (1.0 / 20.0 + 4.0 / nb as f64).sqrt();
+        assert_rel(at(nb).se, se, 1e-14, "se");
+        // fewer seeds than both sides at nb each (the per-engine answer counts both)
+        let both = seeds_to_decide(&w, 2.0, 1000).unwrap();
+        assert!(both >= 20, "{both}");
+        // Δ = 1.8: the fixed side alone leaves h ≥ 0.387 > 0.2, so b alone never decides,
+        // while more seeds on both sides do
+        let w = welch_from_stats((1.8, 1.0, 20), (0.0, 2.0, 5)).unwrap();
+        assert_eq!(seeds_to_decide_side(&w, 2.0, 100_000, 1), None);
+        assert!(seeds_to_decide(&w, 2.0, 1000).is_some());
+        // a comparison row carries it for inconclusive rows only
+        let c = comparison_of(
+            welch_from_stats((0.5, 1.0, 20), (0.0, 2.0, 5)),
+            [20, 5],
+            2.0,
+            false,
+        );
+        assert_eq!(c.seeds_to_decide_b, Some(nb));
+        let c = comparison_of(
+            welch_from_stats((0.0, 0.1, 20), (0.0, 0.1, 5)),
+            [20, 5],
+            2.0,
+            false,
+        );
+        assert_eq!(
+            (c.verdict, c.seeds_to_decide_b),
+            (Verdict::Equivalent, None)
+        );
     }
 
     #[test]

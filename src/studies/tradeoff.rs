@@ -664,6 +664,7 @@ fn profile_diff(a: &[Option<MeanCi>], r: &[Option<MeanCi>], margin: f64) -> Opti
             verdict,
             seeds: cs[0].seeds,
             seeds_to_decide,
+            seeds_to_decide_b: None,
             dof: f64::NAN,
             paired: false,
         },

@@ -681,6 +681,7 @@ impl Row {
             "verdict": c.verdict.as_str(),
             "seeds": [c.seeds[1], c.seeds[0]],
             "seeds_to_decide": c.seeds_to_decide,
+            "native_seeds_to_decide": c.seeds_to_decide_b,
             "detectable_difference": num(c.detectable_difference()),
             "note": self.note,
         })
@@ -819,9 +820,16 @@ pub fn table_markdown(rows: &[Row]) -> String {
             Verdict::Inconclusive => "inconclusive",
             Verdict::NotCompared => "not compared",
         };
-        let decide = match (c.verdict, c.seeds_to_decide) {
-            (Verdict::Inconclusive, Some(n)) => format!("{n} per engine"),
-            (Verdict::Inconclusive, None) => "> 1000 (on the margin)".into(),
+        let decide = match (c.verdict, c.seeds_to_decide, c.seeds_to_decide_b) {
+            // a stored reference is fixed: say when native seeds alone would do
+            (Verdict::Inconclusive, Some(n), Some(b)) => {
+                format!(
+                    "{n} per engine, or {b} native with {} {}",
+                    c.seeds[0], r.engine
+                )
+            }
+            (Verdict::Inconclusive, Some(n), None) => format!("{n} per engine"),
+            (Verdict::Inconclusive, None, _) => "> 1000 (on the margin)".into(),
             _ => "—".into(),
         };
         let detect = c.detectable_difference();
