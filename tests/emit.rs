@@ -177,3 +177,56 @@ fn native_cannot_be_emitted() {
         .code(2)
         .stderr(predicate::str::contains("must be slurm or parallel"));
 }
+
+#[test]
+fn emitted_seed_count_defaults_to_what_each_engine_stores() {
+    // No --seeds: LIGGGHTS references hold 20 seeds, YADE ones 5 (a YADE run costs
+    // 10–20× a LIGGGHTS one here); --seeds applies to both.
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = scene_file(tmp.path());
+    let out = tmp.path().join("both");
+    heapseg()
+        .args(["reference", "regenerate"])
+        .arg(&scene)
+        .args(["--engines", "liggghts,yade", "--emit", "parallel"])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("liggghts: 20 runs"))
+        .stdout(predicate::str::contains("yade: 5 runs"));
+    assert_eq!(
+        (lines_in(&out, "liggghts"), lines_in(&out, "yade")),
+        (20, 5)
+    );
+    let out = tmp.path().join("three");
+    heapseg()
+        .args(["reference", "regenerate"])
+        .arg(&scene)
+        .args([
+            "--engines",
+            "liggghts,yade",
+            "--seeds",
+            "3",
+            "--emit",
+            "parallel",
+        ])
+        .arg(&out)
+        .assert()
+        .success();
+    assert_eq!((lines_in(&out, "liggghts"), lines_in(&out, "yade")), (3, 3));
+    heapseg()
+        .args(["reference", "regenerate"])
+        .arg(&scene)
+        .args(["--seeds", "0", "--emit", "parallel"])
+        .arg(tmp.path().join("zero"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--seeds must be at least 1"));
+}
+
+fn lines_in(dir: &Path, engine: &str) -> usize {
+    std::fs::read_to_string(dir.join(engine).join("jobs.txt"))
+        .unwrap()
+        .lines()
+        .count()
+}

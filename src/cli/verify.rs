@@ -26,10 +26,11 @@ different or any run failed; 3 otherwise (something inconclusive); 2 bad input."
 pub struct VerifyArgs {
     /// Scenes (files or built-in names); default: the built-in CI-scale set.
     pub scenes: Vec<String>,
-    /// Seeds per engine and scene (an ensemble; at least 2 for a verdict). The default, 5,
-    /// is what the stored references hold: with 2 native seeds (t = 6.3 at 90 %) no angle
-    /// row of the built-in set can be decided.
-    #[arg(long, default_value_t = 5)]
+    /// Native seeds per scene (an ensemble; at least 2 for a verdict), and of a live
+    /// external engine. A stored reference keeps the seeds it holds (LIGGGHTS 20, YADE 5
+    /// in the built-in set). The default, 10, is what decides most angle rows of the
+    /// built-in set within 15 minutes on 2 cores; with 2 (t = 6.3 at 90 %) none can be.
+    #[arg(long, default_value_t = 10)]
     pub seeds: usize,
     /// Engines to compare (native is always the baseline).
     #[arg(
@@ -105,13 +106,31 @@ pub struct ImportArgs {
     pub reference: PathBuf,
 }
 
+/// Seeds a stored reference of the built-in set holds, per engine: as many as the
+/// engine's cost allows here (LIGGGHTS 20–150 s a run, YADE 2–25 min), since a verify
+/// row can only be as sharp as its reference (native seeds are bought with `--seeds`).
+pub fn reference_seeds(engine: Engine) -> usize {
+    match engine {
+        Engine::Liggghts => 20,
+        _ => 5,
+    }
+}
+
+impl RegenerateArgs {
+    /// `--seeds`, or [`reference_seeds`] of `engine`.
+    pub fn seeds_of(&self, engine: Engine) -> usize {
+        self.seeds.unwrap_or_else(|| reference_seeds(engine))
+    }
+}
+
 #[derive(Debug, clap::Args)]
 pub struct RegenerateArgs {
     /// Cases (default: the built-in set).
     pub scenes: Vec<String>,
-    /// Seeds per engine and case (the stored references of the built-in set hold 5).
-    #[arg(long, default_value_t = 5)]
-    pub seeds: usize,
+    /// Seeds per engine and case. Default: what the stored references of the built-in set
+    /// hold, 20 for LIGGGHTS (20–150 s a run here) and 5 for YADE (2–25 min a run).
+    #[arg(long)]
+    pub seeds: Option<usize>,
     #[arg(
         long,
         value_enum,
@@ -161,7 +180,7 @@ fn emit(a: &RegenerateArgs) -> Result<()> {
         } else {
             dir.clone()
         };
-        let m = emit(&cases, *e, a.seeds, a.np, kind, &d)?;
+        let m = emit(&cases, *e, a.seeds_of(*e), a.np, kind, &d)?;
         println!(
             "{e}: {} runs in {}; {} {}; afterwards:",
             m.runs.len(),
@@ -591,11 +610,11 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
         ReferenceCmd::Regenerate(a) => a,
         ReferenceCmd::Import(a) => return import(a),
     };
+    if a.seeds == Some(0) {
+        return Err(Error::Input("--seeds must be at least 1".into()));
+    }
     if !a.emit.is_empty() {
         return emit(&a);
-    }
-    if a.seeds == 0 {
-        return Err(Error::Input("--seeds must be at least 1".into()));
     }
     if a.engines.contains(&Engine::Native) {
         return Err(Error::Input(
@@ -604,7 +623,8 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     }
     let jobs = jobs_of(a.jobs)?;
     let cases = cases(&a.scenes, &[])?;
-    let pb = progress((cases.len() * a.engines.len() * a.seeds) as u64);
+    let pb =
+        progress((cases.len() * a.engines.iter().map(|e| a.seeds_of(*e)).sum::<usize>()) as u64);
     let date = reference::utc_now();
     let command = command_line();
     let mut failures = Vec::new();
@@ -612,7 +632,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
         for e in &a.engines {
             pb.set_message(format!("{} on {e}", case.label));
             if !e.available() {
-                pb.inc(a.seeds as u64);
+                pb.inc(a.seeds_of(*e) as u64);
                 say(
                     &pb,
                     format!("{} / {e}: not stored: {e} is not installed", case.label),
@@ -620,7 +640,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 continue;
             }
             let dir = a.out.join(&case.label).join(e.name());
-            let seeds = ensemble::seeds_of(&case.scene, a.seeds);
+            let seeds = ensemble::seeds_of(&case.scene, a.seeds_of(*e));
             let eo = ensemble::EnsembleOptions {
                 jobs,
                 threads: a.threads,
