@@ -680,27 +680,7 @@ pub fn seeds_to_decide(w: &Welch, margin: f64, max: usize) -> Option<usize> {
     if !(margin_ok(margin) && w.difference.is_finite() && w.se.is_finite()) {
         return None;
     }
-    let decides = |n: usize| {
-        matches!(
-            decide(&w.projected(n), margin),
-            Verdict::Equivalent | Verdict::Different
-        )
-    };
-    let n0 = w.n[0].max(w.n[1]).max(2);
-    if max < n0 || !decides(max) {
-        return None;
-    }
-    // Invariant: decides(hi); lo is the last count known not to decide (or n0 − 1).
-    let (mut lo, mut hi) = (n0 - 1, max);
-    while hi - lo > 1 {
-        let mid = lo + (hi - lo) / 2;
-        if decides(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Some(hi)
+    smallest_deciding(w.n[0].max(w.n[1]), max, |n| w.projected(n), margin)
 }
 
 /// Like [`seeds_to_decide`], but only side `side` (0: a, 1: b) gets more seeds; the
@@ -713,16 +693,28 @@ pub fn seeds_to_decide_side(w: &Welch, margin: f64, max: usize, side: usize) -> 
         return None;
     }
     let side = side.min(1);
+    smallest_deciding(w.n[side], max, |n| w.projected_side(side, n), margin)
+}
+
+/// The smallest n in [max(n0, 2), max] whose projection `at(n)` decides, by bisection
+/// (the half-width falls with n); `None` when even `max` does not.
+fn smallest_deciding(
+    n0: usize,
+    max: usize,
+    at: impl Fn(usize) -> Welch,
+    margin: f64,
+) -> Option<usize> {
     let decides = |n: usize| {
         matches!(
-            decide(&w.projected_side(side, n), margin),
+            decide(&at(n), margin),
             Verdict::Equivalent | Verdict::Different
         )
     };
-    let n0 = w.n[side].max(2);
+    let n0 = n0.max(2);
     if max < n0 || !decides(max) {
         return None;
     }
+    // Invariant: decides(hi); lo is the last count known not to decide (or n0 − 1).
     let (mut lo, mut hi) = (n0 - 1, max);
     while hi - lo > 1 {
         let mid = lo + (hi - lo) / 2;
