@@ -561,18 +561,29 @@ impl Welch {
     /// measured means and standard deviations held fixed (for paired results: the
     /// measured spread of the per-seed differences). Used by [`seeds_to_decide`].
     pub fn projected(&self, n: usize) -> Welch {
-        let nf = n as f64;
-        let (se, dof) = if self.paired {
+        if self.paired {
+            let nf = n as f64;
             let sd_d = self.se * (self.n[0] as f64).sqrt();
-            (sd_d / nf.sqrt(), nf - 1.0)
-        } else {
-            let (va, vb) = (self.sd[0].powi(2) / nf, self.sd[1].powi(2) / nf);
-            ((va + vb).sqrt(), welch_dof(va, vb, n, n))
-        };
+            return Welch {
+                se: sd_d / nf.sqrt(),
+                dof: nf - 1.0,
+                n: [n, n],
+                ..*self
+            };
+        }
+        self.with_counts([n, n])
+    }
+
+    /// Unpaired: the same means and standard deviations over seed counts `ns`.
+    fn with_counts(&self, ns: [usize; 2]) -> Welch {
+        let (va, vb) = (
+            self.sd[0].powi(2) / ns[0] as f64,
+            self.sd[1].powi(2) / ns[1] as f64,
+        );
         Welch {
-            se,
-            dof,
-            n: [n, n],
+            se: (va + vb).sqrt(),
+            dof: welch_dof(va, vb, ns[0], ns[1]),
+            n: ns,
             ..*self
         }
     }
@@ -587,16 +598,7 @@ impl Welch {
         }
         let mut ns = self.n;
         ns[side.min(1)] = n;
-        let (va, vb) = (
-            self.sd[0].powi(2) / ns[0] as f64,
-            self.sd[1].powi(2) / ns[1] as f64,
-        );
-        Welch {
-            se: (va + vb).sqrt(),
-            dof: welch_dof(va, vb, ns[0], ns[1]),
-            n: ns,
-            ..*self
-        }
+        self.with_counts(ns)
     }
 }
 

@@ -27,8 +27,8 @@ pub struct VerifyArgs {
     /// Scenes (files or built-in names); default: the built-in CI-scale set.
     pub scenes: Vec<String>,
     /// Native seeds per scene (an ensemble; at least 2 for a verdict), and of a live
-    /// external engine. A stored reference keeps the seeds it holds (LIGGGHTS 20, YADE 5
-    /// in the built-in set). The default, 10, is what decides most angle rows of the
+    /// external engine. A stored reference keeps the seeds it holds (LIGGGHTS 10–20,
+    /// YADE 5–10 in the built-in set). The default, 10, is what decides most angle rows of the
     /// built-in set within 15 minutes on 2 cores; with 2 (t = 6.3 at 90 %) none can be.
     #[arg(long, default_value_t = 10)]
     pub seeds: usize,
@@ -106,8 +106,8 @@ pub struct ImportArgs {
     pub reference: PathBuf,
 }
 
-/// Seeds a stored reference of the built-in set holds, per engine: as many as the
-/// engine's cost allows here (LIGGGHTS 20–150 s a run, YADE 2–25 min), since a verify
+/// Seeds `reference regenerate` gives a reference without `--seeds`, per engine: as many
+/// as the engine's cost allows here (LIGGGHTS 20–150 s a run, YADE 2–25 min), since a verify
 /// row can only be as sharp as its reference (native seeds are bought with `--seeds`).
 pub fn reference_seeds(engine: Engine) -> usize {
     match engine {
@@ -127,8 +127,8 @@ impl RegenerateArgs {
 pub struct RegenerateArgs {
     /// Cases (default: the built-in set).
     pub scenes: Vec<String>,
-    /// Seeds per engine and case. Default: what the stored references of the built-in set
-    /// hold, 20 for LIGGGHTS (20–150 s a run here) and 5 for YADE (2–25 min a run).
+    /// Seeds per engine and case. Default: 20 for LIGGGHTS (20–150 s a run here) and 5 for
+    /// YADE (2–25 min a run); most stored references of the built-in set hold those.
     #[arg(long)]
     pub seeds: Option<usize>,
     #[arg(
