@@ -319,9 +319,15 @@ fn fingerprint<D: Dim>(sim: &Sim<D>) -> [u8; 32] {
     e.var(sim.feed.len() as u64);
     e.var(sim.feed_postponed as u64);
     e.var(sim.feed_dropped as u64);
+    // size classes only where a species has several (a monodisperse scene keeps the
+    // fingerprint it had before size classes existed)
+    let classes = sim.ns != sim.kind_base.len();
     for ins in &sim.feed {
         e.f64(ins.time);
         e.var(ins.species as u64);
+        if classes {
+            e.var(ins.class as u64);
+        }
         ins.position.iter().for_each(|&x| e.f64(x));
         ins.velocity.iter().for_each(|&x| e.f64(x));
     }

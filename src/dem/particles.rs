@@ -1,8 +1,9 @@
 //! Structure-of-arrays particle state.
 //!
-//! Every particle of a species has the species' diameter and material (a scene has no
-//! per-particle size), so mass, moment of inertia and their inverses live once per
-//! species in [`Kind`], not once per particle (32 bytes per particle less in 3D; issue 13).
+//! Every particle of a kind (a species, or one size class of a polydisperse species) has
+//! the kind's diameter and material (a scene has no per-particle size), so mass, moment
+//! of inertia and their inverses live once per kind in [`Kind`], not once per particle
+//! (32 bytes per particle less in 3D; issue 13). `species[i]` is the kind's index.
 //! They are computed by the same expressions as before (`1/m`, `0.4 m r²`, `1/I`), so
 //! the numbers are the same bits. The radius stays per particle: the neighbour search
 //! and the wall lists read it as a slice.

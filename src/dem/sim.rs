@@ -86,7 +86,12 @@ pub struct Sim<D: Dim> {
     /// ContactParams per (species, wall): index s * nw + w.
     pub(super) wall_params: Vec<ContactParams>,
     pub(super) walls: Vec<WallDef>,
+    /// Particle kinds: size classes of the species (= species without `size_spread`);
+    /// `params`, `wall_params`, `p.kinds` and `p.species` are indexed by them.
     pub(super) ns: usize,
+    /// Species of each kind, and each species' first kind.
+    pub(super) kind_species: Vec<u32>,
+    pub(super) kind_base: Vec<usize>,
     pub(super) gravity: D::V,
     pub(super) g3: V3,
     /// Potential reference: U = m (g·c_low − g·x) ≥ 0 in the domain.
@@ -161,7 +166,13 @@ impl<D: Dim> Sim<D> {
             )));
         }
         let (dt, crit) = (model.plan.dt, model.plan.critical.clone());
-        let ns = scene.species.len();
+        let classes = scene.size_classes();
+        let ns = classes.len();
+        let kind_species: Vec<u32> = classes.iter().map(|c| c.species as u32).collect();
+        let mut kind_base = vec![0usize; scene.species.len()];
+        for (k, c) in classes.iter().enumerate().rev() {
+            kind_base[c.species] = k;
+        }
         let nw = scene.walls.len();
         let mut params = Vec::with_capacity(ns * ns);
         for i in 0..ns {
@@ -193,12 +204,7 @@ impl<D: Dim> Sim<D> {
         let any_epsd = models.contains(&RollingModel::Epsd);
         let needs_w_mid =
             models.contains(&RollingModel::Epsd) || models.contains(&RollingModel::CdtRelative);
-        let d_min = scene
-            .species
-            .iter()
-            .map(|s| s.diameter)
-            .fold(f64::INFINITY, f64::min);
-        let d_max = scene.species.iter().map(|s| s.diameter).fold(0.0, f64::max);
+        let (d_min, d_max) = scene.diameter_range();
         let skin = scene.run.skin.unwrap_or(0.1) * d_min;
         let g3 = v3(scene.gravity);
         let corners = (0..8).map(|c| {
@@ -234,19 +240,13 @@ impl<D: Dim> Sim<D> {
             })
         });
         let moving_walls = walls.iter().any(|w| w.moving());
-        let kinds = scene
-            .species
+        // One kind per size class, with the pair table's mass (density × the class's
+        // sphere volume; for a monodisperse species `Species::volume`, as before).
+        let kinds: Vec<Kind> = classes
             .iter()
-            .map(|sp| {
-                let rho = scene
-                    .material(&sp.material)
-                    .map(|m| m.density)
-                    .ok_or_else(|| {
-                        Error::Input(format!("species {}: unknown material", sp.name))
-                    })?;
-                Ok(Kind::new::<D>(sp.radius(), rho * sp.volume()))
-            })
-            .collect::<Result<Vec<_>>>()?;
+            .zip(&model.pairs.species_mass)
+            .map(|(c, &m)| Kind::new::<D>(0.5 * c.diameter, m))
+            .collect();
         let mut sim = Sim {
             scene: scene.clone(),
             p: Particles::new(any_cdt, kinds),
@@ -255,6 +255,8 @@ impl<D: Dim> Sim<D> {
             wall_params,
             walls,
             ns,
+            kind_species,
+            kind_base,
             gravity: D::from3(scene.gravity),
             g3,
             g_dot_low,
@@ -294,7 +296,8 @@ impl<D: Dim> Sim<D> {
             let s = scene
                 .species_index(&ip.species)
                 .ok_or_else(|| Error::Input(format!("particles: no species \"{}\"", ip.species)))?;
-            let np = sim.new_particle(s, ip.position, ip.velocity, ip.omega)?;
+            // (validation refuses initial particles of a polydisperse species)
+            let np = sim.new_particle(sim.kind_base[s], ip.position, ip.velocity, ip.omega)?;
             sim.energy_in += sim.energy_of(&np);
             sim.p.push(np);
         }
@@ -453,7 +456,7 @@ impl<D: Dim> Sim<D> {
         let p = &self.p;
         Particle {
             id: p.id[i],
-            species: p.species[i],
+            species: self.kind_species[p.species[i] as usize],
             radius: p.radius[i],
             position: D::to3(p.pos[i], self.plane_y),
             velocity: D::to3(p.vel[i], 0.0),
@@ -593,7 +596,7 @@ impl<D: Dim> Sim<D> {
     }
 
     fn species_name(&self, i: usize) -> &str {
-        &self.scene.species[self.p.species[i] as usize].name
+        &self.scene.species[self.kind_species[self.p.species[i] as usize] as usize].name
     }
 
     fn max_wall_speed(&self) -> f64 {
@@ -680,7 +683,8 @@ impl<D: Dim> Sim<D> {
                 vel[c] = ins.velocity[c] + g[c] * s;
             }
             pos[2] += self.tank_offset;
-            let r = self.scene.species[ins.species].radius();
+            let kind = self.kind_base[ins.species] + ins.class;
+            let r = self.p.kinds[kind].radius;
             if self.place_taken(D::from3(pos), r) {
                 self.insert_retries += 1;
                 if t - ins.time > RETRY_LIMIT {
@@ -690,7 +694,7 @@ impl<D: Dim> Sim<D> {
                 }
                 continue;
             }
-            let np = self.new_particle(ins.species, pos, vel, [0.0; 3])?;
+            let np = self.new_particle(kind, pos, vel, [0.0; 3])?;
             self.energy_in += self.energy_of(&np);
             self.p.push(np);
             let x = v3(pos);
@@ -1280,7 +1284,8 @@ impl<D: Dim> Sim<D> {
         let mut pairs = serde_json::Map::new();
         for (a, sa) in self.scene.species.iter().enumerate() {
             for (b, sb) in self.scene.species.iter().enumerate().skip(a) {
-                let c = self.contact_params(a, b);
+                // the species' first size classes: these entries are per material pair
+                let c = self.contact_params(self.kind_base[a], self.kind_base[b]);
                 pairs.insert(
                     format!("{}/{}", sa.name, sb.name),
                     serde_json::json!({

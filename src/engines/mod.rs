@@ -370,3 +370,16 @@ pub fn base_metrics(engine: Engine, version: &str, scene: &Scene) -> RunMetrics 
         extra: serde_json::Map::new(),
     }
 }
+
+/// The bridges do not map polydisperse species (`size_spread`) yet: the native engine
+/// runs them as size classes (issue 14, experiment 4), LIGGGHTS and YADE refuse them by
+/// name instead of running a monodisperse scene under the same name.
+pub(crate) fn refuse_size_spread(scene: &Scene, engine: &str) -> Result<()> {
+    match scene.species.iter().position(|s| s.size_spread.is_some()) {
+        Some(i) => Err(Error::Input(format!(
+            "species[{i}] (\"{}\").size_spread: polydisperse species run on the native engine only; {engine} through heapseg's bridge has one diameter per species (remove size_spread, or run this scene with --engine native)",
+            scene.species[i].name
+        ))),
+        None => Ok(()),
+    }
+}

@@ -14,6 +14,12 @@
 //! holds r_s T particles of species s up to one (the binary composition is exact at every
 //! scale, not only on average). The two streams are merged by time (ties: coarse first).
 //!
+//! A polydisperse species (`size_spread`) feeds its size classes in equal numbers,
+//! stratified: each run of K consecutive insertions of the species holds every one of its
+//! K classes once, in an order shuffled per block (ChaCha8 seeded from `run.seed` and the
+//! species index, a stream of its own, so the placements of a monodisperse scene are
+//! untouched). Its number rate follows from the mean particle volume over the classes.
+//!
 //! # Placement
 //! Each particle gets a uniformly random centre (ChaCha8 seeded with `run.seed`) inside
 //! the region, inset by its radius (centred on an axis where the region is thinner than
@@ -30,6 +36,7 @@
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
+use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -46,6 +53,10 @@ pub struct Insertion {
     pub time: f64,
     /// Index into the scene's species.
     pub species: usize,
+    /// Size class within the species (0 for a monodisperse one; see
+    /// [`crate::scene::Species::class_diameters`]).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub class: usize,
     /// m (before the tank offset).
     pub position: [f64; 3],
     /// m/s.
@@ -67,11 +78,16 @@ pub fn schedule(scene: &Scene) -> Result<Vec<Insertion>> {
     Ok(plan(scene)?.insertions)
 }
 
+fn is_zero(x: &usize) -> bool {
+    *x == 0
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Pending {
     time: f64,
     seq: u64,
     species: usize,
+    class: usize,
     postponed: bool,
 }
 impl Eq for Pending {}
@@ -130,18 +146,35 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
     if let Some(f) = fine {
         streams.push((f, rates.fine));
     }
+    // Per species: the diameters of its size classes (one for a monodisperse species).
+    let class_d: Vec<Vec<f64>> = scene.species.iter().map(|s| s.class_diameters()).collect();
     for &(sp, r) in &streams {
         if r > 0.0 && r.is_finite() {
+            let nk = class_d[sp].len();
+            let mut order: Vec<usize> = (0..nk).collect();
+            let mut class_rng = ChaCha8Rng::seed_from_u64(
+                scene.run.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (sp as u64 + 1),
+            );
             let mut k = 0u64;
             loop {
                 let t = start + (k as f64 + 0.5) / r;
                 if t >= stop {
                     break;
                 }
+                let class = if nk > 1 {
+                    let m = (k % nk as u64) as usize;
+                    if m == 0 {
+                        order.shuffle(&mut class_rng);
+                    }
+                    order[m]
+                } else {
+                    0
+                };
                 heap.push(Pending {
                     time: t,
                     seq: (k << 1) | u64::from(sp != coarse),
                     species: sp,
+                    class,
                     postponed: false,
                 });
                 k += 1;
@@ -152,7 +185,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
     let mut next_seq = (seq + 1) << 1;
 
     let reg = feed.region;
-    let d_max = scene.species.iter().map(|s| s.diameter).fold(0.0, f64::max);
+    let d_max = scene.diameter_range().1;
     let speed = (vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2])
         .sqrt()
         .max(0.05);
@@ -172,7 +205,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
     while let Some(item) = heap.pop() {
         let t = item.time;
         let sp = &scene.species[item.species];
-        let r = sp.radius();
+        let r = 0.5 * class_d[item.species][item.class];
         recent.retain(|&(t0, p, _)| {
             let q = at(t0, p, t);
             (0..3).all(|k| q[k] >= reg.min[k] - d_max && q[k] <= reg.max[k] + d_max)
@@ -212,6 +245,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
                 out.push(Insertion {
                     time: t,
                     species: item.species,
+                    class: item.class,
                     position: c,
                     velocity: vel,
                 });
@@ -228,6 +262,7 @@ pub fn plan(scene: &Scene) -> Result<FeedPlan> {
                         time: t2,
                         seq: next_seq,
                         species: item.species,
+                        class: item.class,
                         postponed: true,
                     });
                     next_seq += 1;

@@ -12,6 +12,10 @@
 //!   native engine builds its contact laws from these; the critical steps
 //!   ([`super::plan`]) read them.
 //!
+//! **Polydisperse species** (`size_spread`): the "species" rows and columns of the table
+//! are size classes ([`crate::scene::Scene::size_classes`]), each with its own R*, m*
+//! and I*; without a spread anywhere, classes and species coincide index for index.
+//!
 //! **Planar scenes** are spheres with centres in a plane (the report's "2D" is a slot one
 //! particle wide, not discs), so their masses, moments of inertia (2/5 m R²) and contact
 //! parameters are those of 3D spheres: the same table serves both dimensions. Only the
@@ -20,7 +24,9 @@
 
 use super::hertz::{beta_for, effective_shear, effective_youngs};
 use crate::error::{Error, Result};
-use crate::scene::{CdtSwitches, Material, RestitutionMode, RollingLoad, RollingModel, Scene};
+use crate::scene::{
+    CdtSwitches, Material, RestitutionMode, RollingLoad, RollingModel, Scene, SizeClass,
+};
 
 /// Contact properties of one pair of materials.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,10 +80,10 @@ pub struct PairParams {
 /// Every pair of the scene, derived once.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairTable {
-    /// Number of species and of walls.
+    /// Number of size classes (= species without `size_spread`) and of walls.
     pub n_species: usize,
     pub n_walls: usize,
-    /// Mass of one particle of each species (density × sphere volume), kg.
+    /// Mass of one particle of each size class (density × sphere volume), kg.
     pub species_mass: Vec<f64>,
     /// Material pairs: first those in use (species–species and species–wall), in scene
     /// order of first use, then the scene's other `pairs` entries (no two bodies of the
@@ -86,9 +92,9 @@ pub struct PairTable {
     pub materials: Vec<MaterialPair>,
     /// `materials[..in_use]` are the pairs some two bodies of the scene touch with.
     pub in_use: usize,
-    /// Species pairs: index i · n_species + j.
+    /// Size-class pairs: index i · n_species + j.
     species: Vec<PairParams>,
-    /// Species–wall pairs: index s · n_walls + w.
+    /// Size-class–wall pairs: index s · n_walls + w.
     walls: Vec<PairParams>,
 }
 
@@ -140,9 +146,17 @@ impl PairTable {
             });
             Ok(materials.len() - 1)
         };
-        let mut species_mass = Vec::with_capacity(scene.species.len());
-        for s in &scene.species {
-            species_mass.push(material(scene, &s.material)?.density * s.volume());
+        let classes = scene.size_classes();
+        let material_of = |c: &SizeClass| scene.species[c.species].material.as_str();
+        let mut species_mass = Vec::with_capacity(classes.len());
+        for c in &classes {
+            let sp = &scene.species[c.species];
+            let volume = if sp.polydisperse() {
+                std::f64::consts::PI * c.diameter.powi(3) / 6.0
+            } else {
+                sp.volume()
+            };
+            species_mass.push(material(scene, &sp.material)?.density * volume);
         }
         let entry = |k: usize, r_star, m_star, i_star| PairParams {
             r_star,
@@ -151,15 +165,15 @@ impl PairTable {
             material_pair: k,
         };
         let mut pair_index = Vec::new();
-        for si in &scene.species {
-            for sj in &scene.species {
-                pair_index.push(material_pair(&si.material, &sj.material)?);
+        for ci in &classes {
+            for cj in &classes {
+                pair_index.push(material_pair(material_of(ci), material_of(cj))?);
             }
         }
         let mut wall_index = Vec::new();
-        for si in &scene.species {
+        for ci in &classes {
             for w in &scene.walls {
-                wall_index.push(material_pair(&si.material, w.material())?);
+                wall_index.push(material_pair(material_of(ci), w.material())?);
             }
         }
         let in_use = pair_index
@@ -171,14 +185,15 @@ impl PairTable {
         for p in &scene.pairs {
             material_pair(&p.materials[0], &p.materials[1])?;
         }
-        let ns = scene.species.len();
+        let ns = classes.len();
         let nw = scene.walls.len();
+        let radius = |c: &SizeClass| 0.5 * c.diameter;
         let mut species = Vec::with_capacity(ns * ns);
-        for (i, si) in scene.species.iter().enumerate() {
-            let (ri, mi) = (si.radius(), species_mass[i]);
+        for (i, si) in classes.iter().enumerate() {
+            let (ri, mi) = (radius(si), species_mass[i]);
             let ii = 0.4 * mi * ri * ri;
-            for (j, sj) in scene.species.iter().enumerate() {
-                let (rj, mj) = (sj.radius(), species_mass[j]);
+            for (j, sj) in classes.iter().enumerate() {
+                let (rj, mj) = (radius(sj), species_mass[j]);
                 let ij = 0.4 * mj * rj * rj;
                 species.push(entry(
                     pair_index[i * ns + j],
@@ -189,8 +204,8 @@ impl PairTable {
             }
         }
         let mut walls = Vec::with_capacity(ns * nw);
-        for (i, si) in scene.species.iter().enumerate() {
-            let (ri, mi) = (si.radius(), species_mass[i]);
+        for (i, si) in classes.iter().enumerate() {
+            let (ri, mi) = (radius(si), species_mass[i]);
             for w in 0..nw {
                 walls.push(entry(wall_index[i * nw + w], ri, mi, 0.4 * mi * ri * ri));
             }
@@ -206,12 +221,12 @@ impl PairTable {
         })
     }
 
-    /// Species i with species j.
+    /// Size class i with size class j (species i with j without `size_spread`).
     pub fn species(&self, i: usize, j: usize) -> &PairParams {
         &self.species[i * self.n_species + j]
     }
 
-    /// Species s with wall w.
+    /// Size class s with wall w.
     pub fn wall(&self, s: usize, w: usize) -> &PairParams {
         &self.walls[s * self.n_walls + w]
     }

@@ -104,14 +104,26 @@ pub fn critical_steps_of(scene: &Scene, pairs: &PairTable) -> Result<CriticalSte
             which = name;
         }
     };
-    for (a, sa) in scene.species.iter().enumerate() {
-        for (b, sb) in scene.species.iter().enumerate().skip(a) {
+    // Over size classes (species without `size_spread`), named by species, with the
+    // class diameter of a polydisperse one.
+    let classes = scene.size_classes();
+    let name = |a: usize| {
+        let c = &classes[a];
+        let sp = &scene.species[c.species];
+        if sp.polydisperse() {
+            format!("{}[d={:e}]", sp.name, c.diameter)
+        } else {
+            sp.name.clone()
+        }
+    };
+    for a in 0..classes.len() {
+        for b in a..classes.len() {
             let p = pairs.species(a, b);
             consider(
                 p.m_star,
                 p.r_star,
                 pairs.material_of(p).e_star,
-                format!("{}/{}", sa.name, sb.name),
+                format!("{}/{}", name(a), name(b)),
             );
         }
         for w in 0..scene.walls.len() {
@@ -120,7 +132,7 @@ pub fn critical_steps_of(scene: &Scene, pairs: &PairTable) -> Result<CriticalSte
                 p.m_star,
                 p.r_star,
                 pairs.material_of(p).e_star,
-                format!("{}/wall:{w}", sa.name),
+                format!("{}/wall:{w}", name(a)),
             );
         }
     }

@@ -314,19 +314,76 @@ impl Pair {
 #[serde(deny_unknown_fields)]
 pub struct Species {
     pub name: String,
-    /// m.
+    /// m (the mean diameter of a polydisperse species).
     pub diameter: f64,
     pub material: String,
+    /// Polydispersity: the relative half-width s of a uniform number distribution of
+    /// diameters from d(1 − s) to d(1 + s) (e.g. 0.1 for ±10 %), in (0, 0.5). Absent:
+    /// every particle has `diameter`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size_spread: Option<f64>,
+    /// Number of equal-width size classes the spread runs as (2–64, default
+    /// [`Species::DEFAULT_SIZE_CLASSES`]); only with `size_spread`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size_classes: Option<usize>,
 }
 
 impl Species {
+    /// Size classes of a polydisperse species without `size_classes`.
+    pub const DEFAULT_SIZE_CLASSES: usize = 7;
+    /// Largest `size_spread`: beyond it the smallest class would be under half the mean.
+    pub const MAX_SIZE_SPREAD: f64 = 0.5;
+    /// Most size classes (each class is a row and column of the pair table).
+    pub const MAX_SIZE_CLASSES: usize = 64;
+
     pub fn radius(&self) -> f64 {
         0.5 * self.diameter
     }
-    /// Sphere volume, m³.
-    pub fn volume(&self) -> f64 {
-        PI * self.diameter.powi(3) / 6.0
+    /// Whether the species has more than one diameter.
+    pub fn polydisperse(&self) -> bool {
+        self.size_spread.is_some_and(|s| s > 0.0)
     }
+    /// The diameters its particles take, smallest first: `diameter` alone, or, with
+    /// `size_spread` s and K classes, the midpoints of K equal-width bins of
+    /// [d(1 − s), d(1 + s)], d_k = d (1 − s + s (2k + 1)/K), fed in equal numbers (a
+    /// uniform number distribution, discretised; the mean diameter is d).
+    pub fn class_diameters(&self) -> Vec<f64> {
+        match self.size_spread {
+            Some(s) if s > 0.0 => {
+                let k = self.size_classes.unwrap_or(Self::DEFAULT_SIZE_CLASSES).max(1);
+                (0..k)
+                    .map(|i| self.diameter * (1.0 - s + s * (2 * i + 1) as f64 / k as f64))
+                    .collect()
+            }
+            _ => vec![self.diameter],
+        }
+    }
+    /// Smallest and largest diameter of its particles.
+    pub fn diameter_range(&self) -> (f64, f64) {
+        let c = self.class_diameters();
+        (c[0], c[c.len() - 1])
+    }
+    /// Mean sphere volume of one particle, m³ (over the size classes by number).
+    pub fn volume(&self) -> f64 {
+        if !self.polydisperse() {
+            return PI * self.diameter.powi(3) / 6.0;
+        }
+        let c = self.class_diameters();
+        c.iter().map(|d| PI * d.powi(3) / 6.0).sum::<f64>() / c.len() as f64
+    }
+}
+
+/// One size class of a species: what the native engine's pair table and particle kinds
+/// are indexed by. A monodisperse species is one class, so without `size_spread`
+/// anywhere classes and species coincide, index for index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SizeClass {
+    /// Index of its species in the scene.
+    pub species: usize,
+    /// Index of the class within the species (0 = smallest).
+    pub class: usize,
+    /// m.
+    pub diameter: f64,
 }
 
 /// A wall. All walls are rigid; `velocity` moves them (translation, m/s).
@@ -681,11 +738,32 @@ impl Scene {
     pub fn pair(&self, a: &str, b: &str) -> Option<&Pair> {
         self.pairs.iter().find(|p| p.matches(a, b))
     }
-    /// Rayleigh time of one species.
+    /// Every size class of every species, in species order ([`SizeClass`]).
+    pub fn size_classes(&self) -> Vec<SizeClass> {
+        let mut v = Vec::new();
+        for (i, sp) in self.species.iter().enumerate() {
+            for (k, d) in sp.class_diameters().into_iter().enumerate() {
+                v.push(SizeClass {
+                    species: i,
+                    class: k,
+                    diameter: d,
+                });
+            }
+        }
+        v
+    }
+    /// Smallest and largest particle diameter over all species and size classes, m.
+    pub fn diameter_range(&self) -> (f64, f64) {
+        self.species
+            .iter()
+            .map(|s| s.diameter_range())
+            .fold((f64::INFINITY, 0.0), |(a, b), (lo, hi)| (a.min(lo), b.max(hi)))
+    }
+    /// Rayleigh time of one species (of its smallest size class).
     pub fn species_rayleigh_time(&self, s: &Species) -> Option<f64> {
         let m = self.material(&s.material)?;
         Some(rayleigh_time(
-            s.radius(),
+            0.5 * s.diameter_range().0,
             m.density,
             m.shear(),
             m.poisson_ratio,

@@ -190,6 +190,7 @@ fn check_species(v: &mut V, s: &Scene, dom_ok: bool) {
             ));
         }
         v.positive(&format!("{key}.diameter"), sp.diameter, "m");
+        check_size_spread(v, &key, sp);
         if s.material(&sp.material).is_none() {
             v.push(unknown_material(
                 &format!("{key}.material"),
@@ -207,6 +208,31 @@ fn check_species(v: &mut V, s: &Scene, dom_ok: bool) {
                     sp.diameter
                 ));
             }
+        }
+    }
+}
+
+/// Polydispersity: `size_spread` in (0, 0.5), `size_classes` 2–64 and only with a spread.
+fn check_size_spread(v: &mut V, key: &str, sp: &Species) {
+    if let Some(x) = sp.size_spread
+        && !(x > 0.0 && x < Species::MAX_SIZE_SPREAD)
+    {
+        v.push(format!(
+            "{key}.size_spread = {x}: must be in (0, {}) (the relative half-width of the diameters, e.g. 0.1 for ±10 %); leave it out for one diameter",
+            Species::MAX_SIZE_SPREAD
+        ));
+    }
+    if let Some(k) = sp.size_classes {
+        if sp.size_spread.is_none() {
+            v.push(format!(
+                "{key}.size_classes = {k}: only with size_spread (the classes divide the spread); set size_spread or remove size_classes"
+            ));
+        } else if !(2..=Species::MAX_SIZE_CLASSES).contains(&k) {
+            v.push(format!(
+                "{key}.size_classes = {k}: must be 2–{} (default {})",
+                Species::MAX_SIZE_CLASSES,
+                Species::DEFAULT_SIZE_CLASSES
+            ));
         }
     }
 }
@@ -426,6 +452,14 @@ fn check_particles(v: &mut V, s: &Scene, dom_ok: bool) {
                 "{key}.species = \"{}\": no such species; defined: {}",
                 p.species,
                 names.join(", ")
+            ));
+        }
+        if let Some(sp) = sp
+            && sp.polydisperse()
+        {
+            v.push(format!(
+                "{key}.species = \"{}\": a polydisperse species (size_spread) is only fed, not placed as an initial particle (which of its diameters would it have?); give the initial particles a species with one diameter",
+                p.species
             ));
         }
         let pos_ok = v.finite3(&format!("{key}.position"), p.position);

@@ -505,6 +505,7 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
 
 /// Generate the deck of `scene` from its already derived `model` (run plan, pair table).
 pub fn generate_with(scene: &Scene, model: &Model, opts: &DeckOptions) -> Result<Deck> {
+    crate::engines::refuse_size_spread(scene, "LIGGGHTS")?;
     let mut b = DeckBuilder::new(scene, model, opts)?;
     let low = b.pair_tables().below_limit;
     if !low.is_empty() {

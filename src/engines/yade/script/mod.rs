@@ -432,6 +432,7 @@ pub fn generate_with(
     model: &crate::model::Model,
     opts: &ScriptOptions,
 ) -> Result<Script> {
+    crate::engines::refuse_size_spread(scene, "YADE")?;
     let mut c = Ctx::new(scene, model, opts)?;
     contact::check_rolling(&mut c)?;
     materials::plan(&mut c)?;
