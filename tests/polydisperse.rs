@@ -12,8 +12,13 @@
 //!   monodisperse one;
 //! - each class's mass is ρ π d_k³/6 and its pair entries are R* = R_i R_j/(R_i + R_j).
 //!
+//! LIGGGHTS runs a polydisperse species as one particle template per class (run for real
+//! below); the YADE bridge refuses it by name.
+//!
 //! A monodisperse scene is untouched (same schedule, same pair table, same run, bit for
 //! bit): the other tests and the cross-code snapshot pin that.
+
+mod common;
 
 use heapseg::engines::{Engine, RunOptions};
 use heapseg::model::{feed, pairs::PairTable};
@@ -200,11 +205,17 @@ fn bad_spreads_and_unsupported_engines_are_refused_by_name() {
             .map(|e| e.to_string())
     };
     let e = sets(&["species.coarse.size_spread=0.6"]).expect("0.6 refused");
-    assert!(e.contains("species[0].size_spread = 0.6") && e.contains("(0, 0.5)"), "{e}");
+    assert!(
+        e.contains("species[0].size_spread = 0.6") && e.contains("(0, 0.5)"),
+        "{e}"
+    );
     let e = sets(&["species.coarse.size_spread=-0.1"]).expect("negative refused");
     assert!(e.contains("size_spread = -0.1"), "{e}");
     let e = sets(&["species.coarse.size_classes=5"]).expect("classes alone refused");
-    assert!(e.contains("species[0].size_classes = 5: only with size_spread"), "{e}");
+    assert!(
+        e.contains("species[0].size_classes = 5: only with size_spread"),
+        "{e}"
+    );
     let e = sets(&[
         "species.coarse.size_spread=0.1",
         "species.coarse.size_classes=1",
@@ -222,12 +233,93 @@ fn bad_spreads_and_unsupported_engines_are_refused_by_name() {
     );
     assert!(load_str(&text, "initial.toml", &[]).is_ok());
     let p = poly(0.1, 5);
-    for engine in [Engine::Liggghts, Engine::Yade] {
-        let why = engine.refuses(&p).expect("bridge refuses size_spread");
-        assert!(
-            why.contains("size_spread") && why.contains("native engine only"),
-            "{engine:?}: {why}"
-        );
+    let why = Engine::Yade
+        .refuses(&p)
+        .expect("the YADE bridge refuses size_spread");
+    assert!(
+        why.contains("species[0] (\"coarse\").size_spread")
+            && why.contains("native engine and LIGGGHTS only"),
+        "{why}"
+    );
+    assert!(Engine::Liggghts.refuses(&p).is_none());
+    assert!(Engine::Yade.refuses(&tiny(&[])).is_none());
+}
+
+/// The LIGGGHTS deck: one template per class, weights 1/K of the species' fraction;
+/// a monodisperse deck keeps its single template.
+#[test]
+fn liggghts_deck_has_one_template_per_class() {
+    use heapseg::engines::liggghts::deck;
+    let p = poly(0.1, 5);
+    let d = deck::generate(&p, &Default::default()).unwrap();
+    let tpl: Vec<&str> = d
+        .input
+        .lines()
+        .filter(|l| l.contains("particletemplate/sphere"))
+        .collect();
+    assert_eq!(tpl.len(), 5, "{tpl:?}");
+    let diam = p.species[0].class_diameters();
+    for (k, l) in tpl.iter().enumerate() {
+        let r: f64 = l.rsplit(' ').next().unwrap().parse().unwrap();
+        assert!((2.0 * r / diam[k] - 1.0).abs() < 1e-12, "{l}");
+        assert!(l.starts_with(&format!("fix tpl_coarse_{k} ")), "{l}");
     }
-    assert!(Engine::Liggghts.refuses(&tiny(&[])).is_none());
+    let dist = d
+        .input
+        .lines()
+        .find(|l| l.contains("particledistribution/discrete/numberbased"))
+        .unwrap();
+    assert!(dist.ends_with(" 5 tpl_coarse_0 0.2 tpl_coarse_1 0.2 tpl_coarse_2 0.2 tpl_coarse_3 0.2 tpl_coarse_4 0.2"), "{dist}");
+    // seeds distinct (LIGGGHTS wants a prime per template)
+    let seeds: std::collections::BTreeSet<&str> =
+        tpl.iter().map(|l| l.split(' ').nth(4).unwrap()).collect();
+    assert_eq!(seeds.len(), 5, "{tpl:?}");
+    let mono = deck::generate(&tiny(&[]), &Default::default()).unwrap();
+    assert_eq!(
+        mono.input
+            .lines()
+            .filter(|l| l.contains("particletemplate/sphere"))
+            .count(),
+        1
+    );
+}
+
+/// LIGGGHTS 3.8 run for real on a short polydisperse pour: every particle has one of
+/// the class radii and every class is there (LIGGGHTS draws templates at random by
+/// weight: with ~110 particles and 5 classes, a class is missing with probability
+/// below 1e-9).
+#[test]
+fn liggghts_pour_feeds_every_class() {
+    if !common::require(
+        heapseg::engines::liggghts::available(),
+        "`liggghts` (apt-get install liggghts)",
+        "liggghts_pour_feeds_every_class",
+    ) {
+        return;
+    }
+    let scene = tiny(&[
+        "species.coarse.size_spread=0.1",
+        "species.coarse.size_classes=5",
+        "feed.stop=0.15",
+        "run.duration=0.2",
+        "run.output_interval=0.2",
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = RunOptions::new(dir.path());
+    o.vtk = false;
+    o.threads = Some(1);
+    let r = Engine::Liggghts.run(&scene, &o).unwrap();
+    let d = scene.species[0].class_diameters();
+    let mut seen = vec![0usize; d.len()];
+    for p in &r.final_frame.particles {
+        let k = d
+            .iter()
+            .position(|&dk| (2.0 * p.radius / dk - 1.0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("radius {} is no class of {d:?}", p.radius));
+        seen[k] += 1;
+    }
+    let n = r.final_frame.particles.len();
+    println!("LIGGGHTS: {n} particles, per class {seen:?}");
+    assert_eq!(n, feed::plan(&scene).unwrap().insertions.len());
+    assert!(seen.iter().all(|&c| c > 0), "{seen:?}");
 }

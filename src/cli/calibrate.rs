@@ -106,14 +106,16 @@ fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
     let mut pts = Vec::new();
     for &mu in &a.mu_r {
         pb.set_message(format!("μr = {mu}"));
-        pts.push(angle_at(
-            base,
-            mu,
-            a.seeds,
-            &a.out,
-            &ens_of(a)?,
-            &mut || pb.inc(1),
-        )?);
+        let p = angle_at(base, mu, a.seeds, &a.out, &ens_of(a)?, &mut || pb.inc(1))?;
+        // Without a terminal, one line per finished setting: a report-scale sweep runs
+        // for hours and must not be silent until the end.
+        if pb.is_hidden() {
+            eprintln!(
+                "finished: μr = {mu}: angle {:.2} ± {:.2}° (95 %, {} runs, {:.0} s of runs)",
+                p.angle_deg, p.ci95_deg, p.runs, p.wall_time_s
+            );
+        }
+        pts.push(p);
     }
     pb.finish_and_clear();
     let mut csv = String::from(

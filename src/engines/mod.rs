@@ -371,13 +371,14 @@ pub fn base_metrics(engine: Engine, version: &str, scene: &Scene) -> RunMetrics 
     }
 }
 
-/// The bridges do not map polydisperse species (`size_spread`) yet: the native engine
-/// runs them as size classes (issue 14, experiment 4), LIGGGHTS and YADE refuse them by
-/// name instead of running a monodisperse scene under the same name.
+/// The YADE bridge does not map polydisperse species (`size_spread`) yet (its feed file
+/// gives each insertion its species, not a diameter): the native engine runs them as size
+/// classes and LIGGGHTS as one particle template per class (issue 14, experiment 4); YADE
+/// refuses them by name instead of running a monodisperse scene under the same name.
 pub(crate) fn refuse_size_spread(scene: &Scene, engine: &str) -> Result<()> {
     match scene.species.iter().position(|s| s.size_spread.is_some()) {
         Some(i) => Err(Error::Input(format!(
-            "species[{i}] (\"{}\").size_spread: polydisperse species run on the native engine only; {engine} through heapseg's bridge has one diameter per species (remove size_spread, or run this scene with --engine native)",
+            "species[{i}] (\"{}\").size_spread: polydisperse species run on the native engine and LIGGGHTS only; {engine} through heapseg's bridge has one diameter per species (remove size_spread, or run this scene with --engine native or liggghts)",
             scene.species[i].name
         ))),
         None => Ok(()),

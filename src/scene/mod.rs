@@ -350,7 +350,10 @@ impl Species {
     pub fn class_diameters(&self) -> Vec<f64> {
         match self.size_spread {
             Some(s) if s > 0.0 => {
-                let k = self.size_classes.unwrap_or(Self::DEFAULT_SIZE_CLASSES).max(1);
+                let k = self
+                    .size_classes
+                    .unwrap_or(Self::DEFAULT_SIZE_CLASSES)
+                    .max(1);
                 (0..k)
                     .map(|i| self.diameter * (1.0 - s + s * (2 * i + 1) as f64 / k as f64))
                     .collect()
@@ -757,7 +760,9 @@ impl Scene {
         self.species
             .iter()
             .map(|s| s.diameter_range())
-            .fold((f64::INFINITY, 0.0), |(a, b), (lo, hi)| (a.min(lo), b.max(hi)))
+            .fold((f64::INFINITY, 0.0), |(a, b), (lo, hi)| {
+                (a.min(lo), b.max(hi))
+            })
     }
     /// Rayleigh time of one species (of its smallest size class).
     pub fn species_rayleigh_time(&self, s: &Species) -> Option<f64> {

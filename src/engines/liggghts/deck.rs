@@ -199,11 +199,7 @@ pub fn processor_grid(scene: &Scene, ranks: usize) -> [usize; 3] {
         .max_by(|&a, &b| g[a].abs().total_cmp(&g[b].abs()))
         .filter(|&k| g[k] != 0.0)
         .unwrap_or(2);
-    let dmax = scene
-        .species
-        .iter()
-        .map(|s| s.diameter)
-        .fold(0.0f64, f64::max);
+    let dmax = scene.diameter_range().1;
     let len = |k: usize| scene.domain.max[k] - scene.domain.min[k];
     let (coverage, symmetric): ([f64; 3], [bool; 3]) = match &scene.feed {
         Some(feed) => {
@@ -505,7 +501,6 @@ pub fn generate(scene: &Scene, opts: &DeckOptions) -> Result<Deck> {
 
 /// Generate the deck of `scene` from its already derived `model` (run plan, pair table).
 pub fn generate_with(scene: &Scene, model: &Model, opts: &DeckOptions) -> Result<Deck> {
-    crate::engines::refuse_size_spread(scene, "LIGGGHTS")?;
     let mut b = DeckBuilder::new(scene, model, opts)?;
     let low = b.pair_tables().below_limit;
     if !low.is_empty() {
@@ -618,7 +613,16 @@ impl<'a> DeckBuilder<'a> {
             steps,
             output_every: plan.output_every,
             procs,
-            seeds: primes_from(scene.run.seed, 8),
+            // 8 for the fixes, then one per extra size class of a polydisperse species
+            // (a monodisperse scene asks for the same 8 as before size classes existed)
+            seeds: primes_from(
+                scene.run.seed,
+                8 + scene
+                    .species
+                    .iter()
+                    .map(|s| s.class_diameters().len() - 1)
+                    .sum::<usize>(),
+            ),
             out: String::new(),
             warn_pos: 0,
             files: Vec::new(),
@@ -647,13 +651,9 @@ impl<'a> DeckBuilder<'a> {
             .collect()
     }
 
-    /// The smallest species diameter.
+    /// The smallest particle diameter (of any species and size class).
     fn dmin(&self) -> f64 {
-        self.scene
-            .species
-            .iter()
-            .map(|s| s.diameter)
-            .fold(f64::INFINITY, f64::min)
+        self.scene.diameter_range().0
     }
 
     /// The tail of a `region feed block` line (planar slabs need a lower volume limit).
@@ -1123,11 +1123,11 @@ impl<'a> DeckBuilder<'a> {
             self.region_tail()
         );
         self.mapped("feed.region", line);
-        let mut templates = vec![self.write_feed_template(&feed.coarse, plan.rates.0, 0, &plan)?];
+        let mut templates = self.write_feed_templates(&feed.coarse, plan.rates.0, 0, &plan)?;
         if let Some(fine) = &feed.fine
             && plan.rates.1 > 0.0
         {
-            templates.push(self.write_feed_template(fine, plan.rates.1, 1, &plan)?);
+            templates.extend(self.write_feed_templates(fine, plan.rates.1, 1, &plan)?);
         }
         let line = format!(
             "fix feed_mix all particledistribution/discrete/numberbased {} {} {}",
@@ -1167,14 +1167,17 @@ impl<'a> DeckBuilder<'a> {
         }))
     }
 
-    /// One feed species' `particletemplate/sphere` (seed `seeds[k]`); returns (id, fraction).
-    fn write_feed_template(
+    /// One feed species' `particletemplate/sphere` (seed `seeds[k]`), or one per size class
+    /// of a polydisperse species (the first with `seeds[k]`, the others with the extra
+    /// seeds after the first 8, in species order), each with its share of the species'
+    /// number fraction; returns (id, fraction) per template.
+    fn write_feed_templates(
         &mut self,
         name: &str,
         rate: f64,
         k: usize,
         plan: &FeedPlan,
-    ) -> Result<(String, f64)> {
+    ) -> Result<Vec<(String, f64)>> {
         let scene = self.scene;
         let si = scene
             .species_index(name)
@@ -1185,15 +1188,41 @@ impl<'a> DeckBuilder<'a> {
             .map(|m| m.density)
             .unwrap_or(f64::NAN);
         let id = format!("tpl_{}", sanitize(&sp.name));
-        let _ = writeln!(
-            self.out,
-            "fix {id} all particletemplate/sphere {} atom_type {} density constant {} radius constant {}",
-            self.seeds[k],
-            si + 1,
-            f(rho),
-            f(sp.radius())
-        );
-        Ok((id, rate / plan.total_rate))
+        if !sp.polydisperse() {
+            let _ = writeln!(
+                self.out,
+                "fix {id} all particletemplate/sphere {} atom_type {} density constant {} radius constant {}",
+                self.seeds[k],
+                si + 1,
+                f(rho),
+                f(sp.radius())
+            );
+            return Ok(vec![(id, rate / plan.total_rate)]);
+        }
+        let classes = sp.class_diameters();
+        let extra0 = 8 + scene.species[..si]
+            .iter()
+            .map(|s| s.class_diameters().len() - 1)
+            .sum::<usize>();
+        let share = rate / plan.total_rate / classes.len() as f64;
+        let mut out = Vec::with_capacity(classes.len());
+        for (c, d) in classes.iter().enumerate() {
+            let idc = format!("{id}_{c}");
+            let seed = if c == 0 {
+                self.seeds[k]
+            } else {
+                self.seeds[extra0 + c - 1]
+            };
+            let line = format!(
+                "fix {idc} all particletemplate/sphere {seed} atom_type {} density constant {} radius constant {}",
+                si + 1,
+                f(rho),
+                f(0.5 * d)
+            );
+            self.mapped(format!("species.{}.size_spread (class {c})", sp.name), line);
+            out.push((idc, share));
+        }
+        Ok(out)
     }
 
     /// Integration and output: `nve/sphere`, planar `setforce`, energy computes, the tank's

@@ -176,6 +176,11 @@ const DIFFERENCES: &str = r#"
   `Feed::number_rates`, total `particlerate`, `nparticles` = rate × (stop − start); batches
   every few steps (≤ 5 % solid fraction of the region, and no longer than a particle needs to
   fall through it), `overlapcheck yes`, `all_in yes`, `vel constant`.
+- **Polydisperse species** (`size_spread`, `size_classes`): one `particletemplate/sphere`
+  per size class (`radius constant` of the class, the species' atom type and density),
+  each weighted with 1/K of the species' number fraction. LIGGGHTS draws the templates at
+  random by weight, while the native feed gives every K consecutive insertions one of each
+  class. The composition agrees on average, not particle by particle.
 - **Feed tank**: `insert/rate/region` refuses dynamic regions, so the deck runs the feed in
   0.01 s chunks; after each chunk it takes the heap top (highest particle top in the
   region's horizontal footprint and below it, among particles slower than 0.1 m/s,
