@@ -38,6 +38,30 @@ fn poly(spread: f64, classes: usize) -> Scene {
     ])
 }
 
+/// A 0.15 s pour of the tiny heap's glass at ±10 % in 5 classes (~110 particles).
+fn short_poly_pour() -> Scene {
+    tiny(&[
+        "species.coarse.size_spread=0.1",
+        "species.coarse.size_classes=5",
+        "feed.stop=0.15",
+        "run.duration=0.2",
+        "run.output_interval=0.2",
+    ])
+}
+
+/// Particles of `frame` per size class of species 0 (a radius that is no class panics).
+fn class_counts(frame: &heapseg::frame::Frame, d: &[f64], rel_tol: f64) -> Vec<usize> {
+    let mut seen = vec![0usize; d.len()];
+    for p in &frame.particles {
+        let k = d
+            .iter()
+            .position(|&dk| (2.0 * p.radius / dk - 1.0).abs() < rel_tol)
+            .unwrap_or_else(|| panic!("radius {} is no class of {d:?}", p.radius));
+        seen[k] += 1;
+    }
+    seen
+}
+
 #[test]
 fn class_diameters_and_mean_volume_match_the_closed_form() {
     for (s, k) in [(0.1, 5usize), (0.1, 7), (0.25, 2), (0.3, 64)] {
@@ -164,13 +188,7 @@ fn smallest_class_sets_the_time_step_and_classes_get_their_own_pair_entries() {
 
 #[test]
 fn native_pour_has_every_class_and_the_same_result_on_one_and_two_threads() {
-    let scene = tiny(&[
-        "species.coarse.size_spread=0.1",
-        "species.coarse.size_classes=5",
-        "feed.stop=0.15",
-        "run.duration=0.2",
-        "run.output_interval=0.2",
-    ]);
+    let scene = short_poly_pour();
     let dir = tempfile::tempdir().unwrap();
     let run = |threads: usize| {
         let mut o = RunOptions::new(dir.path().join(format!("t{threads}")));
@@ -182,15 +200,11 @@ fn native_pour_has_every_class_and_the_same_result_on_one_and_two_threads() {
     let d = scene.species[0].class_diameters();
     let n = a.final_frame.particles.len();
     assert!(n >= 20, "{n} particles");
-    let mut seen = vec![0usize; d.len()];
-    for p in &a.final_frame.particles {
-        assert_eq!(p.species, 0, "frames carry the species, not the class");
-        let k = d
-            .iter()
-            .position(|&dk| (2.0 * p.radius - dk).abs() < 1e-15)
-            .unwrap_or_else(|| panic!("radius {} is no class of {d:?}", p.radius));
-        seen[k] += 1;
-    }
+    assert!(
+        a.final_frame.particles.iter().all(|p| p.species == 0),
+        "frames carry the species, not the class"
+    );
+    let seen = class_counts(&a.final_frame, &d, 1e-12);
     println!("{n} particles, per class {seen:?}");
     assert!(seen.iter().all(|&c| c > 0), "classes fed: {seen:?}");
     assert_eq!(a.final_frame, b.final_frame, "1 vs 2 threads");
@@ -297,27 +311,16 @@ fn liggghts_pour_feeds_every_class() {
     ) {
         return;
     }
-    let scene = tiny(&[
-        "species.coarse.size_spread=0.1",
-        "species.coarse.size_classes=5",
-        "feed.stop=0.15",
-        "run.duration=0.2",
-        "run.output_interval=0.2",
-    ]);
+    let scene = short_poly_pour();
     let dir = tempfile::tempdir().unwrap();
     let mut o = RunOptions::new(dir.path());
     o.vtk = false;
     o.threads = Some(1);
     let r = Engine::Liggghts.run(&scene, &o).unwrap();
     let d = scene.species[0].class_diameters();
-    let mut seen = vec![0usize; d.len()];
-    for p in &r.final_frame.particles {
-        let k = d
-            .iter()
-            .position(|&dk| (2.0 * p.radius / dk - 1.0).abs() < 1e-9)
-            .unwrap_or_else(|| panic!("radius {} is no class of {d:?}", p.radius));
-        seen[k] += 1;
-    }
+    // the dump holds the radius to %.17g (bit-exact natively; 1e-9 leaves room for
+    // LIGGGHTS' own arithmetic on it)
+    let seen = class_counts(&r.final_frame, &d, 1e-9);
     let n = r.final_frame.particles.len();
     println!("LIGGGHTS: {n} particles, per class {seen:?}");
     assert_eq!(n, feed::plan(&scene).unwrap().insertions.len());
