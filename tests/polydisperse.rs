@@ -326,3 +326,26 @@ fn liggghts_pour_feeds_every_class() {
     assert_eq!(n, feed::plan(&scene).unwrap().insertions.len());
     assert!(seen.iter().all(|&c| c > 0), "{seen:?}");
 }
+
+/// `scene check` names the size classes a polydisperse species runs as.
+#[test]
+fn scene_check_shows_the_size_classes() {
+    let out = assert_cmd::Command::cargo_bin("heapseg")
+        .unwrap()
+        .args([
+            "scene",
+            "check",
+            TINY,
+            "--set",
+            "species.coarse.size_spread=0.1",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    // d_k = 2 mm (0.9 + 0.1 (2k + 1)/7): 1.829 to 2.171 mm
+    assert!(
+        text.contains("1 species (7 size classes, 1.829–2.171 mm)"),
+        "{text}"
+    );
+}

@@ -94,7 +94,21 @@ pub fn summary(s: &scene::Scene, m: &Model) -> String {
     let p = &m.plan;
     let mut parts = vec![
         format!("{}D", s.dimension),
-        format!("{} species", s.species.len()),
+        {
+            // a polydisperse species shows its size classes: the pair table's rows
+            let k = s.size_classes().len();
+            if k > s.species.len() {
+                let (lo, hi) = s.diameter_range();
+                format!(
+                    "{} species ({k} size classes, {:.3}–{:.3} mm)",
+                    s.species.len(),
+                    lo * 1e3,
+                    hi * 1e3
+                )
+            } else {
+                format!("{} species", s.species.len())
+            }
+        },
         format!("{} walls", s.walls.len()),
         format!(
             "dt = {:.3e} s ({:.2} of Rayleigh {:.3e} s; critical {:.3e} s)",
