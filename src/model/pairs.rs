@@ -152,7 +152,7 @@ impl PairTable {
         for c in &classes {
             let sp = &scene.species[c.species];
             let volume = if sp.polydisperse() {
-                std::f64::consts::PI * c.diameter.powi(3) / 6.0
+                crate::scene::sphere_volume(c.diameter)
             } else {
                 sp.volume()
             };

@@ -369,11 +369,16 @@ impl Species {
     /// Mean sphere volume of one particle, m³ (over the size classes by number).
     pub fn volume(&self) -> f64 {
         if !self.polydisperse() {
-            return PI * self.diameter.powi(3) / 6.0;
+            return sphere_volume(self.diameter);
         }
         let c = self.class_diameters();
-        c.iter().map(|d| PI * d.powi(3) / 6.0).sum::<f64>() / c.len() as f64
+        c.iter().map(|&d| sphere_volume(d)).sum::<f64>() / c.len() as f64
     }
+}
+
+/// Volume of a sphere of diameter `d`, π d³/6 (m³).
+pub fn sphere_volume(d: f64) -> f64 {
+    PI * d.powi(3) / 6.0
 }
 
 /// One size class of a species: what the native engine's pair table and particle kinds

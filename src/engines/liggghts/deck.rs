@@ -130,6 +130,17 @@ fn f3(v: [f64; 3]) -> String {
     format!("{} {} {}", f(v[0]), f(v[1]), f(v[2]))
 }
 
+/// Index of the first extra feed-template seed of species `si`: after the 8 seeds of the
+/// deck's fixes, one per size class beyond the first of every earlier species (so
+/// `extra_seeds_before(scene, n_species)` is the number of seeds a deck needs, 8 for a
+/// monodisperse scene).
+fn extra_seeds_before(scene: &Scene, si: usize) -> usize {
+    8 + scene.species[..si]
+        .iter()
+        .map(|s| s.class_diameters().len() - 1)
+        .sum::<usize>()
+}
+
 /// Deterministic primes > 10000 for the random seeds LIGGGHTS wants.
 fn primes_from(seed: u64, count: usize) -> Vec<u64> {
     let is_prime = |n: u64| {
@@ -617,11 +628,7 @@ impl<'a> DeckBuilder<'a> {
             // (a monodisperse scene asks for the same 8 as before size classes existed)
             seeds: primes_from(
                 scene.run.seed,
-                8 + scene
-                    .species
-                    .iter()
-                    .map(|s| s.class_diameters().len() - 1)
-                    .sum::<usize>(),
+                extra_seeds_before(scene, scene.species.len()),
             ),
             out: String::new(),
             warn_pos: 0,
@@ -1200,10 +1207,7 @@ impl<'a> DeckBuilder<'a> {
             return Ok(vec![(id, rate / plan.total_rate)]);
         }
         let classes = sp.class_diameters();
-        let extra0 = 8 + scene.species[..si]
-            .iter()
-            .map(|s| s.class_diameters().len() - 1)
-            .sum::<usize>();
+        let extra0 = extra_seeds_before(scene, si);
         let share = rate / plan.total_rate / classes.len() as f64;
         let mut out = Vec::with_capacity(classes.len());
         for (c, d) in classes.iter().enumerate() {
