@@ -15,7 +15,7 @@
 // Parallel per-cell arrays (fields, faces, areas) read by one index.
 #![allow(clippy::needless_range_loop)]
 
-use heapseg::slm::params::{Dimension, Penetration, Scheme, SlmParams};
+use heapseg::slm::params::{Dimension, Integrator, Penetration, Scheme, SlmParams};
 use heapseg::slm::{Solution, metrics, presets, solve_with};
 use std::f64::consts::PI;
 
@@ -23,10 +23,15 @@ const CM: f64 = 1e-2;
 const RTOL: f64 = 1e-8;
 const ATOL: f64 = 1e-10;
 
+/// The closed forms are steady states of the semi-discrete equations, so they run on
+/// the BDF for both schemes: its fixed point is that steady state exactly, while the
+/// SSP integrator's (TVD's default) is off by its O(h²) splitting error, which
+/// `tests/slm_ssp.rs` measures.
 fn at(mut p: SlmParams, t: f64, scheme: Scheme) -> SlmParams {
     p.numerics.end_time = t;
     p.numerics.output_times = vec![t];
     p.numerics.scheme = scheme;
+    p.numerics.integrator = Some(Integrator::Bdf);
     p
 }
 

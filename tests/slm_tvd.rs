@@ -2,7 +2,7 @@
 //! linear solver, conservation, monotone fronts without new extrema, and its order.
 
 use heapseg::slm::model::{Model, van_leer, van_leer_derivative};
-use heapseg::slm::params::{Dimension, Scheme, SlmParams};
+use heapseg::slm::params::{Dimension, Integrator, Scheme, SlmParams};
 use heapseg::slm::{self, LinearSolverKind, Solution, presets, solve_with};
 
 fn tvd(mut p: SlmParams, t: f64) -> SlmParams {
@@ -137,37 +137,43 @@ fn banded_solver_agrees_with_block_solver_on_upwind() {
 // Numerics/TVD: the coarse front of Table 6 (pure remained sub-layer, moving at v_r)
 // stays monotone — h_r + h_rs + h_s falls from h_t to 0 without a wiggle — and no
 // sub-layer leaves the range of its inlet and initial values [0, h_t] (no new extrema),
-// beyond the solver's undershoot guard of 1e-6 h_t.
+// beyond the BDF's undershoot guard of 1e-6 h_t; with both integrators (the SSP one,
+// TVD's default, and the BDF).
 #[test]
 fn tvd_front_is_monotone_without_new_extrema() {
-    let p = tvd(presets::table6(), 1.5);
-    let s = solve_with(&p, 160, 1e-3, 1e-9).unwrap();
-    let f = s.last();
-    let ht = s.model.ht;
-    let tot: Vec<f64> = (0..f.x.len())
-        .map(|i| (f.h_r[i] + f.h_rs[i] + f.h_s[i]) / ht)
-        .collect();
-    let front = tot
-        .iter()
-        .position(|&t| t < 0.5)
-        .expect("front on the line");
-    for i in front.saturating_sub(15)..(front + 15).min(tot.len() - 1) {
-        assert!(
-            tot[i + 1] <= tot[i] + 1e-6,
-            "front not monotone at cell {i}: {} then {}",
-            tot[i],
-            tot[i + 1]
+    for integrator in [Integrator::Ssp, Integrator::Bdf] {
+        let mut p = tvd(presets::table6(), 1.5);
+        p.numerics.integrator = Some(integrator);
+        let s = solve_with(&p, 160, 1e-3, 1e-9).unwrap();
+        let f = s.last();
+        let ht = s.model.ht;
+        let tot: Vec<f64> = (0..f.x.len())
+            .map(|i| (f.h_r[i] + f.h_rs[i] + f.h_s[i]) / ht)
+            .collect();
+        let front = tot
+            .iter()
+            .position(|&t| t < 0.5)
+            .expect("front on the line");
+        for i in front.saturating_sub(15)..(front + 15).min(tot.len() - 1) {
+            assert!(
+                tot[i + 1] <= tot[i] + 1e-6,
+                "{integrator:?}: front not monotone at cell {i}: {} then {}",
+                tot[i],
+                tot[i + 1]
+            );
+        }
+        for v in f.h_r.iter().chain(&f.h_rs).chain(&f.h_s) {
+            let e = v / ht;
+            assert!(
+                (-1e-6..=1.0 + 1e-6).contains(&e),
+                "{integrator:?}: thickness {e} h_t out of [0, 1]"
+            );
+        }
+        let sharp = tot.iter().filter(|&&t| t > 0.01 && t < 0.99).count();
+        println!(
+            "{integrator:?}: front at cell {front}, {sharp} cells between 1 % and 99 % of h_t"
         );
     }
-    for v in f.h_r.iter().chain(&f.h_rs).chain(&f.h_s) {
-        let e = v / ht;
-        assert!(
-            (-1e-6..=1.0 + 1e-6).contains(&e),
-            "thickness {e} h_t out of [0, 1]"
-        );
-    }
-    let sharp = tot.iter().filter(|&&t| t > 0.01 && t < 0.99).count();
-    println!("front at cell {front}, {sharp} cells between 1 % and 99 % of h_t");
 }
 
 // Physics: conservation holds for the TVD fluxes as for upwind (the scheme is in flux

@@ -14,7 +14,7 @@
 //! box in or out (Table 7 3D: 3.9e-2 at 240 cells, 1.4e-3 at 480). The profile error
 //! is the convergence measure; it roughly halves per doubling (first-order upwind).
 
-use super::params::{Dimension, Scheme, SlmParams};
+use super::params::{Dimension, Integrator, Scheme, SlmParams};
 use super::{LinearSolverKind, Solution, metrics, presets, solve_with, solve_with_solver};
 use crate::error::Result;
 use crate::output::plot::{Axes, Series, line_plot};
@@ -29,6 +29,8 @@ pub struct Row {
     pub case: String,
     /// Flux scheme (`upwind` or `tvd`).
     pub scheme: &'static str,
+    /// Time integrator (`bdf` or `ssp`; an `ssp` row has no tolerances: rtol = atol = 0).
+    pub integrator: &'static str,
     pub cells: usize,
     pub rtol: f64,
     pub atol: f64,
@@ -73,12 +75,14 @@ pub fn atol_for(scheme: Scheme, rtol: f64) -> f64 {
     }
 }
 
-/// The reference of a case: the TVD scheme (the more accurate one) on `n_ref` cells
-/// at rtol `tight`/10, whatever scheme is benchmarked, so both schemes are measured
+/// The reference of a case: the TVD scheme (the more accurate one) with the BDF on
+/// `n_ref` cells at rtol `tight`/10, whatever scheme or integrator is benchmarked (so
+/// the SSP integrator is measured against another integrator), so both schemes are measured
 /// against the same, best available solution.
 pub fn reference(p: &SlmParams, n_ref: usize, tight: f64) -> Result<Solution> {
     let mut r = p.clone();
     r.numerics.scheme = Scheme::Tvd;
+    r.numerics.integrator = Some(Integrator::Bdf);
     solve_with(&r, n_ref, tight * 0.1, atol_for(Scheme::Tvd, tight * 0.1))
 }
 
@@ -103,6 +107,13 @@ pub fn bench_against(
 ) -> Result<Vec<Row>> {
     let ref_index = index_of(reference);
     let mut rows = Vec::new();
+    let integrator = p.numerics.integrator();
+    // the SSP integrator takes no tolerances: one run per grid
+    let tols: &[f64] = if integrator == Integrator::Ssp {
+        &[0.0]
+    } else {
+        tols
+    };
     for &n in grids {
         for &rtol in tols {
             let atol = atol_for(p.numerics.scheme, rtol);
@@ -110,6 +121,7 @@ pub fn bench_against(
             rows.push(Row {
                 case: name.to_string(),
                 scheme: p.numerics.scheme.name(),
+                integrator: integrator.name(),
                 cells: n,
                 rtol,
                 atol,
@@ -135,15 +147,21 @@ pub fn bench_against(
 }
 
 /// Both schemes on one case against one shared reference (TVD, 4 × the largest
-/// grid); time ratios over the fastest run of the case.
+/// grid): upwind with the BDF, TVD with the BDF and with the SSP integrator; time
+/// ratios over the fastest run of the case.
 pub fn bench_schemes(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -> Result<Vec<Row>> {
     let n_ref = 4 * grids.iter().copied().max().unwrap_or(60);
     let tight = tols.iter().copied().fold(f64::INFINITY, f64::min);
     let reference = reference(p, n_ref, tight)?;
     let mut rows = Vec::new();
-    for scheme in [Scheme::Upwind, Scheme::Tvd] {
+    for (scheme, integrator) in [
+        (Scheme::Upwind, Integrator::Bdf),
+        (Scheme::Tvd, Integrator::Bdf),
+        (Scheme::Tvd, Integrator::Ssp),
+    ] {
         let mut q = p.clone();
         q.numerics.scheme = scheme;
+        q.numerics.integrator = Some(integrator);
         rows.extend(bench_against(name, &q, grids, tols, &reference)?);
     }
     let fastest = rows
@@ -161,7 +179,7 @@ pub fn bench_schemes(name: &str, p: &SlmParams, grids: &[usize], tols: &[f64]) -
 /// its study grid, run as the study runs them (in parallel), as a Markdown table.
 pub fn study_timing() -> Result<String> {
     let mut md = String::from(
-        "## `slm study` (all of Figs. 16-28) per scheme\n\n| scheme | cells | rtol | wall [s] | ratio |\n|---|---|---|---|---|\n",
+        "## `slm study` (all of Figs. 16-28) per scheme\n\n| scheme | integrator | cells | rtol | wall [s] | ratio |\n|---|---|---|---|---|---|\n",
     );
     let mut times = Vec::new();
     for scheme in [Scheme::Upwind, Scheme::Tvd] {
@@ -174,8 +192,9 @@ pub fn study_timing() -> Result<String> {
     for (scheme, t) in times {
         let _ = writeln!(
             md,
-            "| {} | {} | {:e} | {:.3} | {:.2} |",
+            "| {} | {} | {} | {:e} | {:.3} | {:.2} |",
             scheme.name(),
+            Integrator::for_scheme(scheme).name(),
             super::study::study_cells(scheme),
             super::study::STUDY_RTOL,
             t,
@@ -202,19 +221,20 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
         rows.extend(bench_schemes(name, &p, &grids, &tols)?);
     }
     let mut csv = String::from(
-        "case,scheme,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,rhs_evaluations,jacobian_evaluations\n",
+        "case,scheme,integrator,cells,rtol,atol,profile_error,index_error,wall_time_s,time_ratio,steps,rhs_evaluations,jacobian_evaluations\n",
     );
     let mut md = format!(
-        "# SLM speed vs accuracy\n\nError vs a reference solved with the TVD scheme on 4 x {} cells at rtol = {:e}. Time ratio: wall time over the fastest run of the case (both schemes).\n\n| case | scheme | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | RHS | Jac |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# SLM speed vs accuracy\n\nError vs a reference solved with the TVD scheme on 4 x {} cells at rtol = {:e}. Time ratio: wall time over the fastest run of the case (both schemes). The ssp integrator takes no tolerances (rtol shown as 0).\n\n| case | scheme | integrator | cells | rtol | profile error (L1 rel.) | index error | wall [ms] | time ratio | steps | RHS | Jac |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         grids.last().copied().unwrap_or(0),
         tols.iter().copied().fold(f64::INFINITY, f64::min) * 0.1
     );
     for r in &rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
+            "{},{},{},{},{:e},{:e},{:.6e},{:.6e},{:.6e},{:.3},{},{},{}",
             r.case,
             r.scheme,
+            r.integrator,
             r.cells,
             r.rtol,
             r.atol,
@@ -228,9 +248,10 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
         );
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {:e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} | {} | {} |",
             r.case,
             r.scheme,
+            r.integrator,
             r.cells,
             r.rtol,
             r.profile_error,
@@ -275,13 +296,19 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
     write_atomic(dir.join("bench.md"), md.as_bytes())?;
     let mut series = Vec::new();
     for case in ["table6-2D", "table7-3D"] {
-        for (scheme, &t) in ["upwind", "tvd"]
+        let variants = [("upwind", "bdf"), ("tvd", "bdf")]
             .into_iter()
-            .flat_map(|s| tols.iter().map(move |t| (s, t)))
-        {
+            .flat_map(|s| tols.iter().map(move |&t| (s, t)))
+            .chain(std::iter::once((("tvd", "ssp"), 0.0)));
+        for ((scheme, integrator), t) in variants {
             let pts: Vec<(f64, f64)> = rows
                 .iter()
-                .filter(|r| r.case == case && r.rtol == t && r.scheme == scheme)
+                .filter(|r| {
+                    r.case == case
+                        && r.rtol == t
+                        && r.scheme == scheme
+                        && r.integrator == integrator
+                })
                 .map(|r| {
                     (
                         (r.wall_time_s * 1e3).log10(),
@@ -289,10 +316,12 @@ pub fn run(dir: &Path, quick: bool) -> Result<String> {
                     )
                 })
                 .collect();
-            series.push(Series::line_points(
-                format!("{case} {scheme}, rtol {t:e}"),
-                pts,
-            ));
+            let label = if integrator == "ssp" {
+                format!("{case} {scheme} {integrator}")
+            } else {
+                format!("{case} {scheme} {integrator}, rtol {t:e}")
+            };
+            series.push(Series::line_points(label, pts));
         }
     }
     line_plot(

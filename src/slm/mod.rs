@@ -29,6 +29,7 @@
 
 pub mod bench;
 pub mod equations;
+pub mod explicit;
 pub mod grid;
 pub mod linear;
 pub mod model;

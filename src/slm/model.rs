@@ -92,12 +92,18 @@
 //! to τ_f (see [`Model::face_state`]). Cell 0 uses the inlet as its upstream
 //! neighbour, the last cell is first order. The stencil couples cell i to i − 2 … i + 1,
 //! so its Newton matrix is banded, not block bidiagonal: [`super::linear::BandedLu`]
-//! solves it. Measured (`heapseg slm bench`, README): at equal cells TVD is 2.3–7×
-//! more accurate on coarse grids, but the limiter's kinks make the BDF take 2–4× the
-//! steps, each about 2× dearer, and it needs atol ≈ 1e-6 rtol to keep the undershoot
-//! ahead of its sharper fronts above the −10⁻⁶ h_t guard; its profile error still
-//! falls only about first order beyond 60 cells (Table 6: 3.5e-3 at 60, 2.6e-3 at 120
-//! cells). Upwind stays the default ([`super::params::DEFAULT_SCHEME`]).
+//! solves it when the BDF integrates it. By default the TVD scheme runs on the SSP
+//! integrator instead ([`super::explicit`]: explicit SSP-RK3 fluxes at a Courant number
+//! of 0.4, local sources split off and solved implicitly), because the BDF of order ≥ 2
+//! does not keep TVD fronts monotone: it undershot ahead of them (down to −1.6e-5 h_t
+//! at atol = 1e-2 rtol), needed atol = 1e-6 rtol, and took 5× the steps of upwind.
+//! Measured (`heapseg slm bench`, README): at equal cells TVD is 2.3–7× more accurate
+//! than upwind on coarse grids; on Table 6 it reaches a profile error of 6.8e-4 at 240
+//! cells (upwind: 6.4e-3), in 0.14–0.16 s with the SSP integrator against 1.0 s with
+//! the BDF. Its L1 error still falls only about first order on fine grids (Table 7 3D:
+//! 8.3e-3, 4.3e-3, 2.0e-3 at 120, 240, 480 cells), as for any scheme on a profile with
+//! a jump: the error sits in the few cells of the separated layer's front. Upwind stays
+//! the default ([`super::params::DEFAULT_SCHEME`]).
 //!
 //! # Scaling
 //!
@@ -194,6 +200,38 @@ fn recon_vars(y: &[f64], i: usize) -> [f64; 4] {
 fn phis(r: f64, er: f64, ers: f64, es: f64) -> (f64, f64, f64, f64) {
     let d = 1.0 - (1.0 - r) * es;
     (er / d, ers / d, r * es / d, d)
+}
+
+/// η(h) of dη/dt = −k σ(η) = −k w(η) η, w = 1/√(η² + η_e²), for η(0) = `eta0` > 0
+/// and `kh` = k h (see [`Model::local_sources`]): the exponential midpoint rule
+/// η(h) = η0 E(kh w(η_m)), η_m = η0 E(kh w(η0)/2), with E(x) = 1/(1 + x + x²/2) in
+/// place of e^−x. E matches e^−x to O(x³), so the step is second order; it lies in
+/// (0, 1], so η stays positive and below η0 (L-stable: E → 0 as x → ∞); and where
+/// η ≪ η_e (w constant) it is the Padé form of the exact linear decay.
+#[inline]
+fn screened(eta0: f64, kh: f64, e: f64) -> f64 {
+    let decay = |x: f64| 1.0 / (1.0 + x * (1.0 + 0.5 * x));
+    let w = |eta: f64| 1.0 / (eta * eta + e * e).sqrt();
+    let mid = eta0 * decay(0.5 * kh * w(eta0));
+    eta0 * decay(kh * w(mid))
+}
+
+/// η_s(h) of dη/dt = a − k σ(η) = a − k w(η) η with a = `inflow`/h ≥ 0 (see
+/// [`Model::local_sources`]): the exponential midpoint rule of [`screened`] with the
+/// inflow, η(h) = η0 E(x) + a h Φ1(x), x = k h w(η_m), E(x) = 1/(1 + x + x²/2) and
+/// Φ1(x) = (1 − E(x))/x = (1 + x/2)/(1 + x + x²/2) (e^−x and (1 − e^−x)/x to the order
+/// a second-order step needs), η_m the same rule over h/2 from w(η0). E and Φ1 are
+/// positive, so η stays ≥ 0 whatever the step.
+#[inline]
+fn packed(eta0: f64, inflow: f64, k: f64, h: f64, e: f64) -> f64 {
+    let a = inflow / h;
+    let w = |eta: f64| 1.0 / (eta * eta + e * e).sqrt();
+    let step = |x: f64, hh: f64| {
+        let den = 1.0 / (1.0 + x * (1.0 + 0.5 * x));
+        eta0 * den + a * hh * (1.0 + 0.5 * x) * den
+    };
+    let mid = step(0.5 * k * h * w(eta0), 0.5 * h);
+    step(k * h * w(mid), h)
 }
 
 impl Model {
@@ -371,6 +409,123 @@ impl Model {
         let inv = 1.0 - self.params.voidage_segregating;
         f[o] = (frs_up * self.s_rs * self.mi + fs_up * self.s_s) / inv;
         f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
+    }
+
+    /// The face flows g_{i+½} of the state `y` from their constraint (Eq. 60/89:
+    /// g_{i+½} = g_{i−½} + A_i S_i / G_in, g_{−½} = 1 at the inlet), written into `y`:
+    /// the algebraic part of the DAE solved exactly (it is explicit in the thicknesses).
+    pub fn solve_face_flows(&self, y: &mut [f64]) {
+        let mut g = 1.0;
+        for i in 0..self.cells() {
+            g += self.source_flow(y, i);
+            y[PER_CELL * i + 4] = g;
+        }
+    }
+
+    /// g_{i+½} − g_{i−½} = A_i S_i / G_in of cell `i` (the velocity constraint).
+    #[inline]
+    fn source_flow(&self, y: &[f64], i: usize) -> f64 {
+        let b = PER_CELL * i;
+        let sq = switch(y[b + 1], self.e);
+        let sp = switch(y[b + 2], self.e);
+        ((self.k_r - self.k_rs + self.k_s) * sq - self.k_ps * sp) / self.c[i]
+    }
+
+    /// The transport part of the right-hand side (the fluxes alone, no sources) of the
+    /// differential unknowns and the two outflow integrals, with the face flows that
+    /// the thicknesses of `y` imply (computed on the way, as
+    /// [`Model::solve_face_flows`] does; the face-flow slots of `y` are not read); the
+    /// face-flow rows of `f` are 0. Returns the
+    /// largest Courant number per unit time, max_i c_i g_{i+½} max(1, R)/d_{i+½} (1/s):
+    /// the speed of the fastest sub-layer (v_r, or R v_r when R > 1) over the cell
+    /// length, so a step h moves it h × that many cells.
+    pub fn transport(&self, y: &[f64], f: &mut [f64]) -> f64 {
+        let n = self.cells();
+        let r = self.r;
+        let speed = r.max(1.0);
+        let (mut fr_up, mut frs_up, mut fs_up) = (0.0, 1.0, 0.0);
+        let mut rate = 0.0f64;
+        let mut g = 1.0;
+        for i in 0..n {
+            let b = PER_CELL * i;
+            g += self.source_flow(y, i);
+            let (fer, fers, fes) = self.face_state(y, i);
+            let (pr, prs, ps, d) = phis(r, fer, fers, fes);
+            let (fr, frs, fs) = (g * pr, g * prs, g * ps);
+            let ci = self.c[i];
+            f[b] = -ci * (fr - fr_up);
+            f[b + 1] = -ci * (frs - frs_up);
+            f[b + 2] = -ci * (fs - fs_up);
+            f[b + 3] = 0.0;
+            f[b + 4] = 0.0;
+            rate = rate.max(speed * ci * g.abs() / d.max(r.min(1.0)));
+            (fr_up, frs_up, fs_up) = (fr, frs, fs);
+        }
+        let o = self.outflow_index();
+        let inv = 1.0 - self.params.voidage_segregating;
+        f[o] = (frs_up * self.s_rs * self.mi + fs_up * self.s_s) / inv;
+        f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
+        rate
+    }
+
+    /// An upper bound of [`Model::transport`]'s Courant rate without reconstructing the
+    /// faces (for the step size): each face's d = 1 − (1 − R) η_s taken at the smaller
+    /// of its two cells' values (the slower face, for R < 1 and R > 1), with the face flows of
+    /// `y`. A limited face value of η_s lies between its two cells' values, so this
+    /// bounds the rate up to the scaling of [`Model::face_state`] (1 + O(η_e²) behind
+    /// the front). The face flows are computed from the thicknesses, as in
+    /// [`Model::transport`].
+    pub fn courant_rate(&self, y: &[f64]) -> f64 {
+        let n = self.cells();
+        let r = self.r;
+        let speed = r.max(1.0);
+        let d_of = |i: usize| 1.0 - (1.0 - r) * y[PER_CELL * i + 2];
+        let mut rate = 0.0f64;
+        let mut g = 1.0;
+        for i in 0..n {
+            g += self.source_flow(y, i);
+            let di = d_of(i);
+            let d = if i + 1 < n { di.min(d_of(i + 1)) } else { di };
+            rate = rate.max(speed * self.c[i] * g.abs() / d.max(r.min(1.0)));
+        }
+        rate
+    }
+
+    /// The local sources (screening and packing, Eqs. 77–80 / 84–87 without their
+    /// fluxes) of every cell over a time `h`, in place, conserving fines and coarse
+    /// exactly and keeping every thickness ≥ 0:
+    ///
+    /// - screening, dη_rs/dt = −k_rs σ(η_rs), by a second-order exponential midpoint
+    ///   rule that keeps η_rs in (0, η_rs(0)] whatever the step ([`screened`]). The
+    ///   screened amount Δ_q = (η_rs(0) − η_rs(h))/k_rs then feeds the remained and
+    ///   separated layers (+k_r Δ_q, +k_s Δ_q), exactly as the rates do;
+    /// - packing, dη_s/dt = k_s Δ_q/h − k_ps σ(η_s) (the screening inflow at its mean
+    ///   rate over the step, which keeps the step second order), by the same kind of
+    ///   exponential midpoint rule ([`packed`]); the packed layer gains what the
+    ///   separated one lost to packing, times k_sp/k_ps.
+    pub fn local_sources(&self, y: &mut [f64], h: f64) {
+        let e = self.e;
+        for i in 0..self.cells() {
+            let b = PER_CELL * i;
+            let mut dq = 0.0;
+            if self.k_rs > 0.0 && y[b + 1] != 0.0 {
+                let old = y[b + 1];
+                let new = screened(old.abs(), self.k_rs * h, e).copysign(old);
+                dq = (old - new) / self.k_rs;
+                y[b + 1] = new;
+                y[b] += self.k_r * dq;
+            }
+            let inflow = self.k_s * dq;
+            if self.k_ps > 0.0 {
+                let old = y[b + 2];
+                let new = packed(old, inflow, self.k_ps, h, e);
+                let dp = (old + inflow - new) / self.k_ps;
+                y[b + 2] = new;
+                y[b + 3] += self.k_sp * dp;
+            } else {
+                y[b + 2] += inflow;
+            }
+        }
     }
 
     /// Jacobian action J(y) v (exact, including the limiter's derivative).

@@ -38,6 +38,10 @@
 //! output_times = [1.0, 2.0, 3.0, 4.0]   # s, ascending, each in (0, end_time]
 //! exhaustion_thickness = 1e-3   # switch-off thickness of Q and P, fraction of h_t
 //! scheme = "tvd"                # "upwind" (first order) or "tvd" (MUSCL, van Leer)
+//! integrator = "ssp"            # "bdf" (diffsol, rtol/atol) or "ssp" (explicit SSP-RK3
+//!                               # with exact local sources, CFL-limited); default:
+//!                               # bdf for upwind, ssp for tvd
+//! cfl = 0.4                     # Courant number of the ssp integrator, in (0, 0.5]
 //! ```
 
 pub use super::penetration::Correlation;
@@ -110,6 +114,54 @@ impl Scheme {
     }
 }
 
+/// Time integration of the semi-discrete model (see [`super::explicit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// diffsol's BDF on the DAE (variable order and step, `rtol`/`atol`).
+    Bdf,
+    /// Strang splitting: the local sources by L-stable, positivity-preserving
+    /// second-order steps, the fluxes by the explicit SSP-RK3 of Shu and Osher at a
+    /// Courant number `cfl`; the face flows from their constraint at every stage.
+    Ssp,
+}
+
+impl Integrator {
+    /// Valid names, as written in parameter files and on the command line.
+    pub const NAMES: [&'static str; 2] = ["bdf", "ssp"];
+
+    /// Parse `bdf` / `ssp`.
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "bdf" => Some(Integrator::Bdf),
+            "ssp" => Some(Integrator::Ssp),
+            _ => None,
+        }
+    }
+
+    /// `bdf` or `ssp`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Bdf => "bdf",
+            Integrator::Ssp => "ssp",
+        }
+    }
+
+    /// The default integrator of a flux scheme: BDF for upwind, SSP for TVD (a TVD
+    /// spatial scheme keeps fronts monotone only with a strong-stability-preserving
+    /// time integrator; BDF of order ≥ 2 is not one, and undershoots ahead of the
+    /// TVD fronts).
+    pub fn for_scheme(scheme: Scheme) -> Self {
+        match scheme {
+            Scheme::Upwind => Integrator::Bdf,
+            Scheme::Tvd => Integrator::Ssp,
+        }
+    }
+}
+
+/// Default Courant number of the SSP integrator.
+pub const DEFAULT_CFL: f64 = 0.4;
+
 /// Numerical settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Numerics {
@@ -123,6 +175,25 @@ pub struct Numerics {
     pub exhaustion_thickness: f64,
     /// Flux discretisation.
     pub scheme: Scheme,
+    /// Time integration (`None`: [`Integrator::for_scheme`]).
+    #[serde(default)]
+    pub integrator: Option<Integrator>,
+    /// Courant number of the SSP integrator, in (0, ½] (½ is the limit under which
+    /// its steps keep thicknesses ≥ 0 and fronts monotone).
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+}
+
+fn default_cfl() -> f64 {
+    DEFAULT_CFL
+}
+
+impl Numerics {
+    /// The integrator that runs: the set one, else the scheme's default.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+            .unwrap_or_else(|| Integrator::for_scheme(self.scheme))
+    }
 }
 
 /// Default flux discretisation (chosen by `heapseg slm bench`; see the README).
@@ -138,6 +209,8 @@ impl Default for Numerics {
             output_times: vec![1.0, 2.0, 3.0, 4.0],
             exhaustion_thickness: 1e-3,
             scheme: DEFAULT_SCHEME,
+            integrator: None,
+            cfl: DEFAULT_CFL,
         }
     }
 }
@@ -201,6 +274,8 @@ struct NumericsFile {
     output_times: Option<Vec<f64>>,
     exhaustion_thickness: Option<f64>,
     scheme: Option<String>,
+    integrator: Option<String>,
+    cfl: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -315,6 +390,26 @@ impl SlmParams {
                 d.scheme
             }),
         };
+        let integrator = n.integrator.as_deref().and_then(|name| {
+            let i = Integrator::from_name(name);
+            if i.is_none() {
+                problems.push(format!(
+                    "numerics.integrator = \"{name}\": must be one of {}",
+                    Integrator::NAMES.map(|n| format!("\"{n}\"")).join(", ")
+                ));
+            }
+            i
+        });
+        let cfl = match n.cfl {
+            None => d.cfl,
+            Some(c) if c > 0.0 && c <= 0.5 => c,
+            Some(c) => {
+                problems.push(format!(
+                    "numerics.cfl = {c}: must be in (0, 0.5] (0.5 is the positivity limit of the van Leer face values)"
+                ));
+                d.cfl
+            }
+        };
         let end_time = n.end_time.unwrap_or(d.end_time);
         let output_times = n
             .output_times
@@ -327,6 +422,8 @@ impl SlmParams {
             output_times,
             exhaustion_thickness: n.exhaustion_thickness.unwrap_or(d.exhaustion_thickness),
             scheme,
+            integrator,
+            cfl,
         };
         let params = SlmParams {
             dimension,

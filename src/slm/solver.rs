@@ -14,7 +14,7 @@
 use super::equations::SlmEquations;
 use super::linear::{BandedLu, BlockBidiagonalLu};
 use super::model::{Fields, Model};
-use super::params::{Scheme, SlmParams};
+use super::params::{Integrator, Scheme, SlmParams};
 use crate::error::{Error, Result};
 use diffsol::{
     FaerSparseLU, FaerSparseMat, LinearSolver, OdeBuilder, OdeSolverMethod, OdeSolverStopReason,
@@ -102,13 +102,19 @@ impl LinearSolverKind {
 }
 
 /// Solve with an explicit grid size and tolerances (the scheme is
-/// `params.numerics.scheme`, with its default linear solver).
+/// `params.numerics.scheme`, the integrator `params.numerics.integrator()`: the BDF
+/// with the scheme's default linear solver, or [`super::explicit`], which takes no
+/// tolerances).
 pub fn solve_with(params: &SlmParams, cells: usize, rtol: f64, atol: f64) -> Result<Solution> {
+    if params.numerics.integrator() == Integrator::Ssp {
+        return super::explicit::integrate(params, cells);
+    }
     let kind = LinearSolverKind::for_scheme(params.numerics.scheme);
     solve_with_solver(params, cells, rtol, atol, kind)
 }
 
-/// Solve with an explicit grid size, tolerances and linear solver.
+/// Solve with an explicit grid size, tolerances and linear solver: always the BDF,
+/// whatever `numerics.integrator` says.
 pub fn solve_with_solver(
     params: &SlmParams,
     cells: usize,
