@@ -99,9 +99,9 @@
 //! at atol = 1e-2 rtol), needed atol = 1e-6 rtol, and took 5× the steps of upwind.
 //! Measured (`heapseg slm bench`, README): at equal cells TVD is 2.3–7× more accurate
 //! than upwind on coarse grids; on Table 6 it reaches a profile error of 6.8e-4 at 240
-//! cells (upwind: 6.4e-3), in 0.14–0.16 s with the SSP integrator against 1.0 s with
-//! the BDF. Its L1 error still falls only about first order on fine grids (Table 7 3D:
-//! 8.3e-3, 4.3e-3, 2.0e-3 at 120, 240, 480 cells), as for any scheme on a profile with
+//! cells (upwind: 6.4e-3), in 0.14 s with the SSP integrator against 0.82 s with the
+//! BDF. Its L1 error still falls only about first order on fine grids (Table 7 3D:
+//! 8.9e-3, 4.9e-3, 3.0e-3 at 120, 240, 480 cells), as for any scheme on a profile with
 //! a jump: the error sits in the few cells of the separated layer's front. Upwind stays
 //! the default ([`super::params::DEFAULT_SCHEME`]).
 //!
