@@ -5,7 +5,7 @@
 //! heapseg slm PARAMS.toml [--scheme upwind|tvd] [--out DIR]
 //! heapseg slm --preset table4|table5|table6|table7 [--dimension 2|3] [--scheme upwind|tvd] [--out DIR]
 //! heapseg slm study [--scheme upwind|tvd] [--out DIR]
-//! heapseg slm bench [--out DIR] [--quick]   (both schemes)
+//! heapseg slm bench [--out DIR] [--quick]   (upwind-bdf, tvd-bdf, tvd-ssp)
 //! heapseg slm fit --scene SCENE --profile DIR [--set KEY=VALUE] [--fixed-r] [--out DIR]
 //! ```
 
@@ -33,7 +33,8 @@ pub struct SlmArgs {
     /// Output directory.
     #[arg(long, default_value = "slm-out")]
     pub out: PathBuf,
-    /// Flux scheme: overrides `numerics.scheme` of the file or preset.
+    /// Flux scheme: overrides `numerics.scheme` of the file or preset. `tvd` runs on
+    /// the SSP integrator unless the file sets `numerics.integrator = "bdf"`.
     #[arg(long, value_parser = ["upwind", "tvd"])]
     pub scheme: Option<String>,
 }
