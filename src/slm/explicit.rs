@@ -61,18 +61,7 @@ const MAX_STEPS: usize = 5_000_000;
 
 /// Solve `params` on `cells` cells with the SSP integrator.
 pub fn integrate(params: &SlmParams, cells: usize) -> Result<Solution> {
-    let mut times = params.numerics.output_times.clone();
-    let end = params.numerics.end_time;
-    if times.last().is_none_or(|&t| t < end) {
-        times.push(end);
-    }
-    let model = Model::new(params, cells);
-    if !model.q.is_finite() || model.q < 0.0 {
-        return Err(Error::Input(format!(
-            "penetration rate Q = {} m/s from Eq. 76 is not a finite non-negative number",
-            model.q
-        )));
-    }
+    let (times, model) = super::solver::prepare(params, cells)?;
     let cfl = params.numerics.cfl;
     let n = model.n_unknowns();
     let start = Instant::now();

@@ -176,7 +176,7 @@ pub struct Numerics {
     /// Flux discretisation.
     pub scheme: Scheme,
     /// Time integration (`None`: [`Integrator::for_scheme`]).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub integrator: Option<Integrator>,
     /// Courant number of the SSP integrator, in (0, ½] (½ is the limit under which
     /// its steps keep thicknesses ≥ 0 and fronts monotone).

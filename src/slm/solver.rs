@@ -131,12 +131,9 @@ pub fn solve_with_solver(
     }
 }
 
-fn integrate<LS: LinearSolver<FaerSparseMat<f64>>>(
-    params: &SlmParams,
-    cells: usize,
-    rtol: f64,
-    atol: f64,
-) -> Result<Solution> {
+/// The output times of a solve (the end time added if it is not among them) and its
+/// model on `cells` cells, refusing a penetration rate that is not a finite number ≥ 0.
+pub(super) fn prepare(params: &SlmParams, cells: usize) -> Result<(Vec<f64>, Model)> {
     let mut times = params.numerics.output_times.clone();
     let end = params.numerics.end_time;
     if times.last().is_none_or(|&t| t < end) {
@@ -149,6 +146,17 @@ fn integrate<LS: LinearSolver<FaerSparseMat<f64>>>(
             model.q
         )));
     }
+    Ok((times, model))
+}
+
+fn integrate<LS: LinearSolver<FaerSparseMat<f64>>>(
+    params: &SlmParams,
+    cells: usize,
+    rtol: f64,
+    atol: f64,
+) -> Result<Solution> {
+    let (times, model) = prepare(params, cells)?;
+    let end = params.numerics.end_time;
     let n = model.n_unknowns();
     let start = Instant::now();
     let eqn = SlmEquations::new(&model).map_err(run_err)?;
