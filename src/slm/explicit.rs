@@ -49,9 +49,8 @@
 //! steady states of `tests/slm_analytic.rs` are therefore checked on the BDF.
 //! `rtol`/`atol` are not used by this integrator.
 
-use super::model::{Model, PER_CELL};
 use super::params::SlmParams;
-use super::solver::{Solution, SolverStats};
+use super::solver::{Solution, SolverStats, check_state};
 use crate::error::{Error, Result};
 use std::time::Instant;
 
@@ -115,7 +114,9 @@ pub fn integrate(params: &SlmParams, cells: usize) -> Result<Solution> {
             }
         }
         model.solve_face_flows(&mut y);
-        check_nonnegative(&model, &y, t_out)?;
+        // the SSP steps keep every thickness ≥ 0 up to round-off: below −1e-12 h_t is
+        // a bug or a Courant number above the limit, refused rather than written
+        check_state(&model, &y, t_out, 1e-12, "lower numerics.cfl")?;
         snapshots.push(model.fields(t_out, &y));
     }
     stats.wall_time_s = start.elapsed().as_secs_f64();
@@ -124,21 +125,4 @@ pub fn integrate(params: &SlmParams, cells: usize) -> Result<Solution> {
         snapshots,
         stats,
     })
-}
-
-/// The SSP steps keep every thickness ≥ 0 up to round-off; anything below −10⁻¹² h_t
-/// is a bug or a Courant number above the limit, refused rather than written.
-fn check_nonnegative(model: &Model, y: &[f64], t: f64) -> Result<()> {
-    for i in 0..model.cells() {
-        for k in 0..4 {
-            let v = y[PER_CELL * i + k];
-            if v < -1e-12 {
-                return Err(Error::Run(format!(
-                    "SLM solver (ssp) produced a negative thickness ({v:.3e} h_t in sub-layer {} of cell {i}) at t = {t} s; lower numerics.cfl",
-                    ["h_r", "h_rs", "h_s", "h_sp"][k]
-                )));
-            }
-        }
-    }
-    Ok(())
 }

@@ -202,28 +202,16 @@ fn phis(r: f64, er: f64, ers: f64, es: f64) -> (f64, f64, f64, f64) {
     (er / d, ers / d, r * es / d, d)
 }
 
-/// η(h) of dη/dt = −k σ(η) = −k w(η) η, w = 1/√(η² + η_e²), for η(0) = `eta0` > 0
-/// and `kh` = k h (see [`Model::local_sources`]): the exponential midpoint rule
-/// η(h) = η0 E(kh w(η_m)), η_m = η0 E(kh w(η0)/2), with E(x) = 1/(1 + x + x²/2) in
-/// place of e^−x. E matches e^−x to O(x³), so the step is second order; it lies in
-/// (0, 1], so η stays positive and below η0 (L-stable: E → 0 as x → ∞); and where
-/// η ≪ η_e (w constant) it is the Padé form of the exact linear decay.
+/// η(h) of dη/dt = a − k σ(η) = a − k w(η) η, w = 1/√(η² + η_e²), for η(0) = `eta0`
+/// ≥ 0 and a = `inflow`/h ≥ 0 (see [`Model::local_sources`]; screening has no inflow):
+/// the exponential midpoint rule η(h) = η0 E(x) + a h Φ1(x), x = k h w(η_m), with
+/// E(x) = 1/(1 + x + x²/2) in place of e^−x and Φ1(x) = (1 − E(x))/x =
+/// (1 + x/2)/(1 + x + x²/2) in place of (1 − e^−x)/x (each to the order a second-order
+/// step needs), η_m the same rule over h/2 from w(η0). E and Φ1 lie in (0, 1], so η
+/// stays ≥ 0 whatever the step (L-stable: E → 0 as x → ∞), and without inflow it stays
+/// below η0; where η ≪ η_e (w constant) it is the Padé form of the exact linear decay.
 #[inline]
-fn screened(eta0: f64, kh: f64, e: f64) -> f64 {
-    let decay = |x: f64| 1.0 / (1.0 + x * (1.0 + 0.5 * x));
-    let w = |eta: f64| 1.0 / (eta * eta + e * e).sqrt();
-    let mid = eta0 * decay(0.5 * kh * w(eta0));
-    eta0 * decay(kh * w(mid))
-}
-
-/// η_s(h) of dη/dt = a − k σ(η) = a − k w(η) η with a = `inflow`/h ≥ 0 (see
-/// [`Model::local_sources`]): the exponential midpoint rule of [`screened`] with the
-/// inflow, η(h) = η0 E(x) + a h Φ1(x), x = k h w(η_m), E(x) = 1/(1 + x + x²/2) and
-/// Φ1(x) = (1 − E(x))/x = (1 + x/2)/(1 + x + x²/2) (e^−x and (1 − e^−x)/x to the order
-/// a second-order step needs), η_m the same rule over h/2 from w(η0). E and Φ1 are
-/// positive, so η stays ≥ 0 whatever the step.
-#[inline]
-fn packed(eta0: f64, inflow: f64, k: f64, h: f64, e: f64) -> f64 {
+fn source_step(eta0: f64, inflow: f64, k: f64, h: f64, e: f64) -> f64 {
     let a = inflow / h;
     let w = |eta: f64| 1.0 / (eta * eta + e * e).sqrt();
     let step = |x: f64, hh: f64| {
@@ -405,10 +393,19 @@ impl Model {
             f[b + 4] = g - g_up - s / ci;
             (g_up, fr_up, frs_up, fs_up) = (g, fr, frs, fs);
         }
+        self.outflow_rows(fr_up, frs_up, fs_up, f);
+    }
+
+    /// The two outflow rows of `f` (solids outflow of fines, then coarse, in seconds of
+    /// feed per second) from the flows `fr`, `frs`, `fs` of the remained, segregating and
+    /// separated sub-layers through the last face; linear in them, so the Jacobian rows
+    /// are the same map of their derivatives.
+    #[inline]
+    fn outflow_rows(&self, fr: f64, frs: f64, fs: f64, f: &mut [f64]) {
         let o = self.outflow_index();
         let inv = 1.0 - self.params.voidage_segregating;
-        f[o] = (frs_up * self.s_rs * self.mi + fs_up * self.s_s) / inv;
-        f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
+        f[o] = (frs * self.s_rs * self.mi + fs * self.s_s) / inv;
+        f[o + 1] = (fr * self.s_r + frs * self.s_rs * (1.0 - self.mi)) / inv;
     }
 
     /// The face flows g_{i+½} of the state `y` from their constraint (Eq. 60/89:
@@ -435,22 +432,17 @@ impl Model {
     /// differential unknowns and the two outflow integrals, with the face flows that
     /// the thicknesses of `y` imply (computed on the way, as
     /// [`Model::solve_face_flows`] does; the face-flow slots of `y` are not read); the
-    /// face-flow rows of `f` are 0. Returns the
-    /// largest Courant number per unit time, max_i c_i g_{i+½} max(1, R)/d_{i+½} (1/s):
-    /// the speed of the fastest sub-layer (v_r, or R v_r when R > 1) over the cell
-    /// length, so a step h moves it h × that many cells.
-    pub fn transport(&self, y: &[f64], f: &mut [f64]) -> f64 {
+    /// face-flow rows of `f` are 0. The step limit is [`Model::courant_rate`].
+    pub fn transport(&self, y: &[f64], f: &mut [f64]) {
         let n = self.cells();
         let r = self.r;
-        let speed = r.max(1.0);
         let (mut fr_up, mut frs_up, mut fs_up) = (0.0, 1.0, 0.0);
-        let mut rate = 0.0f64;
         let mut g = 1.0;
         for i in 0..n {
             let b = PER_CELL * i;
             g += self.source_flow(y, i);
             let (fer, fers, fes) = self.face_state(y, i);
-            let (pr, prs, ps, d) = phis(r, fer, fers, fes);
+            let (pr, prs, ps, _) = phis(r, fer, fers, fes);
             let (fr, frs, fs) = (g * pr, g * prs, g * ps);
             let ci = self.c[i];
             f[b] = -ci * (fr - fr_up);
@@ -458,18 +450,16 @@ impl Model {
             f[b + 2] = -ci * (fs - fs_up);
             f[b + 3] = 0.0;
             f[b + 4] = 0.0;
-            rate = rate.max(speed * ci * g.abs() / d.max(r.min(1.0)));
             (fr_up, frs_up, fs_up) = (fr, frs, fs);
         }
-        let o = self.outflow_index();
-        let inv = 1.0 - self.params.voidage_segregating;
-        f[o] = (frs_up * self.s_rs * self.mi + fs_up * self.s_s) / inv;
-        f[o + 1] = (fr_up * self.s_r + frs_up * self.s_rs * (1.0 - self.mi)) / inv;
-        rate
+        self.outflow_rows(fr_up, frs_up, fs_up, f);
     }
 
-    /// An upper bound of [`Model::transport`]'s Courant rate without reconstructing the
-    /// faces (for the step size): each face's d = 1 − (1 − R) η_s taken at the smaller
+    /// The largest Courant number per unit time of the fluxes of [`Model::transport`],
+    /// max_i c_i g_{i+½} max(1, R)/d_{i+½} (1/s): the speed of the fastest sub-layer (v_r,
+    /// or R v_r when R > 1) over the cell length, so that a step h moves it h × that
+    /// many cells. It is bounded without reconstructing the faces: each face's
+    /// d = 1 − (1 − R) η_s taken at the smaller
     /// of its two cells' values (the slower face, for R < 1 and R > 1), with the face flows of
     /// `y`. A limited face value of η_s lies between its two cells' values, so this
     /// bounds the rate up to the scaling of [`Model::face_state`] (1 + O(η_e²) behind
@@ -496,12 +486,12 @@ impl Model {
     /// exactly and keeping every thickness ≥ 0:
     ///
     /// - screening, dη_rs/dt = −k_rs σ(η_rs), by a second-order exponential midpoint
-    ///   rule that keeps η_rs in (0, η_rs(0)] whatever the step ([`screened`]). The
+    ///   rule that keeps η_rs in (0, η_rs(0)] whatever the step ([`source_step`]). The
     ///   screened amount Δ_q = (η_rs(0) − η_rs(h))/k_rs then feeds the remained and
     ///   separated layers (+k_r Δ_q, +k_s Δ_q), exactly as the rates do;
     /// - packing, dη_s/dt = k_s Δ_q/h − k_ps σ(η_s) (the screening inflow at its mean
     ///   rate over the step, which keeps the step second order), by the same kind of
-    ///   exponential midpoint rule ([`packed`]); the packed layer gains what the
+    ///   exponential midpoint rule with that inflow; the packed layer gains what the
     ///   separated one lost to packing, times k_sp/k_ps.
     pub fn local_sources(&self, y: &mut [f64], h: f64) {
         let e = self.e;
@@ -510,7 +500,7 @@ impl Model {
             let mut dq = 0.0;
             if self.k_rs > 0.0 && y[b + 1] != 0.0 {
                 let old = y[b + 1];
-                let new = screened(old.abs(), self.k_rs * h, e).copysign(old);
+                let new = source_step(old.abs(), 0.0, self.k_rs, h, e).copysign(old);
                 dq = (old - new) / self.k_rs;
                 y[b + 1] = new;
                 y[b] += self.k_r * dq;
@@ -518,7 +508,7 @@ impl Model {
             let inflow = self.k_s * dq;
             if self.k_ps > 0.0 {
                 let old = y[b + 2];
-                let new = packed(old, inflow, self.k_ps, h, e);
+                let new = source_step(old, inflow, self.k_ps, h, e);
                 let dp = (old + inflow - new) / self.k_ps;
                 y[b + 2] = new;
                 y[b + 3] += self.k_sp * dp;
@@ -558,10 +548,7 @@ impl Model {
             out[b + 4] = vg - dg_up - ds / ci;
             (dfr_up, dfrs_up, dfs_up, dg_up) = (dfr, dfrs, dfs, vg);
         }
-        let o = self.outflow_index();
-        let inv = 1.0 - self.params.voidage_segregating;
-        out[o] = (dfrs_up * self.s_rs * self.mi + dfs_up * self.s_s) / inv;
-        out[o + 1] = (dfr_up * self.s_r + dfrs_up * self.s_rs * (1.0 - self.mi)) / inv;
+        self.outflow_rows(dfr_up, dfrs_up, dfs_up, out);
     }
 
     /// Structural non-zeros (row, column) of the Jacobian of [`Model::rhs`], sorted

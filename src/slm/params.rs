@@ -39,7 +39,7 @@
 //! exhaustion_thickness = 1e-3   # switch-off thickness of Q and P, fraction of h_t
 //! scheme = "tvd"                # "upwind" (first order) or "tvd" (MUSCL, van Leer)
 //! integrator = "ssp"            # "bdf" (diffsol, rtol/atol) or "ssp" (explicit SSP-RK3
-//!                               # with exact local sources, CFL-limited); default:
+//!                               # with split local sources, CFL-limited); default:
 //!                               # bdf for upwind, ssp for tvd
 //! cfl = 0.4                     # Courant number of the ssp integrator, in (0, 0.5]
 //! ```

@@ -187,7 +187,7 @@ fn integrate<LS: LinearSolver<FaerSparseMat<f64>>>(
                 }
             }
             let y: Vec<f64> = solver.state().y.clone_as_vec();
-            check_state(&model, &y, t_out)?;
+            check_state(&model, &y, t_out, UNDERSHOOT, "tighten numerics.atol")?;
             snapshots.push(model.fields(t_out, &y));
         }
         ode_stats = solver.get_statistics().clone();
@@ -214,8 +214,15 @@ fn integrate<LS: LinearSolver<FaerSparseMat<f64>>>(
 /// Thickness undershoot (fraction of h_t) tolerated as integration error.
 const UNDERSHOOT: f64 = 1e-6;
 
-/// Refuse NaN and negative thicknesses beyond round-off, then clip the round-off.
-fn check_state(model: &Model, y: &[f64], t: f64) -> Result<()> {
+/// Refuse a non-finite value, or a thickness below −`floor` h_t (more undershoot than
+/// the integrator's settings allow), naming `remedy` in the error.
+pub(super) fn check_state(
+    model: &Model,
+    y: &[f64],
+    t: f64,
+    floor: f64,
+    remedy: &str,
+) -> Result<()> {
     if let Some(i) = y.iter().position(|v| !v.is_finite()) {
         return Err(Error::Run(format!(
             "SLM solver produced a non-finite value (unknown {i}) at t = {t} s"
@@ -224,9 +231,9 @@ fn check_state(model: &Model, y: &[f64], t: f64) -> Result<()> {
     for i in 0..model.cells() {
         for k in 0..4 {
             let v = y[super::model::PER_CELL * i + k];
-            if v < -UNDERSHOOT {
+            if v < -floor {
                 return Err(Error::Run(format!(
-                    "SLM solver produced a negative thickness ({:.3e} h_t in sub-layer {} of cell {i}) at t = {t} s; tighten numerics.atol",
+                    "SLM solver produced a negative thickness ({:.3e} h_t in sub-layer {} of cell {i}) at t = {t} s; {remedy}",
                     v,
                     ["h_r", "h_rs", "h_s", "h_sp"][k]
                 )));
