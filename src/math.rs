@@ -101,6 +101,13 @@ pub trait Dim: Copy + Send + Sync + Debug + Default + 'static {
 
     /// Component `k < DIM` of a vector (for the cell grid).
     fn comp(v: &Self::V, k: usize) -> f64;
+    /// The components, the last zero in 2D ([`crate::dem::contact::batch`]).
+    fn to_comps(v: &Self::V) -> [f64; 3];
+    /// The vector of the first `DIM` components.
+    fn from_comps(c: [f64; 3]) -> Self::V;
+    /// An angular vector's components (2D: ω_y first, then zeros).
+    fn ang_to_comps(a: &Self::A) -> [f64; 3];
+    fn ang_from_comps(c: [f64; 3]) -> Self::A;
     /// ω × r.
     fn cross_av(w: Self::A, r: Self::V) -> Self::V;
     /// r × f (a torque).
@@ -137,6 +144,22 @@ impl Dim for D3 {
     fn comp(v: &V3, k: usize) -> f64 {
         v[k]
     }
+    #[inline(always)]
+    fn to_comps(v: &V3) -> [f64; 3] {
+        [v.x, v.y, v.z]
+    }
+    #[inline(always)]
+    fn from_comps(c: [f64; 3]) -> V3 {
+        V3::new(c[0], c[1], c[2])
+    }
+    #[inline(always)]
+    fn ang_to_comps(a: &V3) -> [f64; 3] {
+        [a.x, a.y, a.z]
+    }
+    #[inline(always)]
+    fn ang_from_comps(c: [f64; 3]) -> V3 {
+        V3::new(c[0], c[1], c[2])
+    }
     #[inline]
     fn cross_av(w: V3, r: V3) -> V3 {
         w.cross(&r)
@@ -170,6 +193,22 @@ impl Dim for D2 {
     #[inline]
     fn comp(v: &V2, k: usize) -> f64 {
         v[k]
+    }
+    #[inline(always)]
+    fn to_comps(v: &V2) -> [f64; 3] {
+        [v.x, v.y, 0.0]
+    }
+    #[inline(always)]
+    fn from_comps(c: [f64; 3]) -> V2 {
+        V2::new(c[0], c[1])
+    }
+    #[inline(always)]
+    fn ang_to_comps(a: &f64) -> [f64; 3] {
+        [*a, 0.0, 0.0]
+    }
+    #[inline(always)]
+    fn ang_from_comps(c: [f64; 3]) -> f64 {
+        c[0]
     }
     #[inline]
     fn cross_av(w: f64, r: V2) -> V2 {

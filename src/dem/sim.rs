@@ -17,6 +17,7 @@
 //!
 //! The engine keeps the last [`Frame`] that passed the checks ([`Sim::last_good`]).
 
+use super::contact::batch::{LANES, PairBatch, PairIn};
 use super::contact::history::ContactState;
 use super::contact::rolling::{RollingModel, cdt_explicit_torque, cdt_torque};
 use super::contact::{self, ContactKin, ContactParams};
@@ -109,6 +110,9 @@ pub struct Sim<D: Dim> {
     /// The CDT pairs run `cdt-explicit` (validation keeps it apart from `cdt`).
     pub(super) cdt_explicit: bool,
     pub(super) needs_w_mid: bool,
+    /// The rolling model of every species pair, when they share one (the pair batch then
+    /// runs on SIMD lanes; [`crate::dem::contact::batch`]).
+    pub(super) pair_model: Option<RollingModel>,
     pub(super) moving_walls: bool,
     pub(super) wall_disp_at_build: f64,
     pub(super) feed: Vec<Insertion>,
@@ -139,6 +143,16 @@ fn v3(a: [f64; 3]) -> V3 {
 /// A wall within `reach` of the centre `x` at time `t`: the distance and the unit normal in
 /// this dimension (in planar scenes the in-plane part of the wall normal; `None` when that
 /// part vanishes — the planar constraint takes such a wall).
+/// A touching pair waiting in a [`PairBatch`]: where its results go.
+struct Pending {
+    /// Slot (in the chunk), particles, pair-table entry.
+    q: u32,
+    i: u32,
+    j: u32,
+    cp: u32,
+    fresh: bool,
+}
+
 fn wall_contact<D: Dim>(wall: &WallDef, x: V3, t: f64, reach: f64) -> Option<(f64, D::V)> {
     wall.contact_at(x, t, reach).and_then(|(d, n3)| {
         let nv = D::from3([n3.x, n3.y, n3.z]);
@@ -197,6 +211,10 @@ impl<D: Dim> Sim<D> {
                 material: scene.material_index(w.material()).unwrap_or(0),
             })
             .collect();
+        let pair_model = params
+            .first()
+            .map(|p| p.rolling)
+            .filter(|&m| params.iter().all(|p| p.rolling == m));
         let all = params.iter().chain(wall_params.iter());
         let models: Vec<RollingModel> = all.map(|c| c.rolling).collect();
         let cdt_explicit = models.contains(&RollingModel::CdtExplicit);
@@ -271,6 +289,7 @@ impl<D: Dim> Sim<D> {
             any_epsd,
             cdt_explicit,
             needs_w_mid,
+            pair_model,
             moving_walls,
             wall_disp_at_build: 0.0,
             feed: plan.insertions,
@@ -902,6 +921,7 @@ impl<D: Dim> Sim<D> {
         let dt = self.dt;
         let ns = self.ns;
         let need_mid = self.needs_w_mid;
+        let pair_model = self.pair_model;
         let any_cdt = self.any_cdt;
         let cdt_explicit = self.cdt_explicit;
         let gravity = self.gravity;
@@ -993,14 +1013,20 @@ impl<D: Dim> Sim<D> {
                         cc.fill(0.0);
                         xc.clear();
                         let mut worst = (0.0f64, usize::MAX);
-                        let mut q = 0usize;
-                        for i in lo..hi {
-                            let end = first_start[i + 1] as usize - p0;
-                            while q < end {
+                        // Touching pairs are gathered into a batch and their laws run
+                        // lane by lane (contact::batch); the forces are then summed in
+                        // pair order, so the sums are those of a pair-by-pair loop.
+                        let mut batch = PairBatch::<D>::default();
+                        let mut pending: Vec<Pending> = Vec::with_capacity(LANES);
+                        let nq = sc.len();
+                        let mut i = lo;
+                        for q in 0..=nq {
+                            if q < nq {
+                                while first_start[i + 1] as usize - p0 <= q {
+                                    i += 1;
+                                }
                                 let s = &mut sc[q];
                                 let j = s.j as usize;
-                                q += 1;
-                                let cross = j < lo || j >= hi;
                                 let d = pos[i] - pos[j];
                                 let (ri, rj) = (radius[i], radius[j]);
                                 let dist2 = d.norm_sq();
@@ -1010,51 +1036,78 @@ impl<D: Dim> Sim<D> {
                                         pool.release(s.h);
                                         s.h = neighbor::FREE;
                                         if with_roll {
-                                            rp[q - 1] = D::A::zero();
+                                            rp[q] = D::A::zero();
                                         }
                                     }
-                                    continue;
-                                }
-                                let dist = dist2.sqrt();
-                                let delta = sum - dist;
-                                let nrm = d * (1.0 / dist);
-                                let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                                let cp = &params[species[i] as usize * ns + species[j] as usize];
-                                let arm = omega[i] * li + omega[j] * lj;
-                                let arm_p = wpred[i] * li + wpred[j] * lj;
-                                let kin = ContactKin::<D> {
-                                    n: nrm,
-                                    delta,
-                                    li,
-                                    lj,
-                                    v_mid: vel[i] - vel[j] - D::cross_av(arm, nrm),
-                                    v_pred: vpred[i] - vpred[j] - D::cross_av(arm_p, nrm),
-                                    w_rel_mid: if need_mid {
-                                        omega[i] - omega[j]
-                                    } else {
-                                        D::A::zero()
-                                    },
-                                };
-                                let roll = if with_roll {
-                                    &mut rp[q - 1]
                                 } else {
-                                    &mut no_roll
-                                };
-                                let mut state = match s.h {
-                                    neighbor::FREE => ContactState::default(),
-                                    h => ContactState {
-                                        touching: true,
-                                        disp: pool.disp[h as usize],
-                                    },
-                                };
-                                let out = contact::evaluate(cp, &kin, &mut state, roll, dt);
-                                match s.h {
-                                    neighbor::FREE => s.h = pool.alloc(state.disp),
-                                    h => pool.disp[h as usize] = state.disp,
+                                    let cp =
+                                        (species[i] as usize * ns + species[j] as usize) as u32;
+                                    let fresh = s.h == neighbor::FREE;
+                                    batch.push(
+                                        &params[cp as usize],
+                                        &PairIn {
+                                            d,
+                                            dist2,
+                                            ri,
+                                            rj,
+                                            dv: vel[i] - vel[j],
+                                            dvp: vpred[i] - vpred[j],
+                                            wi: omega[i],
+                                            wj: omega[j],
+                                            wpi: wpred[i],
+                                            wpj: wpred[j],
+                                            disp: if fresh {
+                                                D::V::zero()
+                                            } else {
+                                                pool.disp[s.h as usize]
+                                            },
+                                            fresh,
+                                        },
+                                    );
+                                    pending.push(Pending {
+                                        q: q as u32,
+                                        i: i as u32,
+                                        j: j as u32,
+                                        cp,
+                                        fresh,
+                                    });
                                 }
-                                let ov = delta / ri.min(rj);
+                            }
+                            if batch.len == 0 || (q < nq && !batch.is_full()) {
+                                continue;
+                            }
+                            batch.run(pair_model, need_mid, dt);
+                            for (k, pd) in pending.iter().enumerate() {
+                                let cp = &params[pd.cp as usize];
+                                let (i, j, q) = (pd.i as usize, pd.j as usize, pd.q as usize);
+                                let o = batch.law_out(k);
+                                let s = &mut sc[q];
+                                let disp = if cp.tangential.is_some() {
+                                    D::from_comps(o.disp)
+                                } else {
+                                    D::V::zero()
+                                };
+                                if pd.fresh {
+                                    s.h = pool.alloc(disp);
+                                } else if cp.tangential.is_some() {
+                                    pool.disp[s.h as usize] = disp;
+                                }
+                                let mut out = batch.out(k);
+                                if cp.rolling == RollingModel::Epsd {
+                                    contact::add_epsd(
+                                        cp,
+                                        batch.normal(k),
+                                        batch.w_rel(k),
+                                        &o,
+                                        pd.fresh,
+                                        &mut rp[q],
+                                        dt,
+                                        &mut out,
+                                    );
+                                }
+                                let ov = batch.delta(k) / radius[i].min(radius[j]);
                                 if ov > worst.0 {
-                                    worst = (ov, p0 + q - 1);
+                                    worst = (ov, p0 + q);
                                 }
                                 let a = i - lo;
                                 fc[a] += out.f;
@@ -1063,7 +1116,7 @@ impl<D: Dim> Sim<D> {
                                 if any_cdt {
                                     cc[a] += out.cdt_i;
                                 }
-                                if cross {
+                                if j < lo || j >= hi {
                                     xc.push(CrossOut {
                                         f: out.f,
                                         tj: out.tj,
@@ -1080,6 +1133,8 @@ impl<D: Dim> Sim<D> {
                                     }
                                 }
                             }
+                            batch.clear();
+                            pending.clear();
                         }
                         let mut worst_w = (0.0f64, usize::MAX);
                         let mut q = 0usize;

@@ -17,6 +17,7 @@
 //! −(F_n n + F_t) on j (Eq. 37); the torques (Eq. 38) are −L_i n × F_t on i and
 //! −L_j n × F_t on j, plus rolling resistance.
 
+pub mod batch;
 pub mod history;
 pub mod normal;
 pub mod rolling;
@@ -25,9 +26,23 @@ pub mod tangential;
 use crate::math::{Dim, Vector};
 use crate::model::{MaterialPair, PairParams};
 use crate::scene::{RollingArm, RollingLoad, RollingModel, RollingOmega};
+use batch::{Coef, LawIn, LawOut};
 use history::ContactState;
 use normal::NormalLaw;
 use tangential::TangentialLaw;
+
+/// The coefficients of the rolling resistance [`torques`] reads (copies of
+/// [`ContactParams`] fields, so that a batch can gather them per lane).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RollCoef {
+    pub mu_r: f64,
+    pub r_star: f64,
+    pub i_star: f64,
+    /// [`ContactParams::cdt_arm_rstar`].
+    pub arm_rstar: bool,
+    /// [`ContactParams::rolling_load_elastic`].
+    pub load_elastic: bool,
+}
 
 /// Everything a contact law needs that depends only on the two bodies' species/materials.
 #[derive(Debug, Clone, PartialEq)]
@@ -62,6 +77,10 @@ pub struct ContactParams {
     /// Input restitution and the β the dashpots use.
     pub restitution: f64,
     pub beta: f64,
+    /// The coefficients [`batch::law`] takes (k_t, g_t, μ zero without tangential force).
+    pub coef: Coef,
+    /// The coefficients [`torques`] takes.
+    pub roll: RollCoef,
 }
 
 impl ContactParams {
@@ -70,13 +89,24 @@ impl ContactParams {
     pub fn from_pair(p: &PairParams, m: &MaterialPair) -> Self {
         let tangential = (m.friction > 0.0)
             .then(|| TangentialLaw::new(m.g_star, p.r_star, p.m_star, m.beta, m.friction));
+        let normal = NormalLaw::new(m.e_star, p.r_star, p.m_star, m.beta);
+        let coef = Coef {
+            kn: normal.kn,
+            gn: normal.gn,
+            kt: tangential.map_or(0.0, |t| t.kt),
+            gt: tangential.map_or(0.0, |t| t.gt),
+            mu: tangential.map_or(0.0, |t| t.mu),
+        };
+        let cdt_arm_rstar = m.cdt.is_some_and(|c| c.arm == RollingArm::RStar);
+        let rolling_load_elastic = m.cdt.is_some_and(|c| c.load == RollingLoad::Elastic)
+            || m.epsd_load == Some(RollingLoad::Elastic);
         Self {
             r_star: p.r_star,
             m_star: p.m_star,
             i_star: p.i_star,
             e_star: m.e_star,
             g_star: m.g_star,
-            normal: NormalLaw::new(m.e_star, p.r_star, p.m_star, m.beta),
+            normal,
             tangential,
             kt_sqrt: 8.0 * m.g_star * p.r_star.sqrt(),
             rolling: match (m.rolling, m.cdt.map(|c| c.omega)) {
@@ -84,12 +114,19 @@ impl ContactParams {
                 (RollingModel::CdtRelative, Some(RollingOmega::Own)) => RollingModel::Cdt,
                 (r, _) => r,
             },
-            cdt_arm_rstar: m.cdt.is_some_and(|c| c.arm == RollingArm::RStar),
-            rolling_load_elastic: m.cdt.is_some_and(|c| c.load == RollingLoad::Elastic)
-                || m.epsd_load == Some(RollingLoad::Elastic),
+            cdt_arm_rstar,
+            rolling_load_elastic,
             mu_r: m.mu_r,
             restitution: m.restitution,
             beta: m.beta,
+            coef,
+            roll: RollCoef {
+                mu_r: m.mu_r,
+                r_star: p.r_star,
+                i_star: p.i_star,
+                arm_rstar: cdt_arm_rstar,
+                load_elastic: rolling_load_elastic,
+            },
         }
     }
 }
@@ -149,86 +186,139 @@ pub fn evaluate<D: Dim>(
 ) -> ContactOut<D> {
     let new_contact = !state.touching;
     state.touching = true;
-    let sq = k.delta.sqrt();
-    let qd = sq.sqrt();
-    let vn_pred = k.v_pred.dot(&k.n);
-    let (fn_el, fn_tot) = p.normal.force(k.delta, sq, qd, vn_pred);
-    let mut out = ContactOut::<D> {
-        f: k.n * fn_tot,
-        ..Default::default()
-    };
-    if let Some(t) = &p.tangential {
-        let ft = t.force::<D>(
-            &mut state.disp,
-            new_contact,
-            k.n,
-            k.delta,
-            sq,
-            qd,
-            k.v_mid,
-            k.v_pred,
-            vn_pred,
-            fn_tot,
-            dt,
-        );
-        out.f += ft;
-        // −L n × F_t (Eq. 38), n × F_t once for both bodies
-        let nxf = D::cross_vv(k.n, ft);
-        out.ti = nxf * (-k.li);
-        out.tj = nxf * (-k.lj);
+    let o = batch::law(&p.coef, &law_in(k, &state.disp, new_contact), D::DIM, dt);
+    if p.tangential.is_some() {
+        state.disp = D::from_comps(o.disp);
     }
-    // the normal load of the rolling torque or cap: a select on the pair's flag
+    finish(p, k, &o, new_contact, roll, dt)
+}
+
+/// The input of [`batch::law`] for contact `k` with stored displacement `disp`.
+#[inline(always)]
+pub fn law_in<D: Dim>(k: &ContactKin<D>, disp: &D::V, fresh: bool) -> LawIn {
+    LawIn {
+        n: D::to_comps(&k.n),
+        v_mid: D::to_comps(&k.v_mid),
+        v_pred: D::to_comps(&k.v_pred),
+        disp: D::to_comps(disp),
+        delta: k.delta,
+        fresh,
+    }
+}
+
+/// The force and torques of contact `k` from its normal and tangential law output `o`:
+/// the tangential torques (Eq. 38) and the rolling resistance. `roll` is the contact's
+/// `epsd` spring torque (any scratch value for the other models).
+#[inline(always)]
+pub fn finish<D: Dim>(
+    p: &ContactParams,
+    k: &ContactKin<D>,
+    o: &LawOut,
+    new_contact: bool,
+    roll: &mut D::A,
+    dt: f64,
+) -> ContactOut<D> {
+    let mut out = torques(p.rolling, &p.roll, k, o, dt);
+    if p.rolling == RollingModel::Epsd {
+        add_epsd(p, k.n, k.w_rel_mid, o, new_contact, roll, dt, &mut out);
+    }
+    out
+}
+
+/// The `epsd` rolling spring torque of a contact (normal `n`, half-step relative angular
+/// velocity `w_rel`), added to `out`; `roll` is the contact's stored spring torque.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn add_epsd<D: Dim>(
+    p: &ContactParams,
+    n: D::V,
+    w_rel: D::A,
+    o: &LawOut,
+    new_contact: bool,
+    roll: &mut D::A,
+    dt: f64,
+    out: &mut ContactOut<D>,
+) {
     let load = if p.rolling_load_elastic {
-        fn_el
+        o.fn_el
     } else {
-        fn_tot
+        o.fn_tot
     };
-    match p.rolling {
-        RollingModel::None => {}
+    let m = rolling::epsd_torque::<D>(
+        roll,
+        new_contact,
+        p.mu_r,
+        load,
+        p.r_star,
+        p.kt_sqrt,
+        o.sq,
+        w_rel,
+        n,
+        dt,
+    );
+    out.ti += m;
+    out.tj -= m;
+}
+
+/// [`finish`] without the `epsd` spring (a model with per-contact state, added by
+/// [`add_epsd`]), for a pair of rolling model `model` and coefficients `c`: no state, and
+/// every branch a select on the pair's flags, so that the batched pair loop runs it on
+/// SIMD lanes.
+///
+/// The tangential force is added whether or not the pair has friction: with μ = 0,
+/// [`batch::law`] returns F_t = −0 and its torques are ±0, which leave every sum as it
+/// was (x + (−0) = x, and +0 + (−0) = +0).
+#[inline(always)]
+pub fn torques<D: Dim>(
+    model: RollingModel,
+    c: &RollCoef,
+    k: &ContactKin<D>,
+    o: &LawOut,
+    dt: f64,
+) -> ContactOut<D> {
+    let (fn_el, fn_tot) = (o.fn_el, o.fn_tot);
+    let ft = D::from_comps(o.ft);
+    // −L n × F_t (Eq. 38), n × F_t once for both bodies
+    let nxf = D::cross_vv(k.n, ft);
+    let mut out = ContactOut::<D> {
+        f: k.n * fn_tot + ft,
+        ti: nxf * (-k.li),
+        tj: nxf * (-k.lj),
+        cdt_i: 0.0,
+        cdt_j: 0.0,
+    };
+    // the normal load of the rolling torque or cap: a select on the pair's flag
+    let load = if c.load_elastic { fn_el } else { fn_tot };
+    match model {
+        RollingModel::None | RollingModel::Epsd => {}
         RollingModel::Cdt | RollingModel::CdtExplicit => {
             // The switches are selects on the pair's flags (no extra work per contact).
-            let (ai, aj) = if p.cdt_arm_rstar {
-                (p.r_star, p.r_star)
+            let (ai, aj) = if c.arm_rstar {
+                (c.r_star, c.r_star)
             } else {
                 (k.li, k.lj)
             };
-            out.cdt_i = p.mu_r * load * ai;
-            out.cdt_j = p.mu_r * load * aj;
+            out.cdt_i = c.mu_r * load * ai;
+            out.cdt_j = c.mu_r * load * aj;
         }
         RollingModel::CdtRelative => {
-            let arm = if p.cdt_arm_rstar { p.r_star } else { k.li };
+            let arm = if c.arm_rstar { c.r_star } else { k.li };
             let tau = rolling::cdt_relative_torque::<D>(
-                p.mu_r,
+                c.mu_r,
                 load,
                 arm,
                 k.w_rel_mid,
                 k.n,
-                p.i_star,
+                c.i_star,
                 dt,
             );
             out.ti += tau;
-            if p.cdt_arm_rstar {
-                out.tj -= tau;
+            // arm L_j on j: the same torque scaled by L_j / L_i (0 at a wall)
+            out.tj -= if c.arm_rstar {
+                tau
             } else {
-                // arm L_j on j: the same torque scaled by L_j / L_i (0 at a wall)
-                out.tj -= tau * (k.lj / k.li);
-            }
-        }
-        RollingModel::Epsd => {
-            let m = rolling::epsd_torque::<D>(
-                roll,
-                new_contact,
-                p.mu_r,
-                load,
-                p.r_star,
-                p.kt_sqrt,
-                sq,
-                k.w_rel_mid,
-                k.n,
-                dt,
-            );
-            out.ti += m;
-            out.tj -= m;
+                tau * (k.lj / k.li)
+            };
         }
     }
     out

@@ -106,11 +106,10 @@ pub fn cdt_relative_torque<D: Dim>(
     dt: f64,
 ) -> D::A {
     let w = w_rel.norm();
-    if w == 0.0 {
-        return D::A::zero();
-    }
     let t = (mu_r * fn_elastic * r_star).min(i_star * w / dt);
-    D::ang_tangential(w_rel * (-t / w), n)
+    let tau = D::ang_tangential(w_rel * (-t / w), n);
+    // a select, not an early return: the batched pair loop runs this on SIMD lanes
+    if w == 0.0 { D::A::zero() } else { tau }
 }
 
 /// `epsd` torque on i (on j it is the negative). `hist` is the stored torque, updated in

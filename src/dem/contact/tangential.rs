@@ -21,8 +21,9 @@
 //!   that force, δ_t = −F_t / k_t.
 //!
 //! With μ = 0 none of this runs: no history is stored, and there is no tangential force.
-
-use crate::math::{Dim, Vector};
+//!
+//! The law is computed by [`super::batch::law`] (on components, one statement for the
+//! scalar and the batched paths).
 
 /// Mindlin coefficients of a contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,61 +44,5 @@ impl TangentialLaw {
             gt: -2.0 * (5.0f64 / 6.0).sqrt() * beta * (kt * m_star).sqrt(),
             mu,
         }
-    }
-
-    /// Tangential force on i. `disp` is the stored displacement (updated in place),
-    /// `new_contact` whether this is the contact's first step, `n` the unit normal (j → i),
-    /// `sqrt_delta` = √δ and `quarter_delta` = δ^{1/4}, `v_mid` / `v_pred` the contact-point
-    /// relative velocities (i relative to j) at the half step and predicted at the end of
-    /// the step, `vn_pred` = v_pred · n, `fn_total` ≥ 0.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    pub fn force<D: Dim>(
-        &self,
-        disp: &mut D::V,
-        new_contact: bool,
-        n: D::V,
-        delta: f64,
-        sqrt_delta: f64,
-        quarter_delta: f64,
-        v_mid: D::V,
-        v_pred: D::V,
-        vn_pred: f64,
-        fn_total: f64,
-        dt: f64,
-    ) -> D::V {
-        let vn_mid = v_mid.dot(&n);
-        let vt_mid = v_mid - n * vn_mid;
-        let vt_pred = v_pred - n * vn_pred;
-        if new_contact {
-            // Eq. 30: only the part of the step since first touch.
-            let vn = vn_mid.abs();
-            let frac = if vn > 0.0 { (delta / vn).min(dt) } else { dt };
-            *disp = vt_mid * frac;
-        } else {
-            let old = disp.norm_sq();
-            let mut d = *disp - n * disp.dot(&n);
-            let new = d.norm_sq();
-            if new > 0.0 && new != old {
-                d = d * (old / new).sqrt();
-            }
-            *disp = d + vt_mid * dt;
-        }
-        let k = self.kt * sqrt_delta;
-        let g = self.gt * quarter_delta;
-        let mut ft = -(*disp * k) - vt_pred * g;
-        let limit = self.mu * fn_total;
-        let f2 = ft.norm_sq();
-        if f2 > limit * limit {
-            if f2 > 0.0 {
-                ft = ft * (limit / f2.sqrt());
-            }
-            *disp = if k > 0.0 {
-                -(ft * (1.0 / k))
-            } else {
-                D::V::zero()
-            };
-        }
-        ft
     }
 }
