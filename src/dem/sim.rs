@@ -87,6 +87,11 @@ pub struct Sim<D: Dim> {
     /// ContactParams per (species, wall): index s * nw + w.
     pub(super) wall_params: Vec<ContactParams>,
     pub(super) walls: Vec<WallDef>,
+    /// Per wall: for a plane at rest, its point, normal and the in-dimension unit normal
+    /// the contacts take (`None` inside when the plane's normal has no in-plane part), so
+    /// that the wall loop tests a plane with one dot product instead of a call, a match
+    /// and a normalisation per contact.
+    pub(super) still_planes: Vec<Option<StillPlane<D>>>,
     /// Particle kinds: size classes of the species (= species without `size_spread`);
     /// `params`, `wall_params`, `p.kinds` and `p.species` are indexed by them.
     pub(super) ns: usize,
@@ -151,6 +156,41 @@ struct Pending {
     j: u32,
     cp: u32,
     fresh: bool,
+}
+
+/// A plane wall at rest (see [`Sim::still_planes`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct StillPlane<D: Dim> {
+    point: V3,
+    normal: V3,
+    unit: Option<D::V>,
+}
+
+impl<D: Dim> StillPlane<D> {
+    fn of(wall: &WallDef) -> Option<Self> {
+        match wall.geom {
+            WallGeom::Plane { point, normal } if !wall.moving() => {
+                let nv = D::from3([normal.x, normal.y, normal.z]);
+                let l = nv.norm();
+                Some(Self {
+                    point,
+                    normal,
+                    unit: (l > 1e-9).then(|| nv * (1.0 / l)),
+                })
+            }
+            _ => None,
+        }
+    }
+    /// [`wall_contact`] for this plane (the same operations, so the same bits).
+    #[inline(always)]
+    fn contact(&self, x: V3, reach: f64) -> Option<(f64, D::V)> {
+        let d = (x - self.point).dot(&self.normal);
+        if d < reach {
+            self.unit.map(|u| (d, u))
+        } else {
+            None
+        }
+    }
 }
 
 fn wall_contact<D: Dim>(wall: &WallDef, x: V3, t: f64, reach: f64) -> Option<(f64, D::V)> {
@@ -271,6 +311,7 @@ impl<D: Dim> Sim<D> {
             pairs: PairList::default(),
             params,
             wall_params,
+            still_planes: walls.iter().map(StillPlane::of).collect(),
             walls,
             ns,
             kind_species,
@@ -932,6 +973,7 @@ impl<D: Dim> Sim<D> {
             let params = &self.params;
             let wall_params = &self.wall_params;
             let walls = &self.walls;
+            let still_planes = &self.still_planes;
             let nw = walls.len();
             let PairList {
                 slots,
@@ -1105,7 +1147,7 @@ impl<D: Dim> Sim<D> {
                                         &mut out,
                                     );
                                 }
-                                let ov = batch.delta(k) / radius[i].min(radius[j]);
+                                let ov = batch.overlap(k);
                                 if ov > worst.0 {
                                     worst = (ov, p0 + q);
                                 }
@@ -1147,7 +1189,11 @@ impl<D: Dim> Sim<D> {
                                 let wall = &walls[w];
                                 let r = radius[i];
                                 let x3 = v3(D::to3(pos[i], plane_y));
-                                let Some((d, nrm)) = wall_contact::<D>(wall, x3, time, r) else {
+                                let hit = match &still_planes[w] {
+                                    Some(plane) => plane.contact(x3, r),
+                                    None => wall_contact::<D>(wall, x3, time, r),
+                                };
+                                let Some((d, nrm)) = hit else {
                                     if s.state.touching {
                                         s.state.reset();
                                         if with_roll {

@@ -225,7 +225,8 @@ pub struct PairBatch<D: Dim> {
     // out
     n: [[f64; LANES]; 3],
     w_rel: [[f64; LANES]; 3],
-    delta: [f64; LANES],
+    /// δ / min(R_i, R_j), for the overlap check.
+    overlap: [f64; LANES],
     fn_el: [f64; LANES],
     fn_tot: [f64; LANES],
     sq: [f64; LANES],
@@ -268,7 +269,7 @@ impl<D: Dim> Default for PairBatch<D> {
             mode: [0; LANES],
             n: [z; 3],
             w_rel: [z; 3],
-            delta: z,
+            overlap: z,
             fn_el: z,
             fn_tot: z,
             sq: z,
@@ -426,7 +427,7 @@ impl<D: Dim> PairBatch<D> {
             let out = torques(model, &roll, &kin, &o, dt);
             put(&mut self.n, k, D::to_comps(&n));
             put(&mut self.w_rel, k, D::ang_to_comps(&kin.w_rel_mid));
-            self.delta[k] = delta;
+            self.overlap[k] = delta / ri.min(rj);
             self.fn_el[k] = o.fn_el;
             self.fn_tot[k] = o.fn_tot;
             self.sq[k] = o.sq;
@@ -461,10 +462,11 @@ impl<D: Dim> PairBatch<D> {
             disp: get(&self.disp, k),
         }
     }
-    /// Lane `k`'s overlap, normal and ω_i − ω_j (for `epsd` and the overlap check).
+    /// Lane `k`'s overlap δ / min(R_i, R_j), normal and ω_i − ω_j (for the overlap check
+    /// and `epsd`).
     #[inline(always)]
-    pub fn delta(&self, k: usize) -> f64 {
-        self.delta[k]
+    pub fn overlap(&self, k: usize) -> f64 {
+        self.overlap[k]
     }
     #[inline(always)]
     pub fn normal(&self, k: usize) -> D::V {
