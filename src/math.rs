@@ -154,11 +154,11 @@ impl Dim for D3 {
     }
     #[inline(always)]
     fn ang_to_comps(a: &V3) -> [f64; 3] {
-        [a.x, a.y, a.z]
+        Self::to_comps(a)
     }
     #[inline(always)]
     fn ang_from_comps(c: [f64; 3]) -> V3 {
-        V3::new(c[0], c[1], c[2])
+        Self::from_comps(c)
     }
     #[inline]
     fn cross_av(w: V3, r: V3) -> V3 {
