@@ -375,6 +375,7 @@ struct PourRun {
     wall_s: f64,
     us_per_particle_step: f64,
     bytes_per_particle: Option<f64>,
+    bytes_parts: Option<serde_json::Value>,
     stages: Option<serde_json::Value>,
     rebuilds: Option<u64>,
 }
@@ -471,6 +472,7 @@ fn pour(a: PourBenchArgs) -> Result<()> {
                             .extra
                             .get("bytes_per_particle")
                             .and_then(|v| v.as_f64()),
+                        bytes_parts: m.extra.get("bytes_per_particle_parts").cloned(),
                         stages: m.extra.get("stage_times").cloned(),
                         rebuilds: m.extra.get("rebuilds").and_then(|v| v.as_u64()),
                     };
@@ -544,6 +546,19 @@ fn pour(a: PourBenchArgs) -> Result<()> {
             hi,
             a.reps
         );
+    }
+    // Where the native bytes go (the last native run: a full pour's final state).
+    if let Some(parts) = runs
+        .iter()
+        .rev()
+        .filter(|r| r.engine == Engine::Native)
+        .find_map(|r| r.bytes_parts.as_ref()?.as_object())
+    {
+        let text: Vec<String> = parts
+            .iter()
+            .filter_map(|(k, v)| Some(format!("{k} {:.1}", v.as_f64()?)))
+            .collect();
+        println!("native bytes per particle by part: {}", text.join(", "));
     }
     if let (Some((sn, _)), Some(&t2)) = (nat, a.threads.get(1)) {
         let mut sp: Vec<f64> = (0..a.reps)

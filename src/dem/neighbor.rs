@@ -16,8 +16,10 @@
 //!   block ("chunk") of particles are contiguous. The force pass runs one chunk per task:
 //!   a pair whose both particles lie in the chunk adds its force to both directly; a
 //!   *touching* pair whose second particle lies in another chunk appends what that
-//!   particle receives to its chunk's [`CrossOut`] buffer ([`PairList::cross`]), and the
-//!   buffers are added afterwards chunk by chunk, in pair order. So every particle gets
+//!   particle receives to its chunk's [`CrossOut`] buffer for the chunk of that particle
+//!   ([`PairList::cross`]: one buffer per (source, destination) chunk). Afterwards each
+//!   destination chunk, one task each, adds its buffers from every source chunk in
+//!   chunk order, each in pair order. So every particle gets
 //!   its cross-chunk contributions in global pair order, as from a per-particle index of
 //!   all cross pairs (the design before, which kept 64 bytes per cross pair, touching or
 //!   not, plus the index: ~55 of the pour's bytes per particle against ~20 now). The
@@ -121,8 +123,9 @@ pub struct PairList<D: Dim> {
     pub first_start: Vec<u32>,
     /// Particles per chunk.
     pub chunk: usize,
-    /// Scratch of the force pass, one buffer per chunk: the outputs of the chunk's
-    /// touching cross-chunk pairs, in pair order.
+    /// Scratch of the force pass, one buffer per (source chunk `a`, destination chunk
+    /// `b`) at `a * chunks + b`: the outputs of a's touching pairs whose second particle
+    /// lies in b, in pair order.
     pub cross: Vec<Vec<CrossOut<D>>>,
     /// Wall entries sorted by particle: `walls[wall_start[i]..wall_start[i + 1]]`.
     pub walls: Vec<WallSlot<D>>,
@@ -165,28 +168,55 @@ impl<D: Dim> Default for PairList<D> {
 
 impl<D: Dim> PairList<D> {
     pub fn bytes(&self) -> usize {
+        self.bytes_parts().iter().map(|&(_, b)| b).sum()
+    }
+
+    /// [`PairList::bytes`] by part, in bytes (capacity, not length): the pair slots, the
+    /// contact states (tangential springs) of touching pairs and wall contacts, the
+    /// cross-chunk buffers, the wall slots, the rolling springs (`epsd` only), the row
+    /// starts, and the cell index kept for insertions between builds.
+    pub fn bytes_parts(&self) -> [(&'static str, usize); 7] {
         use std::mem::size_of;
-        self.slots.capacity() * size_of::<PairSlot>()
-            + self.pools.capacity() * size_of::<Pool<D>>()
-            + self
-                .pools
-                .iter()
-                .map(|p| p.disp.capacity() * size_of::<D::V>() + p.free.capacity() * 4)
-                .sum::<usize>()
-            + self.cross.capacity() * size_of::<Vec<CrossOut<D>>>()
-            + self
-                .cross
-                .iter()
-                .map(|c| c.capacity() * size_of::<CrossOut<D>>())
-                .sum::<usize>()
-            + self.walls.capacity() * size_of::<WallSlot<D>>()
-            + (self.roll.capacity() + self.wall_roll.capacity()) * size_of::<D::A>()
-            + (self.first_start.capacity() + self.wall_start.capacity()) * 4
-            + self
-                .search
-                .as_ref()
-                .map(|s| s.cell_start.capacity() * 4)
-                .unwrap_or(0)
+        [
+            ("pair_slots", self.slots.capacity() * size_of::<PairSlot>()),
+            (
+                "contact_states",
+                self.pools.capacity() * size_of::<Pool<D>>()
+                    + self
+                        .pools
+                        .iter()
+                        .map(|p| p.disp.capacity() * size_of::<D::V>() + p.free.capacity() * 4)
+                        .sum::<usize>(),
+            ),
+            (
+                "cross_buffers",
+                self.cross.capacity() * size_of::<Vec<CrossOut<D>>>()
+                    + self
+                        .cross
+                        .iter()
+                        .map(|c| c.capacity() * size_of::<CrossOut<D>>())
+                        .sum::<usize>(),
+            ),
+            (
+                "wall_slots",
+                self.walls.capacity() * size_of::<WallSlot<D>>(),
+            ),
+            (
+                "rolling_springs",
+                (self.roll.capacity() + self.wall_roll.capacity()) * size_of::<D::A>(),
+            ),
+            (
+                "row_starts",
+                (self.first_start.capacity() + self.wall_start.capacity()) * 4,
+            ),
+            (
+                "cell_index",
+                self.search
+                    .as_ref()
+                    .map(|s| s.cell_start.capacity() * 4)
+                    .unwrap_or(0),
+            ),
+        ]
     }
 
     /// Particles the list covers.
@@ -208,11 +238,11 @@ impl<D: Dim> PairList<D> {
         self.first_start[lo] as usize..self.first_start[hi] as usize
     }
 
-    /// One cross-output buffer and one state pool per chunk (after a build or an append;
-    /// buffers keep their capacity).
+    /// One cross-output buffer per pair of chunks and one state pool per chunk (after a
+    /// build or an append; buffers keep their capacity).
     pub fn index_cross(&mut self) {
         let chunks = self.chunks();
-        self.cross.resize_with(chunks, Vec::new);
+        self.cross.resize_with(chunks * chunks, Vec::new);
         self.pools.resize_with(chunks, Pool::default);
     }
 

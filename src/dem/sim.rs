@@ -60,6 +60,7 @@ pub struct Timers {
     pub feed: Duration,
     pub neighbor: Duration,
     pub pairs: Duration,
+    /// The cross-chunk sums, the CDT torques and the closing kick (one pass).
     pub gather: Duration,
     pub checks: Duration,
 }
@@ -362,7 +363,7 @@ impl<D: Dim> Sim<D> {
             sim.p.push(np);
         }
         sim.rebuild();
-        sim.compute_forces()?;
+        sim.compute_forces(false)?;
         sim.last_good = sim.frame();
         Ok(sim)
     }
@@ -468,6 +469,20 @@ impl<D: Dim> Sim<D> {
     /// Bytes of particle and pair state, per particle.
     pub fn bytes_per_particle(&self) -> f64 {
         (self.p.bytes() + self.pairs.bytes()) as f64 / self.p.len().max(1) as f64
+    }
+
+    /// [`Sim::bytes_per_particle`] by part: the particle arrays, then
+    /// [`PairList::bytes_parts`].
+    pub fn bytes_per_particle_parts(&self) -> Vec<(&'static str, f64)> {
+        let n = self.p.len().max(1) as f64;
+        let mut v = vec![("particles", self.p.bytes() as f64 / n)];
+        v.extend(
+            self.pairs
+                .bytes_parts()
+                .iter()
+                .map(|&(k, b)| (k, b as f64 / n)),
+        );
+        v
     }
 
     /// Pairs in the neighbour list.
@@ -599,44 +614,11 @@ impl<D: Dim> Sim<D> {
         self.insert_due()?;
         self.timers.feed += t2.elapsed();
 
-        // 4. Forces.
-        self.compute_forces()?;
-
-        // 5. Kick.
-        let t4 = Instant::now();
-        let bad = {
-            let Particles {
-                pos,
-                vel,
-                omega,
-                force,
-                torque,
-                species,
-                kinds,
-                ..
-            } = &mut self.p;
-            let (species, kinds) = (&*species, &*kinds);
-            let h = 0.5 * dt;
-            vel.par_iter_mut()
-                .zip(omega.par_iter_mut())
-                .enumerate()
-                .with_min_len(MIN_LEN)
-                .map(|(i, (v, w))| {
-                    let k = &kinds[species[i] as usize];
-                    *v += force[i] * (k.inv_mass * h);
-                    *w += torque[i] * (k.inv_inertia * h);
-                    if v.is_finite() && w.is_finite() && pos[i].is_finite() {
-                        usize::MAX
-                    } else {
-                        i
-                    }
-                })
-                .reduce(|| usize::MAX, usize::min)
-        };
+        // 4. Forces, and (in the same pass over each chunk) 5. the closing kick.
+        let bad = self.compute_forces(true)?;
         self.steps += 1;
         self.particle_steps += self.p.len() as u64;
         let t5 = Instant::now();
-        self.timers.integrate += t5 - t4;
         if bad != usize::MAX {
             return Err(Error::Run(format!(
                 "unstable at t = {:.6e} s (step {}): particle {} (species \"{}\") has a non-finite position or velocity; the time step {:e} s is probably too large (critical {:e} s)",
@@ -956,8 +938,11 @@ impl<D: Dim> Sim<D> {
 
     /// The force pass, one chunk of particles per task (see [`crate::dem::neighbor`]):
     /// gravity, the chunk's pairs in pair order, its wall contacts; then per particle the
-    /// contributions of pairs from other chunks (in pair order) and the CDT torque.
-    fn compute_forces(&mut self) -> Result<()> {
+    /// contributions of pairs from other chunks (in pair order), the CDT torque and, with
+    /// `kick`, the closing half kick of the step (one pass per chunk for all three, so a
+    /// small pour's step has two synchronisations less). Returns the first particle whose
+    /// position or kicked velocity is not finite (`usize::MAX`: none).
+    fn compute_forces(&mut self, kick: bool) -> Result<usize> {
         let t0 = Instant::now();
         let dt = self.dt;
         let ns = self.ns;
@@ -1031,7 +1016,11 @@ impl<D: Dim> Sim<D> {
                 .zip(touched.par_chunks_mut(chunk))
                 .zip(slot_parts.into_par_iter())
                 .zip(wall_parts.into_par_iter())
-                .zip(cross.par_iter_mut().zip(pools.par_iter_mut()))
+                .zip(
+                    cross
+                        .par_chunks_mut(nchunks.max(1))
+                        .zip(pools.par_iter_mut()),
+                )
                 .zip(cdt_parts.into_par_iter())
                 .zip(
                     roll_parts_p
@@ -1053,7 +1042,7 @@ impl<D: Dim> Sim<D> {
                         tc.fill(D::A::zero());
                         uc.fill(false);
                         cc.fill(0.0);
-                        xc.clear();
+                        xc.iter_mut().for_each(Vec::clear);
                         let mut worst = (0.0f64, usize::MAX);
                         // Touching pairs are gathered into a batch and their laws run
                         // lane by lane (contact::batch); the forces are then summed in
@@ -1159,7 +1148,7 @@ impl<D: Dim> Sim<D> {
                                     cc[a] += out.cdt_i;
                                 }
                                 if j < lo || j >= hi {
-                                    xc.push(CrossOut {
+                                    xc[j / chunk].push(CrossOut {
                                         f: out.f,
                                         tj: out.tj,
                                         cdt_j: out.cdt_j,
@@ -1253,56 +1242,89 @@ impl<D: Dim> Sim<D> {
         };
         let tm = Instant::now();
         self.timers.pairs += tm - t0;
-        // Contributions of pairs from other chunks, chunk by chunk in pair order (so each
-        // particle receives them in global pair order), then the CDT torque.
+        let bad;
+        // Contributions of pairs from other chunks, one task per receiving chunk, source
+        // chunk by source chunk in pair order (so each particle receives them in global
+        // pair order, whatever the thread count), then the CDT torque.
         {
             let Particles {
                 force,
                 torque,
                 touched,
                 cdt,
-                ..
-            } = &mut self.p;
-            for c in self.pairs.cross.iter().flatten() {
-                let j = c.j as usize;
-                force[j] -= c.f;
-                torque[j] += c.tj;
-                touched[j] = true;
-                if any_cdt {
-                    cdt[j] += c.cdt_j;
-                }
-            }
-        }
-        if any_cdt {
-            let Particles {
+                pos,
+                vel,
                 omega,
-                torque,
                 species,
                 kinds,
-                cdt,
                 ..
             } = &mut self.p;
-            let (omega, species, kinds, cdt) = (&*omega, &*species, &*kinds, &*cdt);
-            torque
-                .par_iter_mut()
+            let (pos, species, kinds) = (&*pos, &*species, &*kinds);
+            let h = 0.5 * dt;
+            let chunk = self.pairs.chunk.max(1);
+            let nchunks = n.div_ceil(chunk);
+            let cross = &self.pairs.cross;
+            let cdt_parts: Vec<&mut [f64]> = if any_cdt {
+                neighbor::split_parts(cdt, (1..=nchunks).map(|c| (c * chunk).min(n)))
+            } else {
+                (0..nchunks).map(|_| <&mut [f64]>::default()).collect()
+            };
+            bad = force
+                .par_chunks_mut(chunk)
+                .zip(torque.par_chunks_mut(chunk))
+                .zip(touched.par_chunks_mut(chunk))
+                .zip(cdt_parts.into_par_iter())
+                .zip(vel.par_chunks_mut(chunk).zip(omega.par_chunks_mut(chunk)))
                 .enumerate()
-                .with_min_len(MIN_LEN)
-                .for_each(|(i, t)| {
-                    let cd = cdt[i];
-                    if cd > 0.0 {
-                        *t += if cdt_explicit {
-                            cdt_explicit_torque::<D>(cd, omega[i])
-                        } else {
-                            cdt_torque::<D>(
-                                cd,
-                                omega[i],
-                                *t,
-                                kinds[species[i] as usize].inertia,
-                                dt,
-                            )
-                        };
+                .map(|(d, ((((fc, tc), uc), cc), (vc, wc)))| {
+                    let lo = d * chunk;
+                    for src in 0..nchunks {
+                        for c in &cross[src * nchunks + d] {
+                            let a = c.j as usize - lo;
+                            fc[a] -= c.f;
+                            tc[a] += c.tj;
+                            uc[a] = true;
+                            if any_cdt {
+                                cc[a] += c.cdt_j;
+                            }
+                        }
                     }
-                });
+                    if any_cdt {
+                        for (a, t) in tc.iter_mut().enumerate() {
+                            let cd = cc[a];
+                            if cd > 0.0 {
+                                let i = lo + a;
+                                *t += if cdt_explicit {
+                                    cdt_explicit_torque::<D>(cd, wc[a])
+                                } else {
+                                    cdt_torque::<D>(
+                                        cd,
+                                        wc[a],
+                                        *t,
+                                        kinds[species[i] as usize].inertia,
+                                        dt,
+                                    )
+                                };
+                            }
+                        }
+                    }
+                    let mut bad = usize::MAX;
+                    if kick {
+                        for (a, (v, w)) in vc.iter_mut().zip(wc.iter_mut()).enumerate() {
+                            let i = lo + a;
+                            let k = &kinds[species[i] as usize];
+                            *v += fc[a] * (k.inv_mass * h);
+                            *w += tc[a] * (k.inv_inertia * h);
+                            if bad == usize::MAX
+                                && !(v.is_finite() && w.is_finite() && pos[i].is_finite())
+                            {
+                                bad = i;
+                            }
+                        }
+                    }
+                    bad
+                })
+                .reduce(|| usize::MAX, usize::min);
         }
         self.timers.gather += tm.elapsed();
         if worst.0 > MAX_OVERLAP {
@@ -1337,7 +1359,7 @@ impl<D: Dim> Sim<D> {
                 self.crit.critical()
             )));
         }
-        Ok(())
+        Ok(bad)
     }
 
     /// Metrics specific to the native engine (for `metrics.json` `extra`).
@@ -1380,6 +1402,15 @@ impl<D: Dim> Sim<D> {
         m.insert(
             "bytes_per_particle".into(),
             self.bytes_per_particle().into(),
+        );
+        m.insert(
+            "bytes_per_particle_parts".into(),
+            serde_json::Value::Object(
+                self.bytes_per_particle_parts()
+                    .into_iter()
+                    .map(|(k, b)| (k.to_string(), b.into()))
+                    .collect(),
+            ),
         );
         m.insert("stage_times".into(), self.timers.as_json());
         let mut pairs = serde_json::Map::new();
