@@ -38,9 +38,11 @@ use std::time::{Duration, Instant};
 pub const MAX_OVERLAP: f64 = 0.3;
 /// Steps between energy checks.
 pub const CHECK_EVERY: u64 = 64;
-/// Per-particle loops run in pieces of at least this many particles (below it, the cost
-/// of handing work to another thread exceeds the work).
-const MIN_LEN: usize = 1024;
+/// On more than one thread the drift runs in pieces of at least this many particles, the
+/// smallest chunk of the force pass ([`neighbor::chunk_size`]), whose pass also does the
+/// closing kick; on one thread in one piece (splitting costs there and buys nothing). Its
+/// only reduction is a maximum, which is exact in any order.
+const MIN_LEN: usize = 256;
 /// A feed particle whose place stays taken this long after its scheduled time is dropped, s.
 pub const RETRY_LIMIT: f64 = 0.5;
 
@@ -582,7 +584,11 @@ impl<D: Dim> Sim<D> {
                 .zip(omega.par_iter_mut())
                 .zip(wpred.par_iter_mut())
                 .enumerate()
-                .with_min_len(MIN_LEN)
+                .with_min_len(if rayon::current_num_threads() > 1 {
+                    MIN_LEN
+                } else {
+                    usize::MAX
+                })
                 .map(|(i, ((((x, v), vp), w), wp))| {
                     let k = &kinds[species[i] as usize];
                     let a = force[i] * k.inv_mass;
