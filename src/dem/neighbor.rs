@@ -30,7 +30,7 @@
 //!   list is searched by first particle; no hashing).
 
 use super::contact::history::ContactState;
-use super::particles::push_lean;
+use super::particles::{Radii, push_lean};
 use crate::math::{Dim, Vector};
 use rayon::prelude::*;
 
@@ -301,17 +301,17 @@ impl<D: Dim> PairList<D> {
     /// every particle within `radius_i + radius_j + 1.5 skin` now, and its wall entries
     /// (`walls_of` lists the walls within reach). Call [`PairList::index_cross`] after the
     /// last append of a step.
-    pub fn append_particle(&mut self, pos: &[D::V], radius: &[f64], skin: f64, walls_of: &[u32]) {
+    pub fn append_particle(&mut self, pos: &[D::V], radius: Radii, skin: f64, walls_of: &[u32]) {
         let i = pos.len() - 1;
         debug_assert_eq!(self.len(), i);
         let x = pos[i];
-        let ri = radius[i];
+        let ri = radius.get(i);
         let mut found: Vec<u32> = Vec::new();
         // 1.5 skin, not skin: a partner j may already have moved up to skin/2 from its
         // build position and may move back past it before the next rebuild (up to skin
         // from where it is now), while the new particle moves up to skin/2.
         near_particles::<D>(self.search.as_ref(), pos, x, i, |j| {
-            let c = ri + radius[j] + 1.5 * skin;
+            let c = ri + radius.get(j) + 1.5 * skin;
             if (pos[j] - x).norm_sq() < c * c {
                 found.push(j as u32);
             }
@@ -489,7 +489,7 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> Vec<u32> {
 pub fn build_pairs<D: Dim>(
     grid: Grid,
     pos: &[D::V],
-    radius: &[f64],
+    radius: Radii,
     skin: f64,
     keep: impl Fn(usize, usize) -> ContactState<D> + Sync,
     keep_roll: Option<&dyn Fn(usize, usize) -> D::A>,
@@ -513,7 +513,7 @@ pub fn build_pairs<D: Dim>(
         for k in 0..D::DIM {
             range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
         }
-        let (pi, ri) = (pos[i], radius[i]);
+        let (pi, ri) = (pos[i], radius.get(i));
         // Rows of cells along the fastest axis are contiguous in the sorted order.
         let [fa, ma, sa] = grid.order;
         for cs in range[sa][0]..=range[sa][1] {
@@ -524,9 +524,11 @@ pub fn build_pairs<D: Dim>(
                 let row = grid.linear(c);
                 let a = cell_start[row + range[fa][0]] as usize;
                 let b = cell_start[row + range[fa][1] + 1] as usize;
-                for j in a.max(i + 1)..b.max(i + 1) {
-                    let cut = ri + radius[j] + skin;
-                    if (pi - pos[j]).norm_sq() < cut * cut {
+                let lo = a.max(i + 1);
+                for (k, pj) in pos[lo..b.max(i + 1)].iter().enumerate() {
+                    let j = lo + k;
+                    let cut = ri + radius.get(j) + skin;
+                    if (pi - *pj).norm_sq() < cut * cut {
                         out.push((j as u32, keep(i, j)));
                     }
                 }

@@ -5,8 +5,8 @@
 //! of inertia and their inverses live once per kind in [`Kind`], not once per particle
 //! (32 bytes per particle less in 3D; issue 13). `species[i]` is the kind's index.
 //! They are computed by the same expressions as before (`1/m`, `0.4 m r²`, `1/I`), so
-//! the numbers are the same bits. The radius stays per particle: the neighbour search
-//! and the wall lists read it as a slice.
+//! the numbers are the same bits. So does the radius ([`Particles::radii`]; 8 bytes per
+//! particle less).
 
 use crate::math::{Dim, Vector};
 
@@ -47,13 +47,26 @@ impl Kind {
     }
 }
 
+/// The radii of all particles, read through their kinds.
+#[derive(Debug, Clone, Copy)]
+pub struct Radii<'a> {
+    pub species: &'a [u32],
+    pub kinds: &'a [Kind],
+}
+
+impl Radii<'_> {
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> f64 {
+        self.kinds[self.species[i] as usize].radius
+    }
+}
+
 /// All particles, one array per quantity. Index order changes at every neighbour-list
 /// rebuild (sorted by cell for locality); `id` is the stable identity.
 #[derive(Debug, Clone, Default)]
 pub struct Particles<D: Dim> {
     pub id: Vec<u64>,
     pub species: Vec<u32>,
-    pub radius: Vec<f64>,
     /// Per species (index: `species[i]`).
     pub kinds: Vec<Kind>,
     pub pos: Vec<D::V>,
@@ -94,7 +107,6 @@ impl<D: Dim> Particles<D> {
         Self {
             id: Vec::new(),
             species: Vec::new(),
-            radius: Vec::new(),
             kinds,
             pos: Vec::new(),
             vel: Vec::new(),
@@ -123,11 +135,24 @@ impl<D: Dim> Particles<D> {
         &self.kinds[self.species[i] as usize]
     }
 
+    /// The radius of particle `i`.
+    #[inline(always)]
+    pub fn radius(&self, i: usize) -> f64 {
+        self.kinds[self.species[i] as usize].radius
+    }
+
+    /// Every particle's radius, by index (for the neighbour search).
+    pub fn radii(&self) -> Radii<'_> {
+        Radii {
+            species: &self.species,
+            kinds: &self.kinds,
+        }
+    }
+
     /// Room for `n` more particles, exactly (before pushing a known number of them).
     pub fn reserve_exact(&mut self, n: usize) {
         self.id.reserve_exact(n);
         self.species.reserve_exact(n);
-        self.radius.reserve_exact(n);
         self.pos.reserve_exact(n);
         self.vel.reserve_exact(n);
         self.omega.reserve_exact(n);
@@ -148,7 +173,6 @@ impl<D: Dim> Particles<D> {
         debug_assert!(k.radius == p.radius && k.mass == p.mass);
         push_lean(&mut self.id, p.id);
         push_lean(&mut self.species, p.species);
-        push_lean(&mut self.radius, p.radius);
         push_lean(&mut self.pos, p.pos);
         push_lean(&mut self.vel, p.vel);
         push_lean(&mut self.omega, p.omega);
@@ -171,7 +195,6 @@ impl<D: Dim> Particles<D> {
         }
         take(&mut self.id, perm);
         take(&mut self.species, perm);
-        take(&mut self.radius, perm);
         take(&mut self.pos, perm);
         take(&mut self.vel, perm);
         take(&mut self.omega, perm);
@@ -194,7 +217,6 @@ impl<D: Dim> Particles<D> {
         let a = size_of::<D::A>();
         self.id.capacity() * 8
             + self.species.capacity() * 4
-            + self.radius.capacity() * 8
             + self.kinds.capacity() * size_of::<Kind>()
             + (self.pos.capacity()
                 + self.vel.capacity()

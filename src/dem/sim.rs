@@ -534,7 +534,7 @@ impl<D: Dim> Sim<D> {
         Particle {
             id: p.id[i],
             species: self.kind_species[p.species[i] as usize],
-            radius: p.radius[i],
+            radius: p.radius(i),
             position: D::to3(p.pos[i], self.plane_y),
             velocity: D::to3(p.vel[i], 0.0),
             omega: Some(D::ang_to3(p.omega[i])),
@@ -752,7 +752,7 @@ impl<D: Dim> Sim<D> {
                 .map(|w| w as u32)
                 .collect();
             self.pairs
-                .append_particle(&self.p.pos, &self.p.radius, self.skin, &walls_of);
+                .append_particle(&self.p.pos, self.p.radii(), self.skin, &walls_of);
             self.inserted += 1;
             any = true;
         }
@@ -767,7 +767,7 @@ impl<D: Dim> Sim<D> {
         let p = &self.p;
         let mut hit = false;
         neighbor::near_particles::<D>(self.pairs.search.as_ref(), &p.pos, x, p.len(), |j| {
-            let c = r + p.radius[j];
+            let c = r + p.radius(j);
             hit |= (p.pos[j] - x).norm_sq() < c * c;
         });
         if hit {
@@ -802,7 +802,7 @@ impl<D: Dim> Sim<D> {
                 && x[0] <= reg.max[0]
                 && (planar || (x[1] >= reg.min[1] && x[1] <= reg.max[1]));
             if inside {
-                top = top.max(x[2] + p.radius[i]);
+                top = top.max(x[2] + p.radius(i));
             }
         }
         if top.is_finite() {
@@ -834,7 +834,7 @@ impl<D: Dim> Sim<D> {
                     let np = NewParticle::<D> {
                         id: 0,
                         species: 0,
-                        radius: self.p.radius[i],
+                        radius: self.p.radius(i),
                         mass: self.p.kind(i).mass,
                         pos: self.p.pos[i],
                         vel: self.p.vel[i],
@@ -886,7 +886,7 @@ impl<D: Dim> Sim<D> {
         let mut list = neighbor::build_pairs::<D>(
             grid,
             &self.p.pos,
-            &self.p.radius,
+            self.p.radii(),
             self.skin,
             keep_state,
             self.any_epsd
@@ -908,11 +908,11 @@ impl<D: Dim> Sim<D> {
                 .position(|s| s.w == w)
                 .map(|k| lo + k)
         };
-        let (pos, radius) = (&self.p.pos, &self.p.radius);
+        let (pos, radius) = (&self.p.pos, self.p.radii());
         (list.walls, list.wall_start) = neighbor::build_rows(self.p.len(), |i, out| {
             let x = v3(D::to3(pos[i], plane_y));
             for (w, wall) in walls.iter().enumerate() {
-                if wall.contact_at(x, t, radius[i] + reach_extra).is_some() {
+                if wall.contact_at(x, t, radius.get(i) + reach_extra).is_some() {
                     out.push(WallSlot {
                         w: w as u32,
                         state: old_wall(old_of_new[i] as usize, w as u32)
@@ -1003,7 +1003,6 @@ impl<D: Dim> Sim<D> {
                 force,
                 torque,
                 kinds,
-                radius,
                 species,
                 touched,
                 cdt,
@@ -1015,7 +1014,7 @@ impl<D: Dim> Sim<D> {
                 (0..nchunks).map(|_| <&mut [f64]>::default()).collect()
             };
             let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
-            let (kinds, radius, species) = (&*kinds, &*radius, &*species);
+            let (kinds, species) = (&*kinds, &*species);
             let results: Vec<((f64, usize), (f64, usize))> = force
                 .par_chunks_mut(chunk)
                 .zip(torque.par_chunks_mut(chunk))
@@ -1065,7 +1064,10 @@ impl<D: Dim> Sim<D> {
                                 let s = &mut sc[q];
                                 let j = s.j as usize;
                                 let d = pos[i] - pos[j];
-                                let (ri, rj) = (radius[i], radius[j]);
+                                let (ri, rj) = (
+                                    kinds[species[i] as usize].radius,
+                                    kinds[species[j] as usize].radius,
+                                );
                                 let dist2 = d.norm_sq();
                                 let sum = ri + rj;
                                 if dist2 >= sum * sum {
@@ -1182,7 +1184,7 @@ impl<D: Dim> Sim<D> {
                                 let w = s.w as usize;
                                 q += 1;
                                 let wall = &walls[w];
-                                let r = radius[i];
+                                let r = kinds[species[i] as usize].radius;
                                 let x3 = v3(D::to3(pos[i], plane_y));
                                 let hit = match &still_planes[w] {
                                     Some(plane) => plane.contact(x3, r),
