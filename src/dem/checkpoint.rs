@@ -63,7 +63,7 @@
 //! with one thread count and resumed with another ends in the same bits.
 
 use super::contact::history::ContactState;
-use super::neighbor::{Grid, PairList, Search, WallSlot};
+use super::neighbor::{Grid, PairList, Search};
 use super::particles::{NewParticle, Particles};
 use super::sim::Sim;
 use crate::error::{Error, Result};
@@ -391,9 +391,11 @@ pub fn encode<D: Dim>(sim: &Sim<D>, progress: &Progress) -> Vec<u8> {
     for i in 0..n {
         e.var(u64::from(pairs.wall_start[i + 1] - pairs.wall_start[i]));
     }
-    for (k, s) in pairs.walls.iter().enumerate() {
-        e.u32(s.w);
-        e.state::<D>(&s.state, roll(&pairs.wall_roll, k));
+    for i in 0..n {
+        for k in pairs.wall_start[i] as usize..pairs.wall_start[i + 1] as usize {
+            e.u32(pairs.walls[k].w);
+            e.state::<D>(&pairs.wall_state_at(i, k), roll(&pairs.wall_roll, k));
+        }
     }
     match &pairs.search {
         Some(s) => {
@@ -737,7 +739,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
     for _ in 0..wall_start[n] {
         let w = d.index("wall", nw)?;
         let (state, r) = d.state::<D>()?;
-        walls.push(WallSlot { w, state });
+        walls.push((w, state));
         if with_roll {
             wall_roll.push(r);
         }
@@ -792,8 +794,6 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
     let mut list = PairList {
         first_start,
         chunk,
-        walls,
-        wall_start,
         with_roll,
         roll,
         wall_roll,
@@ -801,6 +801,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
         ..Default::default()
     };
     list.set_slots(slots);
+    list.set_walls(walls, wall_start);
     sim.p = p;
     sim.pairs = list;
     sim.last_good = sim.frame();

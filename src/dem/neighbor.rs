@@ -76,7 +76,7 @@ impl<D: Dim> Pool<D> {
                 h
             }
             None => {
-                self.disp.push(d);
+                push_lean(&mut self.disp, d);
                 (self.disp.len() - 1) as u32
             }
         }
@@ -84,6 +84,21 @@ impl<D: Dim> Pool<D> {
     #[inline]
     pub fn release(&mut self, h: u32) {
         self.free.push(h);
+    }
+}
+
+/// Room in each chunk's pool for exactly the touching entries about to be stored
+/// (`touching(i)` of particle i's), so that a list build leaves no doubling slack; the pools
+/// grow by 1/16 from there ([`push_lean`]).
+fn reserve_touching<D: Dim>(
+    pools: &mut [Pool<D>],
+    chunk: usize,
+    n: usize,
+    touching: impl Fn(usize) -> usize,
+) {
+    for (c, pool) in pools.iter_mut().enumerate() {
+        let k: usize = (c * chunk..((c + 1) * chunk).min(n)).map(&touching).sum();
+        pool.disp.reserve_exact(k);
     }
 }
 
@@ -100,11 +115,14 @@ pub struct CrossOut<D: Dim> {
     pub j: u32,
 }
 
-/// A (particle, wall) entry: the walls a particle may reach before the next rebuild.
-#[derive(Debug, Clone, Copy)]
-pub struct WallSlot<D: Dim> {
+/// A (particle, wall) entry: a wall `w` the particle may reach before the next rebuild,
+/// and where its contact state is, `h` (an entry of the particle's chunk's [`Pool`], as
+/// for pairs, or [`FREE`] while the two are not touching): 8 bytes per entry plus 24 per
+/// touching wall contact in 3D, against 40 per entry with the state inline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WallSlot {
     pub w: u32,
-    pub state: ContactState<D>,
+    pub h: u32,
 }
 
 /// The chunk size for `n` particles: a function of `n` only (see the module docs).
@@ -128,7 +146,7 @@ pub struct PairList<D: Dim> {
     /// lies in b, in pair order.
     pub cross: Vec<Vec<CrossOut<D>>>,
     /// Wall entries sorted by particle: `walls[wall_start[i]..wall_start[i + 1]]`.
-    pub walls: Vec<WallSlot<D>>,
+    pub walls: Vec<WallSlot>,
     pub wall_start: Vec<u32>,
     /// Whether the scene has an `epsd` pair: then `roll` and `wall_roll` hold one rolling
     /// spring torque per slot of `slots` and of `walls` (else both stay empty).
@@ -197,10 +215,7 @@ impl<D: Dim> PairList<D> {
                         .map(|c| c.capacity() * size_of::<CrossOut<D>>())
                         .sum::<usize>(),
             ),
-            (
-                "wall_slots",
-                self.walls.capacity() * size_of::<WallSlot<D>>(),
-            ),
+            ("wall_slots", self.walls.capacity() * size_of::<WallSlot>()),
             (
                 "rolling_springs",
                 (self.roll.capacity() + self.wall_roll.capacity()) * size_of::<D::A>(),
@@ -257,12 +272,52 @@ impl<D: Dim> PairList<D> {
         }
     }
 
+    /// The contact state of wall entry `k`, whose particle is `i`.
+    pub fn wall_state_at(&self, i: usize, k: usize) -> ContactState<D> {
+        match self.walls[k].h {
+            FREE => ContactState::default(),
+            h => ContactState {
+                touching: true,
+                disp: self.pools[i / self.chunk.max(1)].disp[h as usize],
+            },
+        }
+    }
+
+    /// Set the wall list from (wall, state) entries in particle order with row starts
+    /// `wall_start` (after [`PairList::set_slots`], which makes the pools): the touching
+    /// ones get pool entries, in list order.
+    pub fn set_walls(&mut self, full: Vec<(u32, ContactState<D>)>, wall_start: Vec<u32>) {
+        let chunk = self.chunk.max(1);
+        let n = wall_start.len().saturating_sub(1);
+        reserve_touching(&mut self.pools, chunk, n, |i| {
+            let r = wall_start[i] as usize..wall_start[i + 1] as usize;
+            full[r].iter().filter(|e| e.1.touching).count()
+        });
+        self.walls = Vec::with_capacity(full.len());
+        for i in 0..n {
+            let pool = &mut self.pools[i / chunk];
+            for &(w, st) in &full[wall_start[i] as usize..wall_start[i + 1] as usize] {
+                let h = if st.touching {
+                    pool.alloc(st.disp)
+                } else {
+                    FREE
+                };
+                self.walls.push(WallSlot { w, h });
+            }
+        }
+        self.wall_start = wall_start;
+    }
+
     /// Set `slots` from (j, state) entries in list order (rows `first_start`, chunks
     /// `chunk` already set): the touching ones get pool entries, in list order.
     pub fn set_slots(&mut self, full: Vec<(u32, ContactState<D>)>) {
         let n = self.len();
         let chunk = self.chunk.max(1);
         self.pools = (0..self.chunks()).map(|_| Pool::default()).collect();
+        reserve_touching(&mut self.pools, chunk, n, |i| {
+            let r = self.first_start[i] as usize..self.first_start[i + 1] as usize;
+            full[r].iter().filter(|e| e.1.touching).count()
+        });
         self.slots = Vec::with_capacity(full.len());
         for i in 0..n {
             let pool = &mut self.pools[i / chunk];
@@ -321,13 +376,7 @@ impl<D: Dim> PairList<D> {
         }
         push_lean(&mut self.first_start, self.slots.len() as u32);
         for &w in walls_of {
-            push_lean(
-                &mut self.walls,
-                WallSlot {
-                    w,
-                    state: ContactState::default(),
-                },
-            );
+            push_lean(&mut self.walls, WallSlot { w, h: FREE });
         }
         if self.with_roll {
             self.roll.resize(self.slots.len(), D::A::zero());

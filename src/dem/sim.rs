@@ -21,7 +21,7 @@ use super::contact::batch::{LANES, PairBatch, PairIn};
 use super::contact::history::ContactState;
 use super::contact::rolling::{RollingModel, cdt_explicit_torque, cdt_torque};
 use super::contact::{self, ContactKin, ContactParams};
-use super::neighbor::{self, CrossOut, Grid, PairList, WallSlot};
+use super::neighbor::{self, CrossOut, Grid, PairList};
 use super::particles::{Kind, NewParticle, Particles};
 use super::walls::{WallDef, WallGeom};
 use crate::error::{Error, Result};
@@ -909,19 +909,21 @@ impl<D: Dim> Sim<D> {
                 .map(|k| lo + k)
         };
         let (pos, radius) = (&self.p.pos, self.p.radii());
-        (list.walls, list.wall_start) = neighbor::build_rows(self.p.len(), |i, out| {
+        let (wall_full, wall_start) = neighbor::build_rows(self.p.len(), |i, out| {
             let x = v3(D::to3(pos[i], plane_y));
+            let oi = old_of_new[i] as usize;
             for (w, wall) in walls.iter().enumerate() {
                 if wall.contact_at(x, t, radius.get(i) + reach_extra).is_some() {
-                    out.push(WallSlot {
-                        w: w as u32,
-                        state: old_wall(old_of_new[i] as usize, w as u32)
-                            .map(|k| old.walls[k].state)
+                    out.push((
+                        w as u32,
+                        old_wall(oi, w as u32)
+                            .map(|k| old.wall_state_at(oi, k))
                             .unwrap_or_default(),
-                    });
+                    ));
                 }
             }
         });
+        list.set_walls(wall_full, wall_start);
         if self.any_epsd {
             let mut r = Vec::with_capacity(list.walls.len());
             for (i, &oi) in old_of_new.iter().enumerate() {
@@ -1191,8 +1193,9 @@ impl<D: Dim> Sim<D> {
                                     None => wall_contact::<D>(wall, x3, time, r),
                                 };
                                 let Some((d, nrm)) = hit else {
-                                    if s.state.touching {
-                                        s.state.reset();
+                                    if s.h != neighbor::FREE {
+                                        pool.release(s.h);
+                                        s.h = neighbor::FREE;
                                         if with_roll {
                                             rw[q - 1] = D::A::zero();
                                         }
@@ -1222,7 +1225,19 @@ impl<D: Dim> Sim<D> {
                                 } else {
                                     &mut no_roll
                                 };
-                                let out = contact::evaluate(cp, &kin, &mut s.state, roll, dt);
+                                let mut state = match s.h {
+                                    neighbor::FREE => ContactState::default(),
+                                    h => ContactState {
+                                        touching: true,
+                                        disp: pool.disp[h as usize],
+                                    },
+                                };
+                                let out = contact::evaluate(cp, &kin, &mut state, roll, dt);
+                                if s.h == neighbor::FREE {
+                                    s.h = pool.alloc(state.disp);
+                                } else {
+                                    pool.disp[s.h as usize] = state.disp;
+                                }
                                 let a = i - lo;
                                 fc[a] += out.f;
                                 tc[a] += out.ti;
