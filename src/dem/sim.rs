@@ -939,6 +939,18 @@ impl<D: Dim> Sim<D> {
             }
             list.wall_roll = r;
         }
+        // The cross-chunk buffers are scratch: keep the old ones (their allocations) when
+        // the chunks are the same, each trimmed to what the last step used and 1/16 more,
+        // so that capacities follow the pour instead of its history.
+        let mut old = old;
+        if old.cross.len() == list.cross.len() {
+            for b in &mut old.cross {
+                let want = b.len() + b.len() / 16;
+                b.clear();
+                b.shrink_to(want);
+            }
+            list.cross = old.cross;
+        }
         self.pairs = list;
         self.p.pos_at_build.copy_from_slice(&self.p.pos);
         self.wall_disp_at_build = self.max_wall_speed() * self.time;
