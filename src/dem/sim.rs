@@ -1007,7 +1007,7 @@ impl<D: Dim> Sim<D> {
             let roll_parts_p = parts_or_empty(with_roll, roll, ends(first_start), nchunks);
             let roll_parts_w = parts_or_empty(with_roll, wall_roll, ends(wall_start), nchunks);
             let wall_start = &*wall_start;
-            debug_assert_eq!(cross.len(), nchunks);
+            debug_assert_eq!(cross.len(), nchunks * nchunks);
             let Particles {
                 pos,
                 vel,
