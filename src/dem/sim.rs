@@ -161,6 +161,101 @@ struct Pending {
     fresh: bool,
 }
 
+/// What a chunk's pair pass writes: the slots' states, the chunk's pool, rolling
+/// springs and per-particle sums, the cross-chunk buffers and the largest overlap ratio.
+struct ChunkOut<'a, D: Dim> {
+    params: &'a [ContactParams],
+    sc: &'a mut [neighbor::PairSlot],
+    pool: &'a mut neighbor::Pool<D>,
+    rp: &'a mut [D::A],
+    fc: &'a mut [D::V],
+    tc: &'a mut [D::A],
+    uc: &'a mut [bool],
+    cc: &'a mut [f64],
+    xc: &'a mut [Vec<CrossOut<D>>],
+    worst: (f64, usize),
+    lo: usize,
+    hi: usize,
+    chunk: usize,
+    p0: usize,
+    any_cdt: bool,
+    dt: f64,
+}
+
+impl<D: Dim> ChunkOut<'_, D> {
+    /// Run the batch's laws on its lanes and sum its outputs in pair order (so the sums
+    /// are those of a pair-by-pair loop); empties the batch.
+    #[inline(always)]
+    fn flush(
+        &mut self,
+        batch: &mut PairBatch<D>,
+        pending: &mut Vec<Pending>,
+        pair_model: Option<RollingModel>,
+        need_mid: bool,
+    ) {
+        let (lo, hi, dt) = (self.lo, self.hi, self.dt);
+        batch.run(pair_model, need_mid, dt);
+        for (k, pd) in pending.iter().enumerate() {
+            let cp = &self.params[pd.cp as usize];
+            let (i, j, q) = (pd.i as usize, pd.j as usize, pd.q as usize);
+            let o = batch.law_out(k);
+            let s = &mut self.sc[q];
+            let disp = if cp.tangential.is_some() {
+                D::from_comps(o.disp)
+            } else {
+                D::V::zero()
+            };
+            if pd.fresh {
+                s.h = self.pool.alloc(disp);
+            } else if cp.tangential.is_some() {
+                self.pool.disp[s.h as usize] = disp;
+            }
+            let mut out = batch.out(k);
+            if cp.rolling == RollingModel::Epsd {
+                contact::add_epsd(
+                    cp,
+                    batch.normal(k),
+                    batch.w_rel(k),
+                    &o,
+                    pd.fresh,
+                    &mut self.rp[q],
+                    dt,
+                    &mut out,
+                );
+            }
+            let ov = batch.overlap(k);
+            if ov > self.worst.0 {
+                self.worst = (ov, self.p0 + q);
+            }
+            let a = i - lo;
+            self.fc[a] += out.f;
+            self.tc[a] += out.ti;
+            self.uc[a] = true;
+            if self.any_cdt {
+                self.cc[a] += out.cdt_i;
+            }
+            if j < lo || j >= hi {
+                self.xc[j / self.chunk].push(CrossOut {
+                    f: out.f,
+                    tj: out.tj,
+                    cdt_j: out.cdt_j,
+                    j: j as u32,
+                });
+            } else {
+                let b = j - lo;
+                self.fc[b] -= out.f;
+                self.tc[b] += out.tj;
+                self.uc[b] = true;
+                if self.any_cdt {
+                    self.cc[b] += out.cdt_j;
+                }
+            }
+        }
+        batch.clear();
+        pending.clear();
+    }
+}
+
 /// A plane wall at rest (see [`Sim::still_planes`]).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct StillPlane<D: Dim> {
@@ -1062,39 +1157,58 @@ impl<D: Dim> Sim<D> {
                         uc.fill(false);
                         cc.fill(0.0);
                         xc.iter_mut().for_each(Vec::clear);
-                        let mut worst = (0.0f64, usize::MAX);
                         // Touching pairs are gathered into a batch and their laws run
                         // lane by lane (contact::batch); the forces are then summed in
                         // pair order, so the sums are those of a pair-by-pair loop.
                         let mut batch = PairBatch::<D>::default();
                         let mut pending: Vec<Pending> = Vec::with_capacity(LANES);
-                        let nq = sc.len();
-                        let mut i = lo;
-                        for q in 0..=nq {
-                            if q < nq {
-                                while first_start[i + 1] as usize - p0 <= q {
-                                    i += 1;
-                                }
-                                let s = &mut sc[q];
+                        let mut out = ChunkOut {
+                            params,
+                            sc: &mut *sc,
+                            pool: &mut *pool,
+                            rp: &mut *rp,
+                            fc: &mut *fc,
+                            tc: &mut *tc,
+                            uc: &mut *uc,
+                            cc: &mut *cc,
+                            xc: &mut *xc,
+                            worst: (0.0f64, usize::MAX),
+                            lo,
+                            hi,
+                            chunk,
+                            p0,
+                            any_cdt,
+                            dt,
+                        };
+                        // Row by row: the first particle's data are read once per row.
+                        let mut q = 0usize;
+                        for i in lo..hi {
+                            let qe = first_start[i + 1] as usize - p0;
+                            if q == qe {
+                                continue;
+                            }
+                            let xi = pos[i];
+                            let si = species[i] as usize;
+                            let ri = kinds[si].radius;
+                            let row = si * ns;
+                            while q < qe {
+                                let s = &mut out.sc[q];
                                 let j = s.j as usize;
-                                let d = pos[i] - pos[j];
-                                let (ri, rj) = (
-                                    kinds[species[i] as usize].radius,
-                                    kinds[species[j] as usize].radius,
-                                );
+                                let d = xi - pos[j];
+                                let sj = species[j] as usize;
+                                let rj = kinds[sj].radius;
                                 let dist2 = d.norm_sq();
                                 let sum = ri + rj;
                                 if dist2 >= sum * sum {
                                     if s.h != neighbor::FREE {
-                                        pool.release(s.h);
+                                        out.pool.release(s.h);
                                         s.h = neighbor::FREE;
                                         if with_roll {
-                                            rp[q] = D::A::zero();
+                                            out.rp[q] = D::A::zero();
                                         }
                                     }
                                 } else {
-                                    let cp =
-                                        (species[i] as usize * ns + species[j] as usize) as u32;
+                                    let cp = (row + sj) as u32;
                                     let fresh = s.h == neighbor::FREE;
                                     batch.push(
                                         &params[cp as usize],
@@ -1112,7 +1226,7 @@ impl<D: Dim> Sim<D> {
                                             disp: if fresh {
                                                 D::V::zero()
                                             } else {
-                                                pool.disp[s.h as usize]
+                                                out.pool.disp[s.h as usize]
                                             },
                                             fresh,
                                         },
@@ -1124,71 +1238,17 @@ impl<D: Dim> Sim<D> {
                                         cp,
                                         fresh,
                                     });
-                                }
-                            }
-                            if batch.len == 0 || (q < nq && !batch.is_full()) {
-                                continue;
-                            }
-                            batch.run(pair_model, need_mid, dt);
-                            for (k, pd) in pending.iter().enumerate() {
-                                let cp = &params[pd.cp as usize];
-                                let (i, j, q) = (pd.i as usize, pd.j as usize, pd.q as usize);
-                                let o = batch.law_out(k);
-                                let s = &mut sc[q];
-                                let disp = if cp.tangential.is_some() {
-                                    D::from_comps(o.disp)
-                                } else {
-                                    D::V::zero()
-                                };
-                                if pd.fresh {
-                                    s.h = pool.alloc(disp);
-                                } else if cp.tangential.is_some() {
-                                    pool.disp[s.h as usize] = disp;
-                                }
-                                let mut out = batch.out(k);
-                                if cp.rolling == RollingModel::Epsd {
-                                    contact::add_epsd(
-                                        cp,
-                                        batch.normal(k),
-                                        batch.w_rel(k),
-                                        &o,
-                                        pd.fresh,
-                                        &mut rp[q],
-                                        dt,
-                                        &mut out,
-                                    );
-                                }
-                                let ov = batch.overlap(k);
-                                if ov > worst.0 {
-                                    worst = (ov, p0 + q);
-                                }
-                                let a = i - lo;
-                                fc[a] += out.f;
-                                tc[a] += out.ti;
-                                uc[a] = true;
-                                if any_cdt {
-                                    cc[a] += out.cdt_i;
-                                }
-                                if j < lo || j >= hi {
-                                    xc[j / chunk].push(CrossOut {
-                                        f: out.f,
-                                        tj: out.tj,
-                                        cdt_j: out.cdt_j,
-                                        j: j as u32,
-                                    });
-                                } else {
-                                    let b = j - lo;
-                                    fc[b] -= out.f;
-                                    tc[b] += out.tj;
-                                    uc[b] = true;
-                                    if any_cdt {
-                                        cc[b] += out.cdt_j;
+                                    if batch.is_full() {
+                                        out.flush(&mut batch, &mut pending, pair_model, need_mid);
                                     }
                                 }
+                                q += 1;
                             }
-                            batch.clear();
-                            pending.clear();
                         }
+                        if batch.len > 0 {
+                            out.flush(&mut batch, &mut pending, pair_model, need_mid);
+                        }
+                        let worst = out.worst;
                         let mut worst_w = (0.0f64, usize::MAX);
                         let mut q = 0usize;
                         for i in lo..hi {
