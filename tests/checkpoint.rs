@@ -373,6 +373,75 @@ fn sigint_and_sigterm_write_a_checkpoint_and_exit_130() {
     );
 }
 
+/// `calibrate repose` on the tiny heap, 2 seeds one at a time, into `out`.
+fn calibrate_cmd(out: &Path) -> Command {
+    let mut c = Command::new(bin());
+    c.args(["calibrate", "repose", "--scene"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tiny-repose.toml"))
+        .args([
+            "--mu-r",
+            "0.3",
+            "--seeds",
+            "2",
+            "--jobs",
+            "1",
+            "--threads",
+            "1",
+        ])
+        .arg("--out")
+        .arg(out)
+        .stdin(Stdio::null());
+    c
+}
+
+#[test]
+fn sigterm_stops_an_ensemble_and_the_same_command_finishes_it_identically() {
+    let dir = scratch("ensemble-signal");
+    let whole = dir.join("whole");
+    let o = calibrate_cmd(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cut = dir.join("cut");
+    let child = calibrate_cmd(&cut)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // the first run (about 6 s here) is under way once its frames directory exists
+    let seed1 = cut.join("mu_r-0.3").join("seed-1");
+    wait_for(&seed1.join("frames"), Duration::from_secs(120));
+    std::thread::sleep(Duration::from_millis(500));
+    let st = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped by SIGTERM"), "{err}");
+    assert!(err.contains("0 of 2 runs finished"), "{err}");
+    assert!(err.contains("run the same command again"), "{err}");
+    // the run in progress stopped with a checkpoint; the next one never started
+    assert!(seed1.join(checkpoint::FILE_NAME).exists());
+    assert!(!seed1.join("final.csv").exists());
+    assert!(
+        !cut.join("mu_r-0.3")
+            .join("seed-2")
+            .join("final.csv")
+            .exists()
+    );
+    assert_no_temp_files(&seed1);
+    let o = calibrate_cmd(&cut).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for s in ["seed-1", "seed-2"] {
+        let f = |d: &Path| read(&d.join("mu_r-0.3").join(s).join("final.csv"));
+        assert!(
+            f(&whole) == f(&cut),
+            "{s}: final.csv differs after the stop"
+        );
+    }
+}
+
 /// A finished HEAP2 run with checkpoints, once per process.
 fn heap_with_checkpoint() -> &'static Path {
     static D: OnceLock<PathBuf> = OnceLock::new();

@@ -154,3 +154,61 @@ fn helper_succeeds_and_returns_output() {
     let f = ext.run(&mut |_| {}).unwrap();
     assert_eq!(f.output, "hello\nworld\n");
 }
+
+#[test]
+fn sigterm_terminates_the_external_code_and_exits_130() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pid_file = tmp.path().join("pid");
+    // the version probe (`-h`) answers at once; the run itself waits
+    let fake = script(
+        tmp.path(),
+        "liggghts",
+        &format!(
+            "case \"$1\" in\n  -in) echo $$ > {}; exec sleep 60;;\n  *) echo 'LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, fake)';;\nesac",
+            pid_file.display()
+        ),
+    );
+    let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("heapseg"))
+        .args([
+            "run",
+            "repose-slot-ci",
+            "--engine",
+            "liggghts",
+            "--no-vtk",
+            "--out",
+        ])
+        .arg(tmp.path().join("out"))
+        .env("HEAPSEG_LIGGGHTS", &fake)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let pid = loop {
+        if let Ok(s) = std::fs::read_to_string(&pid_file)
+            && !s.trim().is_empty()
+        {
+            break s.trim().to_string();
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "the fake never ran");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let st = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped by SIGTERM"), "{err}");
+    assert!(err.contains("starts again from the beginning"), "{err}");
+    // the program was terminated, not left running (it would sleep for a minute)
+    let alive = std::process::Command::new("kill")
+        .args(["-0", &pid])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(!alive.success(), "the fake LIGGGHTS (pid {pid}) still runs");
+}

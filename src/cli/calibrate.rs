@@ -86,6 +86,7 @@ pub fn run(cmd: CalibrateCmd) -> Result<()> {
     let ov = scene::parse_overrides(&a.set)?;
     let base = scene::load_any(&a.scene, &ov)?;
     ensure_dir(&a.out)?;
+    super::stop_on_signals()?;
     match a.target {
         None => sweep(&a, &base),
         Some(t) => target(&a, &base, t),

@@ -55,6 +55,33 @@ pub enum Command {
     View(view::ViewArgs),
 }
 
+/// SIGINT and SIGTERM set the process's stop flag ([`crate::engines::stop_flag`]) to
+/// their number, which stops native runs at the end of a step with a checkpoint,
+/// terminates external codes and keeps ensembles from starting further runs; a second
+/// signal exits at once (code 130). For the commands that run simulations.
+pub(crate) fn stop_on_signals()
+-> crate::error::Result<std::sync::Arc<std::sync::atomic::AtomicUsize>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicUsize};
+    if let Some(f) = crate::engines::stop_flag() {
+        return Ok(f);
+    }
+    let flag = Arc::new(AtomicUsize::new(0));
+    let armed = Arc::new(AtomicBool::new(false));
+    let err = |e: std::io::Error| {
+        crate::error::Error::Run(format!("cannot install the signal handlers: {e}"))
+    };
+    for sig in [SIGINT, SIGTERM] {
+        // The shutdown first: it fires only once the flag below is armed.
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&armed))
+            .map_err(err)?;
+        signal_hook::flag::register(sig, Arc::clone(&armed)).map_err(err)?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize).map_err(err)?;
+    }
+    Ok(crate::engines::install_stop_flag(flag))
+}
+
 /// Parse the command line and run it; map errors to exit codes.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();

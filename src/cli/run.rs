@@ -2,8 +2,8 @@
 //!
 //! Native runs checkpoint into DIR (see [`crate::dem::checkpoint`]); `--resume`
 //! continues from DIR's checkpoint, or starts at t = 0 with a notice when there is none.
-//! SIGINT/SIGTERM stop a native run with a checkpoint (exit code 130); a second signal
-//! ends it at once.
+//! SIGINT/SIGTERM stop a native run with a checkpoint, and terminate an external code
+//! (exit code 130); a second signal ends heapseg at once.
 
 use crate::dem::checkpoint;
 use crate::engines::{self, Engine, RunOptions};
@@ -11,8 +11,6 @@ use crate::error::{Error, Result};
 use crate::scene;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -95,23 +93,6 @@ fn check_out_dir(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// SIGINT and SIGTERM set the returned flag to their number; a second one exits at once
-/// (code 130).
-fn stop_on_signals() -> Result<Arc<AtomicUsize>> {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    let flag = Arc::new(AtomicUsize::new(0));
-    let armed = Arc::new(AtomicBool::new(false));
-    let err = |e: std::io::Error| Error::Run(format!("cannot install the signal handlers: {e}"));
-    for sig in [SIGINT, SIGTERM] {
-        // The shutdown first: it fires only once the flag below is armed.
-        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&armed))
-            .map_err(err)?;
-        signal_hook::flag::register(sig, Arc::clone(&armed)).map_err(err)?;
-        signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize).map_err(err)?;
-    }
-    Ok(flag)
-}
-
 pub fn run(args: RunArgs) -> Result<()> {
     let ov = scene::parse_overrides(&args.set)?;
     let scene = scene::load_any(&args.scene, &ov)?;
@@ -135,11 +116,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             ck.display()
         );
     }
-    let stop = if args.engine == Engine::Native {
-        Some(stop_on_signals()?)
-    } else {
-        None
-    };
+    let stop = Some(super::stop_on_signals()?);
     let opts = RunOptions {
         out: args.out.clone(),
         threads: args.threads,

@@ -37,6 +37,7 @@ pub struct SegregationArgs {
 
 pub fn run(a: SegregationArgs) -> Result<()> {
     let ov = scene::parse_overrides(&a.set)?;
+    super::stop_on_signals()?;
     let ens = crate::verify::ensemble::EnsembleOptions {
         jobs: super::verify::jobs_of(a.jobs)?,
         threads: a.threads,

@@ -125,6 +125,7 @@ pub fn run(a: TradeoffArgs) -> Result<()> {
     let ov = scene::parse_overrides(&a.set)?;
     let name = a.scene.as_deref().unwrap_or(tradeoff::DEFAULT_SCENE);
     let base = scene::load_any(name, &ov)?;
+    super::stop_on_signals()?;
     let (axes, mode) = if a.vary.is_empty() {
         (tradeoff::default_axes(), Mode::OneAtATime)
     } else {

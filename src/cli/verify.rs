@@ -257,6 +257,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     if a.seeds == 0 {
         return Err(Error::Input("--seeds must be at least 1".into()));
     }
+    super::stop_on_signals()?;
     let set = scene::parse_overrides(&a.set)?;
     let mut perturb = Vec::new();
     for p in &a.perturb {
@@ -623,6 +624,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     }
     let jobs = jobs_of(a.jobs)?;
     let cases = cases(&a.scenes, &[])?;
+    super::stop_on_signals()?;
     let pb =
         progress((cases.len() * a.engines.iter().map(|e| a.seeds_of(*e)).sum::<usize>()) as u64);
     let date = reference::utc_now();

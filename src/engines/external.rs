@@ -2,7 +2,9 @@
 //! working directory, its stdout and stderr captured line by line into a log file and
 //! handed to a callback (for progress), with an optional timeout, and a clear
 //! [`Error::External`] with the tail of the log when the program is missing, fails,
-//! crashes or runs too long.
+//! crashes or runs too long. When the stop flag is set (SIGINT/SIGTERM, see
+//! [`crate::engines::stop_flag`]) the program is terminated like at a timeout and the
+//! run is an [`Error::Interrupted`].
 
 use crate::error::{Error, Result};
 use crate::output::AtomicFile;
@@ -32,6 +34,9 @@ pub struct External {
     pub env: Vec<(String, String)>,
     /// What to tell the user when the program is not installed.
     pub install_hint: String,
+    /// Terminate the program once this is non-zero (a signal's number); the process's
+    /// flag by default ([`crate::engines::stop_flag`]).
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
 }
 
 /// A finished run.
@@ -56,6 +61,7 @@ impl External {
             timeout: None,
             env: Vec::new(),
             install_hint: String::new(),
+            stop: crate::engines::stop_flag(),
         }
     }
 
@@ -138,6 +144,7 @@ impl External {
         let mut log = AtomicFile::create(&self.log)?;
         let mut output = String::new();
         let mut timed_out = false;
+        let mut stopped_by = 0usize;
         // after the timeout: SIGTERM (lets mpirun stop its ranks), SIGKILL 3 s later, and
         // stop waiting for the pipes 2 s after that (a grandchild may keep them open)
         let mut term_at: Option<Instant> = None;
@@ -153,11 +160,18 @@ impl External {
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
             }
-            if let Some(t) = self.timeout
-                && start.elapsed() > t
-                && term_at.is_none()
-            {
-                timed_out = true;
+            let sig = self
+                .stop
+                .as_ref()
+                .map(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+                .unwrap_or(0);
+            let late = self.timeout.is_some_and(|t| start.elapsed() > t);
+            if (late || sig != 0) && term_at.is_none() {
+                if sig != 0 {
+                    stopped_by = sig;
+                } else {
+                    timed_out = true;
+                }
                 term_at = Some(Instant::now());
                 let _ = Command::new("kill")
                     .args(["-TERM", &child.id().to_string()])
@@ -199,6 +213,16 @@ impl External {
             ),
             log_tail: crate::engines::tail_lines(&output, TAIL_LINES),
         };
+        if stopped_by != 0 {
+            return Err(Error::Interrupted(format!(
+                "{} stopped by {} after {:.1} s (command: {}; log: {}); it starts again from the beginning when the command is repeated",
+                self.program,
+                crate::engines::signal_name(stopped_by),
+                wall_time.as_secs_f64(),
+                self.command_line(),
+                self.log.display()
+            )));
+        }
         if timed_out {
             return Err(fail(format!(
                 "killed after the timeout of {:.1} s",

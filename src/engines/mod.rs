@@ -236,12 +236,51 @@ pub struct RunOptions {
     pub vtk: bool,
     /// Native: continue from `out/checkpoint.bin` when there is one (else start at t = 0).
     pub resume: bool,
-    /// Native: set to a signal's number (non-zero) to stop the run at the end of the
-    /// current step with a checkpoint (exit code 130). The CLI sets it on SIGINT/SIGTERM.
+    /// Set to a signal's number (non-zero) to stop the run: native at the end of the
+    /// current step with a checkpoint, an external program by SIGTERM (exit code 130).
+    /// [`RunOptions::new`] takes the process's flag ([`stop_flag`]), which the CLI sets on
+    /// SIGINT/SIGTERM.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
     /// Native, when the scene sets no `run.checkpoint_interval`: a checkpoint every this
     /// much wall time ([`DEFAULT_CHECKPOINT_WALL`]); `None`: none.
     pub checkpoint_wall: Option<std::time::Duration>,
+}
+
+/// The process's stop flag: set to a signal's number by the handlers that
+/// [`install_stop_flag`] was given (the CLI installs them for the commands that run
+/// simulations). Every [`RunOptions::new`] and [`external::External::new`] picks it up,
+/// so a native run stops at the end of its step with a checkpoint and an external program
+/// is terminated, and an ensemble starts no further run.
+static STOP: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicUsize>> =
+    std::sync::OnceLock::new();
+
+/// Make `flag` the process's stop flag (the first call wins; later calls return the
+/// flag already installed).
+pub fn install_stop_flag(
+    flag: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+) -> std::sync::Arc<std::sync::atomic::AtomicUsize> {
+    std::sync::Arc::clone(STOP.get_or_init(|| flag))
+}
+
+/// The process's stop flag, when one is installed.
+pub fn stop_flag() -> Option<std::sync::Arc<std::sync::atomic::AtomicUsize>> {
+    STOP.get().cloned()
+}
+
+/// The signal that set the process's stop flag (0: none, or no flag installed).
+pub fn stop_signal() -> usize {
+    STOP.get()
+        .map(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+        .unwrap_or(0)
+}
+
+/// The name of a stop signal, for messages.
+pub fn signal_name(sig: usize) -> String {
+    match sig {
+        2 => "SIGINT".into(),
+        15 => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
 }
 
 /// Wall time between checkpoints of a native run whose scene sets no
@@ -258,7 +297,7 @@ impl RunOptions {
             progress: false,
             vtk: true,
             resume: false,
-            stop: None,
+            stop: stop_flag(),
             checkpoint_wall: Some(DEFAULT_CHECKPOINT_WALL),
         }
     }

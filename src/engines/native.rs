@@ -13,7 +13,7 @@
 //! stops at the end of the step with a checkpoint and the current state in
 //! [`INTERRUPTED_FILE`], and returns [`Error::Interrupted`].
 
-use super::{Engine, RunOptions, RunResult, base_metrics};
+use super::{Engine, RunOptions, RunResult, base_metrics, signal_name};
 use crate::dem::Sim;
 use crate::dem::checkpoint::{self, Progress};
 use crate::error::{Error, Result};
@@ -66,15 +66,6 @@ fn write_frame(
         output::vtk::write_pvd(opts.out.join("frames.pvd"), pvd)?;
     }
     Ok(())
-}
-
-/// The name of a stop signal, for messages.
-fn signal_name(sig: usize) -> String {
-    match sig {
-        2 => "SIGINT".into(),
-        15 => "SIGTERM".into(),
-        n => format!("signal {n}"),
-    }
 }
 
 /// Remove temporary files that a killed run left (`.NAME.tmp-PID`, see

@@ -870,6 +870,8 @@ fn measure(scene: &Scene, label: &str, opts: &SweepOptions, pb: &ProgressBar) ->
         &mut |_| pb.inc(1),
     ) {
         Ok(r) => r,
+        // SIGINT/SIGTERM: the sweep stops (finished runs are kept for the next call)
+        Err(e @ crate::error::Error::Interrupted(_)) => return Err(e),
         Err(e) => {
             pb.set_position(start + opts.seeds as u64);
             return Ok(empty_measured(classify(e), hash));

@@ -19,6 +19,12 @@
 //! run of the same binary; a failed run leaves none either. A run directory that holds a
 //! result of another key loses its checkpoint with it.
 //!
+//! # Stopped
+//! When the process's stop flag is set (SIGINT/SIGTERM, [`crate::engines::stop_flag`]),
+//! every run in progress stops (native: at the end of its step, with a checkpoint;
+//! external: terminated), no further run starts, and [`run_seeds`] returns
+//! [`Error::Interrupted`] saying how many runs finished; the same call again continues.
+//!
 //! # Failures
 //! A run that fails (an external program that dies, with the tail of its log; a native
 //! run that goes unstable; a frame the analysis cannot read) is reported and the
@@ -264,6 +270,7 @@ pub fn run_seeds(
     };
     let key_version = identity.unwrap_or_default();
     let mut failed: Vec<FailedRun> = Vec::new();
+    let mut interrupted = 0usize;
     let next = AtomicUsize::new(0);
     let (tx, rx) = std::sync::mpsc::channel::<(usize, u64, Result<SeedRun>)>();
     std::thread::scope(|sc| {
@@ -272,6 +279,10 @@ pub fn run_seeds(
             let (todo, next, key_version) = (&todo, &next, &key_version);
             sc.spawn(move || {
                 loop {
+                    // after SIGINT/SIGTERM no further run starts
+                    if crate::engines::stop_signal() != 0 {
+                        break;
+                    }
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&(i, seed)) = todo.get(k) else { break };
                     let kv = if key_version.is_empty() {
@@ -293,6 +304,7 @@ pub fn run_seeds(
                     each(Event::Finished(&run));
                     done[i] = Some(run);
                 }
+                Err(Error::Interrupted(_)) => interrupted += 1,
                 Err(error) => {
                     each(Event::Failed {
                         seed,
@@ -303,6 +315,23 @@ pub fn run_seeds(
             }
         }
     });
+    let sig = crate::engines::stop_signal();
+    if sig != 0 {
+        let finished = done.iter().flatten().count();
+        return Err(Error::Interrupted(format!(
+            "the {} ensemble was stopped by {}: {finished} of {} runs finished and kept under {}{}; run the same command again to continue",
+            engine,
+            crate::engines::signal_name(sig),
+            seeds.len(),
+            out.display(),
+            match (engine, interrupted) {
+                (_, 0) => String::new(),
+                (Engine::Native, k) =>
+                    format!(", {k} stopped with a checkpoint (they continue from it)"),
+                (_, k) => format!(", {k} terminated (they start again)"),
+            }
+        )));
+    }
     failed.sort_by_key(|f| f.seed);
     Ok(EnsembleRuns {
         runs: done.into_iter().flatten().collect(),

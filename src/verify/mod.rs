@@ -436,6 +436,8 @@ pub fn outcome(
             out.reused = reused;
             Ok(out)
         }
+        // SIGINT/SIGTERM: verify stops (finished runs are kept for the next call)
+        Err(e @ Error::Interrupted(_)) => Err(e),
         Err(e) => Ok(EngineOutcome {
             failed: true,
             ..unavailable(engine, notes, format!("run failed: {e}"))

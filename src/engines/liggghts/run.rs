@@ -139,7 +139,8 @@ pub fn run(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<RunResult>
     let work: PathBuf = opts.out.join(WORK_DIR);
     deck.write_to(&work)?;
     clean_previous(&work)?;
-    let ext = command(&work, ranks);
+    let mut ext = command(&work, ranks);
+    ext.stop = opts.stop.clone();
     let total = deck.steps.max(1);
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new(total);

@@ -159,7 +159,8 @@ pub fn run_model(
     }
     let work: PathBuf = opts.out.join(WORK_DIR);
     prepare(&script, &work)?;
-    let ext = command(&work, opts.threads);
+    let mut ext = command(&work, opts.threads);
+    ext.stop = opts.stop.clone();
     let total = script.steps.max(1);
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new(total);
