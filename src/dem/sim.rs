@@ -1142,8 +1142,17 @@ impl<D: Dim> Sim<D> {
                         .zip(roll_parts_w.into_par_iter()),
                 )
                 .enumerate()
-                .map(
-                    |(c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw)))| {
+                // One batch per rayon job, reused chunk after chunk (it is empty after
+                // every chunk; lanes past its length are never read).
+                .map_init(
+                    || {
+                        (
+                            Box::new(PairBatch::<D>::default()),
+                            Vec::<Pending>::with_capacity(LANES),
+                        )
+                    },
+                    |(batch, pending),
+                     (c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw)))| {
                         let lo = c * chunk;
                         let hi = lo + fc.len();
                         let p0 = first_start[lo] as usize;
@@ -1160,8 +1169,7 @@ impl<D: Dim> Sim<D> {
                         // Touching pairs are gathered into a batch and their laws run
                         // lane by lane (contact::batch); the forces are then summed in
                         // pair order, so the sums are those of a pair-by-pair loop.
-                        let mut batch = PairBatch::<D>::default();
-                        let mut pending: Vec<Pending> = Vec::with_capacity(LANES);
+                        let (batch, pending) = (&mut **batch, pending);
                         let mut out = ChunkOut {
                             params,
                             sc: &mut *sc,
@@ -1239,14 +1247,14 @@ impl<D: Dim> Sim<D> {
                                         fresh,
                                     });
                                     if batch.is_full() {
-                                        out.flush(&mut batch, &mut pending, pair_model, need_mid);
+                                        out.flush(batch, pending, pair_model, need_mid);
                                     }
                                 }
                                 q += 1;
                             }
                         }
                         if batch.len > 0 {
-                            out.flush(&mut batch, &mut pending, pair_model, need_mid);
+                            out.flush(batch, pending, pair_model, need_mid);
                         }
                         let worst = out.worst;
                         let mut worst_w = (0.0f64, usize::MAX);
