@@ -213,6 +213,15 @@ impl External {
             ),
             log_tail: crate::engines::tail_lines(&output, TAIL_LINES),
         };
+        // (a terminal's Ctrl-C reaches the program too, which may end before the loop
+        // above saw the flag)
+        if stopped_by == 0 {
+            stopped_by = self
+                .stop
+                .as_ref()
+                .map(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+                .unwrap_or(0);
+        }
         if stopped_by != 0 {
             return Err(Error::Interrupted(format!(
                 "{} stopped by {} after {:.1} s (command: {}; log: {}); it starts again from the beginning when the command is repeated",
