@@ -343,15 +343,8 @@ fn sigint_and_sigterm_write_a_checkpoint_and_exit_130() {
             .spawn()
             .unwrap();
         std::thread::sleep(Duration::from_millis(600));
-        let st = Command::new("kill")
-            .arg(format!("-{sig}"))
-            .arg(child.id().to_string())
-            .status()
-            .unwrap();
-        assert!(st.success());
-        let o = child.wait_with_output().unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(130), "SIG{sig}: {err}");
+        let (code, err) = common::signal_and_wait(child, sig);
+        assert_eq!(code, Some(130), "SIG{sig}: {err}");
         assert!(err.contains(&format!("interrupted by SIG{sig}")), "{err}");
         assert!(err.contains("--resume"), "{err}");
         let ck = checkpoint::path_in(&out);
@@ -410,14 +403,8 @@ fn sigterm_stops_an_ensemble_and_the_same_command_finishes_it_identically() {
     let seed1 = cut.join("mu_r-0.3").join("seed-1");
     wait_for(&seed1.join("frames"), Duration::from_secs(120));
     std::thread::sleep(Duration::from_millis(500));
-    let st = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(130), "{err}");
+    let (code, err) = common::signal_and_wait(child, "TERM");
+    assert_eq!(code, Some(130), "{err}");
     assert!(err.contains("stopped by SIGTERM"), "{err}");
     assert!(err.contains("0 of 2 runs finished"), "{err}");
     assert!(err.contains("run the same command again"), "{err}");

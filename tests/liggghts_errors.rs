@@ -4,6 +4,8 @@
 //! claim about LIGGGHTS' physics comes from them), run through the real `heapseg` CLI
 //! with `HEAPSEG_LIGGGHTS` pointing at the script.
 
+mod common;
+
 use heapseg::engines::external::External;
 use heapseg::error::Error;
 use std::path::Path;
@@ -17,21 +19,27 @@ fn script(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
     p
 }
 
+/// `heapseg run repose-slot-ci --engine liggghts` with `fake` standing in for LIGGGHTS.
+fn heapseg_cmd(fake: &Path, out: &Path) -> std::process::Command {
+    let mut c = std::process::Command::new(assert_cmd::cargo::cargo_bin("heapseg"));
+    c.args([
+        "run",
+        "repose-slot-ci",
+        "--engine",
+        "liggghts",
+        "--no-vtk",
+        "--out",
+    ])
+    .arg(out)
+    .env("HEAPSEG_LIGGGHTS", fake)
+    .stdin(std::process::Stdio::null());
+    c
+}
+
 fn heapseg_run(fake: &Path, out: &Path) -> assert_cmd::assert::Assert {
-    assert_cmd::Command::cargo_bin("heapseg")
-        .unwrap()
-        .args([
-            "run",
-            "repose-slot-ci",
-            "--engine",
-            "liggghts",
-            "--no-vtk",
-            "--out",
-        ])
-        .arg(out)
-        .env("HEAPSEG_LIGGGHTS", fake)
-        .env("HEAPSEG_LIGGGHTS_TIMEOUT", "20")
-        .assert()
+    let mut c = heapseg_cmd(fake, out);
+    c.env("HEAPSEG_LIGGGHTS_TIMEOUT", "20");
+    assert_cmd::Command::from_std(c).assert()
 }
 
 fn stderr_of(a: &assert_cmd::assert::Assert) -> String {
@@ -168,18 +176,7 @@ fn sigterm_terminates_the_external_code_and_exits_130() {
             pid_file.display()
         ),
     );
-    let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("heapseg"))
-        .args([
-            "run",
-            "repose-slot-ci",
-            "--engine",
-            "liggghts",
-            "--no-vtk",
-            "--out",
-        ])
-        .arg(tmp.path().join("out"))
-        .env("HEAPSEG_LIGGGHTS", &fake)
-        .stdin(std::process::Stdio::null())
+    let child = heapseg_cmd(&fake, &tmp.path().join("out"))
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -194,14 +191,8 @@ fn sigterm_terminates_the_external_code_and_exits_130() {
         assert!(t0.elapsed() < Duration::from_secs(60), "the fake never ran");
         std::thread::sleep(Duration::from_millis(20));
     };
-    let st = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(130), "{err}");
+    let (code, err) = common::signal_and_wait(child, "TERM");
+    assert_eq!(code, Some(130), "{err}");
     assert!(err.contains("stopped by SIGTERM"), "{err}");
     assert!(err.contains("starts again from the beginning"), "{err}");
     // the program was terminated, not left running (it would sleep for a minute)

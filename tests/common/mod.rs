@@ -390,3 +390,19 @@ pub fn require(present: bool, what: &str, test: &str) -> bool {
     eprintln!("{test}: SKIPPED: {what} not found (and CI is unset)");
     false
 }
+
+/// Send `kill -SIG` (`sig`: "TERM", "INT") to `child` and wait for it; its exit code and
+/// standard error.
+pub fn signal_and_wait(child: std::process::Child, sig: &str) -> (Option<i32>, String) {
+    let st = std::process::Command::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(st.success(), "kill -{sig} failed");
+    let o = child.wait_with_output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
