@@ -23,3 +23,6 @@ for c in ${CASES//,/ }; do
   "$HEAPSEG" slm fit --scene "segregation-slot-case$c" "${E[@]}" \
     --profile "$OUT/out/segregation-slot-case$c" --out "$OUT/fit-case$c" | tee "$OUT/fit-case$c.txt"
 done
+for c in ${CASES//,/ }; do
+  /usr/bin/env python3 "$(dirname "$0")/analyse.py" "$OUT/out/segregation-slot-case$c" > "$OUT/seeds-case$c.csv"
+done
