@@ -85,21 +85,52 @@ impl<D: Dim> Pool<D> {
     pub fn release(&mut self, h: u32) {
         self.free.push(h);
     }
+    /// The contact state behind slot entry `h` ([`FREE`]: not touching).
+    #[inline]
+    pub fn state(&self, h: u32) -> ContactState<D> {
+        match h {
+            FREE => ContactState::default(),
+            h => ContactState {
+                touching: true,
+                disp: self.disp[h as usize],
+            },
+        }
+    }
 }
 
-/// Room in each chunk's pool for exactly the touching entries about to be stored
-/// (`touching(i)` of particle i's), so that a list build leaves no doubling slack; the pools
-/// grow by 1/16 from there ([`push_lean`]).
-fn reserve_touching<D: Dim>(
+/// The slots of (index, state) entries in rows `starts` (particle i's entries are
+/// `full[starts[i]..starts[i + 1]]`), made by `slot(index, h)`: each touching entry gets
+/// an entry `h` of its particle's chunk's pool, in list order, the others [`FREE`]. The
+/// pools are first given room for exactly those entries, so that a list build leaves no
+/// doubling slack; they grow by 1/16 from there ([`push_lean`]).
+fn pooled<D: Dim, S>(
     pools: &mut [Pool<D>],
     chunk: usize,
-    n: usize,
-    touching: impl Fn(usize) -> usize,
-) {
+    starts: &[u32],
+    full: &[(u32, ContactState<D>)],
+    slot: impl Fn(u32, u32) -> S,
+) -> Vec<S> {
+    let n = starts.len().saturating_sub(1);
+    let row = |i: usize| &full[starts[i] as usize..starts[i + 1] as usize];
     for (c, pool) in pools.iter_mut().enumerate() {
-        let k: usize = (c * chunk..((c + 1) * chunk).min(n)).map(&touching).sum();
+        let k: usize = (c * chunk..((c + 1) * chunk).min(n))
+            .map(|i| row(i).iter().filter(|e| e.1.touching).count())
+            .sum();
         pool.disp.reserve_exact(k);
     }
+    let mut out = Vec::with_capacity(full.len());
+    for i in 0..n {
+        let pool = &mut pools[i / chunk];
+        for &(x, st) in row(i) {
+            let h = if st.touching {
+                pool.alloc(st.disp)
+            } else {
+                FREE
+            };
+            out.push(slot(x, h));
+        }
+    }
+    out
 }
 
 /// What a touching pair whose particles lie in different chunks hands to its second
@@ -263,24 +294,12 @@ impl<D: Dim> PairList<D> {
 
     /// The contact state of slot `k`, whose first particle (row) is `i`.
     pub fn state_at(&self, i: usize, k: usize) -> ContactState<D> {
-        match self.slots[k].h {
-            FREE => ContactState::default(),
-            h => ContactState {
-                touching: true,
-                disp: self.pools[i / self.chunk.max(1)].disp[h as usize],
-            },
-        }
+        self.pools[i / self.chunk.max(1)].state(self.slots[k].h)
     }
 
     /// The contact state of wall entry `k`, whose particle is `i`.
     pub fn wall_state_at(&self, i: usize, k: usize) -> ContactState<D> {
-        match self.walls[k].h {
-            FREE => ContactState::default(),
-            h => ContactState {
-                touching: true,
-                disp: self.pools[i / self.chunk.max(1)].disp[h as usize],
-            },
-        }
+        self.pools[i / self.chunk.max(1)].state(self.walls[k].h)
     }
 
     /// Set the wall list from (wall, state) entries in particle order with row starts
@@ -288,52 +307,20 @@ impl<D: Dim> PairList<D> {
     /// ones get pool entries, in list order.
     pub fn set_walls(&mut self, full: Vec<(u32, ContactState<D>)>, wall_start: Vec<u32>) {
         let chunk = self.chunk.max(1);
-        let n = wall_start.len().saturating_sub(1);
-        reserve_touching(&mut self.pools, chunk, n, |i| {
-            let r = wall_start[i] as usize..wall_start[i + 1] as usize;
-            full[r].iter().filter(|e| e.1.touching).count()
+        self.walls = pooled(&mut self.pools, chunk, &wall_start, &full, |w, h| {
+            WallSlot { w, h }
         });
-        self.walls = Vec::with_capacity(full.len());
-        for i in 0..n {
-            let pool = &mut self.pools[i / chunk];
-            for &(w, st) in &full[wall_start[i] as usize..wall_start[i + 1] as usize] {
-                let h = if st.touching {
-                    pool.alloc(st.disp)
-                } else {
-                    FREE
-                };
-                self.walls.push(WallSlot { w, h });
-            }
-        }
         self.wall_start = wall_start;
     }
 
     /// Set `slots` from (j, state) entries in list order (rows `first_start`, chunks
     /// `chunk` already set): the touching ones get pool entries, in list order.
     pub fn set_slots(&mut self, full: Vec<(u32, ContactState<D>)>) {
-        let n = self.len();
         let chunk = self.chunk.max(1);
         self.pools = (0..self.chunks()).map(|_| Pool::default()).collect();
-        reserve_touching(&mut self.pools, chunk, n, |i| {
-            let r = self.first_start[i] as usize..self.first_start[i + 1] as usize;
-            full[r].iter().filter(|e| e.1.touching).count()
+        self.slots = pooled(&mut self.pools, chunk, &self.first_start, &full, |j, h| {
+            PairSlot { j, h }
         });
-        self.slots = Vec::with_capacity(full.len());
-        for i in 0..n {
-            let pool = &mut self.pools[i / chunk];
-            let (a, b) = (
-                self.first_start[i] as usize,
-                self.first_start[i + 1] as usize,
-            );
-            for &(j, st) in &full[a..b] {
-                let h = if st.touching {
-                    pool.alloc(st.disp)
-                } else {
-                    FREE
-                };
-                self.slots.push(PairSlot { j, h });
-            }
-        }
         self.index_cross();
     }
 

@@ -138,7 +138,7 @@ impl<D: Dim> Particles<D> {
     /// The radius of particle `i`.
     #[inline(always)]
     pub fn radius(&self, i: usize) -> f64 {
-        self.kinds[self.species[i] as usize].radius
+        self.radii().get(i)
     }
 
     /// Every particle's radius, by index (for the neighbour search).

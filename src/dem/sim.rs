@@ -1117,11 +1117,12 @@ impl<D: Dim> Sim<D> {
                 cdt,
                 ..
             } = &mut self.p;
-            let cdt_parts: Vec<&mut [f64]> = if any_cdt {
-                neighbor::split_parts(cdt, (1..=nchunks).map(|c| (c * chunk).min(n)))
-            } else {
-                (0..nchunks).map(|_| <&mut [f64]>::default()).collect()
-            };
+            let cdt_parts = parts_or_empty(
+                any_cdt,
+                cdt,
+                (1..=nchunks).map(|c| (c * chunk).min(n)).collect(),
+                nchunks,
+            );
             let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
             let (kinds, species) = (&*kinds, &*species);
             let results: Vec<((f64, usize), (f64, usize))> = force
@@ -1305,13 +1306,7 @@ impl<D: Dim> Sim<D> {
                                 } else {
                                     &mut no_roll
                                 };
-                                let mut state = match s.h {
-                                    neighbor::FREE => ContactState::default(),
-                                    h => ContactState {
-                                        touching: true,
-                                        disp: pool.disp[h as usize],
-                                    },
-                                };
+                                let mut state = pool.state(s.h);
                                 let out = contact::evaluate(cp, &kin, &mut state, roll, dt);
                                 if s.h == neighbor::FREE {
                                     s.h = pool.alloc(state.disp);
@@ -1367,11 +1362,12 @@ impl<D: Dim> Sim<D> {
             let chunk = self.pairs.chunk.max(1);
             let nchunks = n.div_ceil(chunk);
             let cross = &self.pairs.cross;
-            let cdt_parts: Vec<&mut [f64]> = if any_cdt {
-                neighbor::split_parts(cdt, (1..=nchunks).map(|c| (c * chunk).min(n)))
-            } else {
-                (0..nchunks).map(|_| <&mut [f64]>::default()).collect()
-            };
+            let cdt_parts = parts_or_empty(
+                any_cdt,
+                cdt,
+                (1..=nchunks).map(|c| (c * chunk).min(n)).collect(),
+                nchunks,
+            );
             bad = force
                 .par_chunks_mut(chunk)
                 .zip(torque.par_chunks_mut(chunk))

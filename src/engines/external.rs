@@ -160,11 +160,7 @@ impl External {
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
             }
-            let sig = self
-                .stop
-                .as_ref()
-                .map(|s| s.load(std::sync::atomic::Ordering::SeqCst))
-                .unwrap_or(0);
+            let sig = crate::engines::signal_of(self.stop.as_ref());
             let late = self.timeout.is_some_and(|t| start.elapsed() > t);
             if (late || sig != 0) && term_at.is_none() {
                 if sig != 0 {
@@ -216,11 +212,7 @@ impl External {
         // (a terminal's Ctrl-C reaches the program too, which may end before the loop
         // above saw the flag)
         if stopped_by == 0 {
-            stopped_by = self
-                .stop
-                .as_ref()
-                .map(|s| s.load(std::sync::atomic::Ordering::SeqCst))
-                .unwrap_or(0);
+            stopped_by = crate::engines::signal_of(self.stop.as_ref());
         }
         if stopped_by != 0 {
             return Err(Error::Interrupted(format!(

@@ -267,11 +267,15 @@ pub fn stop_flag() -> Option<std::sync::Arc<std::sync::atomic::AtomicUsize>> {
     STOP.get().cloned()
 }
 
+/// The signal that set `flag` (0: none yet, or no flag).
+pub fn signal_of(flag: Option<&std::sync::Arc<std::sync::atomic::AtomicUsize>>) -> usize {
+    flag.map(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+        .unwrap_or(0)
+}
+
 /// The signal that set the process's stop flag (0: none, or no flag installed).
 pub fn stop_signal() -> usize {
-    STOP.get()
-        .map(|f| f.load(std::sync::atomic::Ordering::SeqCst))
-        .unwrap_or(0)
+    signal_of(STOP.get())
 }
 
 /// The name of a stop signal, for messages.

@@ -200,12 +200,10 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
                 save(&sim, &prog)?;
                 ck_wall_from = Instant::now();
             }
-            if let Some(flag) = &opts.stop {
-                let sig = flag.load(std::sync::atomic::Ordering::Relaxed);
-                if sig != 0 {
-                    interrupted = sig;
-                    return Ok(());
-                }
+            let sig = super::signal_of(opts.stop.as_ref());
+            if sig != 0 {
+                interrupted = sig;
+                return Ok(());
             }
             if let Some(b) = &bar
                 && sim.steps().is_multiple_of(200)
