@@ -11,8 +11,10 @@
 //! - a corrupted stored frame or provenance is exit 2 naming the file, before anything
 //!   runs;
 //! - `reference regenerate` on live LIGGGHTS goes on past a run that dies (its log tail
-//!   printed, exit 1, the rest stored), and run again runs only the missing seed; verify
-//!   then re-analyses the stored frames to the same per-seed angles.
+//!   printed, exit 1, the rest stored), and run again runs only the missing seed, keeping
+//!   the stored one; `--fresh` runs every seed again, to byte-identical frames (the
+//!   reason keeping is sound); verify then re-analyses the stored frames to the same
+//!   per-seed angles.
 
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
@@ -286,11 +288,11 @@ fn regenerate_goes_on_past_a_dead_run_and_resumes_only_the_missing_seed() {
     let seed2 = out.join("tiny-repose/liggghts/seed-2/final.csv");
     let before = std::fs::metadata(&seed2).unwrap().modified().unwrap();
 
-    // Again: only seed 1 runs.
+    // Again: only seed 1 runs; seed 2 is kept from the reference the first call stored.
     let (code, err) = regen();
     assert_eq!(code, Some(0), "{err}");
     assert!(
-        err.contains("tiny-repose / liggghts: reusing 1 finished run(s), running 1"),
+        err.contains("tiny-repose / liggghts: keeping stored seeds [2] (same scene, inputs and liggghts version"),
         "{err}"
     );
     assert!(
@@ -313,6 +315,44 @@ fn regenerate_goes_on_past_a_dead_run_and_resumes_only_the_missing_seed() {
         assert_eq!(r.particles_fed, r.particles_final);
     }
     assert!(read(root.join("tiny-repose/liggghts/PROVENANCE")).contains("reference regenerate"),);
+    assert!(
+        p.notes
+            .iter()
+            .any(|n| n.starts_with("seeds [2] kept from the reference of ")),
+        "{:?}",
+        p.notes
+    );
+
+    // Keeping is sound only because a code run again on the same deck writes the same
+    // frame: seed 2 rerun from scratch (--fresh, another run directory) is byte-identical
+    // to the stored one.
+    let fresh_root = tmp.path().join("fresh-reference");
+    copy_dir(&root, &fresh_root);
+    let o = heapseg()
+        .args(["reference", "regenerate", SCENE, "--engines", "liggghts"])
+        .args(["--seeds", "2", "--jobs", "1", "--fresh", "--reference"])
+        .arg(&fresh_root)
+        .arg("--out")
+        .arg(tmp.path().join("fresh-runs"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{e}");
+    assert!(!e.contains("keeping stored seeds"), "{e}");
+    assert!(
+        e.contains("finished: tiny-repose liggghts seed 2 in "),
+        "{e}"
+    );
+    let f = prov(&fresh_root);
+    assert_eq!(f.seeds, [1, 2]);
+    for (a, b) in p.runs.iter().zip(&f.runs) {
+        assert_eq!(
+            a.sha256, b.sha256,
+            "seed {}: a rerun changed the frame",
+            a.seed
+        );
+    }
+    assert!(f.notes.is_empty(), "{:?}", f.notes);
 
     // verify re-analyses the stored frames: the per-seed angles of the runs themselves.
     let vout = tmp.path().join("verify");
@@ -350,4 +390,92 @@ fn regenerate_goes_on_past_a_dead_run_and_resumes_only_the_missing_seed() {
         assert_eq!(lig["runs"][k]["seed"], *seed);
         assert_eq!(lig["runs"][k]["angle_deg"], m["angle_of_repose_deg"]);
     }
+}
+
+/// `reference regenerate` keeps a stored seed only when the reference was made from the
+/// same scene, the same deck and the same engine version, and not imported; otherwise it
+/// says why every seed runs again. (The committed tiny reference predates input
+/// fingerprints, so it is rewritten here with today's.)
+#[test]
+fn a_stored_seed_is_kept_only_from_the_same_scene_inputs_and_engine_version() {
+    use heapseg::engines::Engine;
+    use heapseg::verify::reference::{keepable, read_provenance};
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("reference");
+    copy_dir(Path::new(STORED), &root);
+    let scene = heapseg::scene::load(SCENE, &[]).unwrap();
+    let hash = scene.content_hash();
+    let fp = Engine::Liggghts.input_fingerprint(&scene).unwrap();
+    let pfile = root.join("tiny-repose/liggghts/provenance.json");
+    let version = read_provenance(&pfile).unwrap().engine_version;
+    let keep = |fp: &str, version: &str, seeds: &[u64]| {
+        keepable(
+            &root,
+            "tiny-repose",
+            Engine::Liggghts,
+            &hash,
+            Some(fp),
+            Some(version),
+            seeds,
+        )
+        .unwrap()
+    };
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&read(&pfile)).unwrap();
+        f(&mut v);
+        std::fs::write(&pfile, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    };
+
+    // as committed: no fingerprint, so nothing is kept, and the reason is given
+    let k = keep(&fp, &version, &[1, 2, 3]);
+    assert!(k.runs.is_empty());
+    assert!(
+        k.not_kept[0].contains("input fingerprint (none) is not today's"),
+        "{:?}",
+        k.not_kept
+    );
+
+    // with today's fingerprint: the requested seeds it holds, with their frames
+    edit(&|v| v["input_fingerprint"] = fp.clone().into());
+    let k = keep(&fp, &version, &[2, 3, 4]);
+    assert_eq!(k.runs.iter().map(|r| r.0).collect::<Vec<_>>(), [2, 3]);
+    assert!(k.not_kept.is_empty(), "{:?}", k.not_kept);
+    assert_eq!(k.runs[0].2.len(), 681);
+    assert!(
+        k.notes
+            .last()
+            .unwrap()
+            .starts_with("seeds [2, 3] kept from the reference of 2026-12-17T18:48:44Z"),
+        "{:?}",
+        k.notes
+    );
+
+    // another deck, another engine version: nothing kept
+    let k = keep("0000", &version, &[1]);
+    assert!(k.runs.is_empty() && k.not_kept[0].contains("input fingerprint"));
+    let k = keep(&fp, "LIGGGHTS-PUBLIC 3.8.1", &[1]);
+    assert!(k.runs.is_empty(), "{:?}", k.runs.len());
+    assert!(
+        k.not_kept[0].contains("the installed one is LIGGGHTS-PUBLIC 3.8.1"),
+        "{:?}",
+        k.not_kept
+    );
+
+    // a corrupted frame runs again; the others are kept
+    let f2 = root.join("tiny-repose/liggghts/seed-2.csv.gz");
+    let mut bytes = std::fs::read(&f2).unwrap();
+    bytes[40] ^= 0xff;
+    std::fs::write(&f2, bytes).unwrap();
+    let k = keep(&fp, &version, &[1, 2, 3]);
+    assert_eq!(k.runs.iter().map(|r| r.0).collect::<Vec<_>>(), [1, 3]);
+    assert!(
+        k.not_kept[0].starts_with("seed 2 runs again: ") && k.not_kept[0].contains("SHA-256"),
+        "{:?}",
+        k.not_kept
+    );
+
+    // an imported reference (a user's own runs) is never kept
+    edit(&|v| v["imported"] = true.into());
+    let k = keep(&fp, &version, &[1]);
+    assert!(k.runs.is_empty() && k.not_kept[0].contains("imported"));
 }

@@ -158,6 +158,11 @@ pub struct RegenerateArgs {
     /// Runs at a time (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Run every seed again. By default a seed that the stored reference holds from the
+    /// same scene, the same deck or script and the same engine version is kept (its frame
+    /// would come out the same), so `--seeds 20` on a 10-seed reference runs seeds 11–20.
+    #[arg(long)]
+    pub fresh: bool,
 }
 
 /// `reference regenerate --emit KIND DIR`.
@@ -643,12 +648,46 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
             }
             let dir = a.out.join(&case.label).join(e.name());
             let seeds = ensemble::seeds_of(&case.scene, a.seeds_of(*e));
+            let scene_hash = case.scene.content_hash();
+            let fingerprint = e.input_fingerprint(&case.scene);
+            let kept = if a.fresh {
+                reference::Kept::default()
+            } else {
+                reference::keepable(
+                    &a.reference,
+                    &case.label,
+                    *e,
+                    &scene_hash,
+                    fingerprint.as_deref(),
+                    e.installed_version().as_deref(),
+                    &seeds,
+                )?
+            };
+            for w in &kept.not_kept {
+                say(&pb, format!("{} / {e}: {w}", case.label));
+            }
+            if !kept.runs.is_empty() {
+                pb.inc(kept.runs.len() as u64);
+                say(
+                    &pb,
+                    format!(
+                        "{} / {e}: keeping stored seeds {:?} (same scene, inputs and {e} version; --fresh runs them again)",
+                        case.label,
+                        kept.runs.iter().map(|r| r.0).collect::<Vec<_>>()
+                    ),
+                );
+            }
+            let todo: Vec<u64> = seeds
+                .iter()
+                .copied()
+                .filter(|s| !kept.runs.iter().any(|r| r.0 == *s))
+                .collect();
             let eo = ensemble::EnsembleOptions {
                 jobs,
                 threads: a.threads,
                 reuse: true,
             };
-            let ens = ensemble::run_seeds(*e, &case.scene, &seeds, &dir, &eo, &mut |ev| {
+            let ens = ensemble::run_seeds(*e, &case.scene, &todo, &dir, &eo, &mut |ev| {
                 on_event(&pb, &case.label, *e, ev)
             })?;
             let mut failed: Vec<FailedSeed> = ens
@@ -659,6 +698,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                     reason: f.error.to_string(),
                 })
                 .collect();
+            let stored = kept;
             let (kept, lost) = verify::account_particles(&case.scene, ens.runs);
             failed.extend(
                 lost.into_iter()
@@ -677,7 +717,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                     ),
                 );
             }
-            if kept.is_empty() {
+            if kept.is_empty() && stored.runs.is_empty() {
                 say(
                     &pb,
                     format!(
@@ -687,11 +727,12 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 );
                 continue;
             }
-            let mut runs: Vec<(u64, RunMetrics, Frame)> = Vec::new();
+            let mut runs: Vec<(u64, RunMetrics, Frame)> = stored.runs;
             for r in kept {
                 let f = Frame::read_csv(ensemble::seed_dir(&dir, r.seed).join("final.csv"))?;
                 runs.push((r.seed, r.run, f));
             }
+            runs.sort_by_key(|r| r.0);
             let version = runs
                 .first()
                 .map(|r| r.1.engine_version.clone())
@@ -700,12 +741,12 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 case: case.label.clone(),
                 engine: *e,
                 engine_version: version,
-                scene_hash: case.scene.content_hash(),
-                input_fingerprint: e.input_fingerprint(&case.scene),
+                scene_hash,
+                input_fingerprint: fingerprint,
                 command: command.clone(),
                 date: date.clone(),
                 failed,
-                notes: Vec::new(),
+                notes: stored.notes,
                 imported: false,
             };
             let p = reference::write(&a.reference, &nr, &case.scene, &runs)?;

@@ -288,6 +288,110 @@ pub fn load(dir: &Path, provenance: &Provenance, scene: &Scene) -> Result<Vec<Se
         .collect()
 }
 
+/// What a regeneration can keep of a stored reference instead of running it again.
+#[derive(Debug, Default)]
+pub struct Kept {
+    /// The kept seeds with their stored metrics and frames, ordered by seed.
+    pub runs: Vec<(u64, RunMetrics, Frame)>,
+    /// The stored reference's notes, followed by one saying which seeds were kept from
+    /// which reference (for the new provenance); empty when nothing is kept.
+    pub notes: Vec<String>,
+    /// Why stored seeds are run again (the reference differs, or a frame is unreadable);
+    /// for the user, one line each.
+    pub not_kept: Vec<String>,
+}
+
+/// The seeds among `seeds` that the stored frames reference of `case` on `engine`
+/// under `root` holds from the same scene (`scene_hash`), the same deck or script
+/// (`fingerprint`, [`Engine::input_fingerprint`]) and the same engine version
+/// (`version`, the installed one): the external codes are deterministic, so running
+/// such a seed again rewrites the same frame (LIGGGHTS and YADE seeds came out
+/// byte-identical each time a reference was extended). An imported reference (a user's
+/// own runs) and a legacy summary are never kept. Each kept frame is read and checked
+/// like [`load`] does; one that fails is run again, with the reason in
+/// [`Kept::not_kept`].
+pub fn keepable(
+    root: &Path,
+    case: &str,
+    engine: Engine,
+    scene_hash: &str,
+    fingerprint: Option<&str>,
+    version: Option<&str>,
+    seeds: &[u64],
+) -> Result<Kept> {
+    let mut k = Kept::default();
+    let dir = super::reference_dir(root, case, engine);
+    let provenance = match find(root, case, engine)? {
+        None => return Ok(k),
+        Some(Stored::Legacy(_)) => {
+            k.not_kept.push(format!(
+                "{}: a legacy summary (no frames): every seed runs",
+                dir.display()
+            ));
+            return Ok(k);
+        }
+        Some(Stored::Frames { provenance, .. }) => provenance,
+    };
+    let differs = if provenance.imported {
+        Some("it was imported from runs made elsewhere".to_string())
+    } else if provenance.scene_hash != scene_hash {
+        Some(format!(
+            "its scene hash {} is not today's {scene_hash}",
+            provenance.scene_hash
+        ))
+    } else if provenance.input_fingerprint.as_deref() != fingerprint || fingerprint.is_none() {
+        Some(format!(
+            "its {} input fingerprint {} is not today's {}",
+            engine,
+            provenance.input_fingerprint.as_deref().unwrap_or("(none)"),
+            fingerprint.unwrap_or("(none)")
+        ))
+    } else if Some(provenance.engine_version.as_str()) != version {
+        Some(format!(
+            "it was made by {engine} {}, the installed one is {}",
+            provenance.engine_version,
+            version.unwrap_or("unknown")
+        ))
+    } else {
+        None
+    };
+    let stored: Vec<&StoredRun> = provenance
+        .runs
+        .iter()
+        .filter(|r| seeds.contains(&r.seed))
+        .collect();
+    if let Some(why) = differs {
+        if !stored.is_empty() {
+            k.not_kept
+                .push(format!("{}: every seed runs again: {why}", dir.display()));
+        }
+        return Ok(k);
+    }
+    for r in stored {
+        match read_frame(&dir, r) {
+            Ok(f) => k.runs.push((r.seed, r.metrics.clone(), f)),
+            Err(e) => k.not_kept.push(format!("seed {} runs again: {e}", r.seed)),
+        }
+    }
+    k.runs.sort_by_key(|r| r.0);
+    if !k.runs.is_empty() {
+        k.notes = provenance.notes.clone();
+        k.notes.push(format!(
+            "seeds {:?} kept from the reference of {} (same scene, inputs and {engine} version; made by `{}` on {} cores{})",
+            k.runs.iter().map(|r| r.0).collect::<Vec<_>>(),
+            provenance.date,
+            provenance.command,
+            provenance.machine.cores,
+            if provenance.machine.cpu.is_empty() {
+                String::new()
+            } else {
+                format!(", {}", provenance.machine.cpu)
+            }
+        ));
+    }
+    Ok(k)
+}
+
 /// Particles `scene` with `seed` puts in: its initial particles plus the seed's feed
 /// schedule ([`crate::model::feed`]).
 pub fn particles_fed(scene: &Scene, seed: u64) -> usize {
