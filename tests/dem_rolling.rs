@@ -328,3 +328,110 @@ fn epsd_cap_takes_the_total_normal_force_unless_switched() {
         assert!(out.ti[1] < 0.0, "the torque opposes the spin: {:?}", out.ti);
     }
 }
+
+/// `rolling_stiffness = "reference"` (YADE's Mindlin `kr`, set once per contact) fixes the
+/// `epsd` spring at k_r = 8 G* √(R* δ_ref) R*², δ_ref the Hertz overlap under the lighter
+/// body's weight, whatever the overlap; the default grows with √δ (LIGGGHTS `epsd2`).
+/// Checked on the fine–coarse pair of segregation case 1 (the lighter body is the fine
+/// sphere) and a coarse sphere at the steel floor, with δ_ref computed here from the
+/// formula heapseg's YADE script uses, and the first-step torque of a fresh contact
+/// −k_r ω Δt at two overlaps 100× apart.
+#[test]
+fn epsd_reference_stiffness_is_yades_fixed_kr() {
+    use heapseg::dem::contact::add_epsd;
+    use heapseg::dem::contact::batch::LawOut;
+    use heapseg::dem::contact::{ContactOut, ContactParams};
+    use heapseg::math::{Dim, Vector};
+    let load = |stiffness: Option<&str>| {
+        let mut sets = vec![
+            "pairs.glass/glass.rolling_model=\"epsd\"".to_string(),
+            "pairs.glass/steel.rolling_model=\"epsd\"".to_string(),
+        ];
+        if let Some(s) = stiffness {
+            sets.push(format!("pairs.glass/glass.rolling_stiffness=\"{s}\""));
+            sets.push(format!("pairs.glass/steel.rolling_stiffness=\"{s}\""));
+        }
+        let sc = heapseg::scene::load_any(
+            "segregation-slot-case1-ci",
+            &heapseg::scene::parse_overrides(&sets).unwrap(),
+        )
+        .unwrap();
+        (Sim::<D3>::new(&sc).unwrap(), sc)
+    };
+    let (reference, sc) = load(Some("reference"));
+    let (overlap, _) = load(None);
+    let (glass, steel) = (sc.material("glass").unwrap(), sc.material("steel").unwrap());
+    let shear = |m: &heapseg::scene::Material| m.youngs() / (2.0 * (1.0 + m.poisson_ratio));
+    let e_star = |a: &heapseg::scene::Material, b: &heapseg::scene::Material| {
+        1.0 / ((1.0 - a.poisson_ratio.powi(2)) / a.youngs()
+            + (1.0 - b.poisson_ratio.powi(2)) / b.youngs())
+    };
+    let g_star = |a: &heapseg::scene::Material, b: &heapseg::scene::Material| {
+        1.0 / ((2.0 - a.poisson_ratio) / shear(a) + (2.0 - b.poisson_ratio) / shear(b))
+    };
+    let mass = |d: f64| glass.density * std::f64::consts::PI / 6.0 * d.powi(3);
+    let (rc, rf) = (0.001, 0.001 / 3.0);
+    // YADE script: kn = 4/3 E* sqrt(R*), d = (m g / kn)^(2/3), kr = 8 G* sqrt(R* d) R*^2
+    let kr_yade = |rs: f64, m: f64, es: f64, gs: f64| {
+        let d = (m * G / (4.0 / 3.0 * es * rs.sqrt())).powf(2.0 / 3.0);
+        8.0 * gs * (rs * d).sqrt() * rs * rs
+    };
+    let first_torque = |p: &ContactParams, delta: f64| {
+        let w = 0.01;
+        let o = LawOut {
+            fn_el: 1.0,
+            fn_tot: 1.0,
+            sq: delta.sqrt(),
+            ft: [0.0; 3],
+            disp: [0.0; 3],
+        };
+        let mut roll = <D3 as Dim>::A::zero();
+        let mut out = ContactOut::<D3>::default();
+        let n = <D3 as Dim>::from_comps([0.0, 0.0, 1.0]);
+        let w_rel = <D3 as Dim>::ang_from_comps([w, 0.0, 0.0]);
+        add_epsd::<D3>(p, n, w_rel, &o, true, &mut roll, 1e-6, &mut out);
+        // −k_r ω Δt on i, below the cap μr F_n R* (1 N here)
+        -<D3 as Dim>::ang_to3(out.ti)[0] / (w * 1e-6)
+    };
+    let cases = [
+        // (what, native params reference / overlap, R*, lighter mass, E*, G*)
+        (
+            "fine-coarse",
+            reference.contact_params(1, 0),
+            overlap.contact_params(1, 0),
+            rc * rf / (rc + rf),
+            mass(2.0 * rf),
+            e_star(glass, glass),
+            g_star(glass, glass),
+        ),
+        (
+            "coarse-floor",
+            reference.wall_params(0, 0),
+            overlap.wall_params(0, 0),
+            rc,
+            mass(2.0 * rc),
+            e_star(glass, steel),
+            g_star(glass, steel),
+        ),
+    ];
+    for (what, pr, po, rs, m, es, gs) in cases {
+        assert!(
+            (pr.r_star / rs - 1.0).abs() < 1e-12,
+            "{what}: R* {}",
+            pr.r_star
+        );
+        let want = kr_yade(rs, m, es, gs);
+        let d_ref = (m * G / (4.0 / 3.0 * es * rs.sqrt())).powf(2.0 / 3.0);
+        for delta in [d_ref, 100.0 * d_ref] {
+            let got = first_torque(pr, delta);
+            println!("{what}: delta {delta:.3e}: k_r {got:.6e} (YADE {want:.6e})");
+            assert!((got / want - 1.0).abs() < 1e-9, "{what}: {got} vs {want}");
+            let grown = first_torque(po, delta);
+            let expect = want * (delta / d_ref).sqrt();
+            assert!(
+                (grown / expect - 1.0).abs() < 1e-9,
+                "{what}, overlap stiffness at {delta}: {grown} vs {expect}"
+            );
+        }
+    }
+}

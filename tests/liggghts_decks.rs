@@ -351,6 +351,12 @@ fn cdt_variants_liggghts_cannot_run_are_refused() {
             "pairs.glass/glass.rolling_model=cdt-explicit",
             "pairs.glass/steel.rolling_model=cdt-explicit",
         ][..],
+        // YADE's fixed rolling stiffness: epsd2 takes k_r from the current k_t
+        &[
+            "pairs.glass/glass.rolling_model=epsd",
+            "pairs.glass/steel.rolling_model=epsd",
+            "pairs.glass/glass.rolling_stiffness=reference",
+        ][..],
     ] {
         let m = input_err(&load("repose-slot-ci", set));
         assert!(

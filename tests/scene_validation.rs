@@ -714,6 +714,22 @@ fn cdt_switches_are_checked() {
             "\"cdt-explicit\" or \"epsd\"",
         ],
     );
+    // only epsd reads rolling_stiffness; on epsd both values are valid
+    has(
+        &err_set(&["pairs.glass/glass.rolling_stiffness=\"reference\""]),
+        &[
+            "pairs[0].rolling_stiffness = \"reference\": only the epsd rolling model reads it",
+            "and rolling_model is \"cdt\"",
+        ],
+    );
+    for v in ["overlap", "reference"] {
+        let sets = parse_overrides(&[
+            "pairs.glass/glass.rolling_model=\"epsd\"".to_string(),
+            format!("pairs.glass/glass.rolling_stiffness=\"{v}\""),
+        ])
+        .unwrap();
+        load_str(BASE, "ok.toml", &sets).unwrap();
+    }
     // cdt-explicit and the limited own-ω cdt do not mix in one scene
     has(
         &err_set(&[

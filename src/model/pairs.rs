@@ -25,7 +25,8 @@
 use super::hertz::{beta_for, effective_shear, effective_youngs};
 use crate::error::{Error, Result};
 use crate::scene::{
-    CdtSwitches, Material, RestitutionMode, RollingLoad, RollingModel, Scene, SizeClass,
+    CdtSwitches, Material, RestitutionMode, RollingLoad, RollingModel, RollingStiffness, Scene,
+    SizeClass,
 };
 
 /// Contact properties of one pair of materials.
@@ -49,6 +50,8 @@ pub struct MaterialPair {
     pub cdt: Option<CdtSwitches>,
     /// The load of the `epsd` cap (`None` unless `epsd` runs).
     pub epsd_load: Option<RollingLoad>,
+    /// The stiffness of the `epsd` spring (`None` unless `epsd` runs).
+    pub epsd_stiffness: Option<RollingStiffness>,
     /// Input restitution and its mode.
     pub restitution: f64,
     pub restitution_mode: RestitutionMode,
@@ -75,6 +78,10 @@ pub struct PairParams {
     /// Index into [`PairTable::materials`]: E*, G*, μ, μr, the rolling model, e and β
     /// live there once per material pair ([`PairTable::material_of`]).
     pub material_pair: usize,
+    /// δ_ref: the Hertz overlap under the weight of the lighter body (the sphere's at a
+    /// wall), (m g / (4/3 E* √R*))^(2/3); 10⁻³ R* without gravity. The overlap of the
+    /// `epsd` spring's stiffness with `rolling_stiffness = "reference"`.
+    pub delta_ref: f64,
 }
 
 /// Every pair of the scene, derived once.
@@ -140,6 +147,7 @@ impl PairTable {
                 rolling: pair.effective_rolling(),
                 cdt: pair.cdt_switches(),
                 epsd_load: pair.epsd_load(),
+                epsd_stiffness: pair.epsd_stiffness(),
                 restitution: pair.restitution,
                 restitution_mode: pair.restitution_mode,
                 beta,
@@ -158,12 +166,6 @@ impl PairTable {
             };
             species_mass.push(material(scene, &sp.material)?.density * volume);
         }
-        let entry = |k: usize, r_star, m_star, i_star| PairParams {
-            r_star,
-            m_star,
-            i_star,
-            material_pair: k,
-        };
         let mut pair_index = Vec::new();
         for ci in &classes {
             for cj in &classes {
@@ -185,6 +187,18 @@ impl PairTable {
         for p in &scene.pairs {
             material_pair(&p.materials[0], &p.materials[1])?;
         }
+        let g = scene.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let entry = |k: usize, r_star: f64, m_star, i_star, m_light: f64| PairParams {
+            r_star,
+            m_star,
+            i_star,
+            material_pair: k,
+            delta_ref: if g > 0.0 {
+                (m_light * g / (4.0 / 3.0 * materials[k].e_star * r_star.sqrt())).powf(2.0 / 3.0)
+            } else {
+                1e-3 * r_star
+            },
+        };
         let ns = classes.len();
         let nw = scene.walls.len();
         let radius = |c: &SizeClass| 0.5 * c.diameter;
@@ -200,6 +214,7 @@ impl PairTable {
                     ri * rj / (ri + rj),
                     mi * mj / (mi + mj),
                     ii * ij / (ii + ij),
+                    mi.min(mj),
                 ));
             }
         }
@@ -207,7 +222,13 @@ impl PairTable {
         for (i, si) in classes.iter().enumerate() {
             let (ri, mi) = (radius(si), species_mass[i]);
             for w in 0..nw {
-                walls.push(entry(wall_index[i * nw + w], ri, mi, 0.4 * mi * ri * ri));
+                walls.push(entry(
+                    wall_index[i * nw + w],
+                    ri,
+                    mi,
+                    0.4 * mi * ri * ri,
+                    mi,
+                ));
             }
         }
         Ok(Self {

@@ -188,6 +188,20 @@ pub enum RollingLoad {
     Elastic,
 }
 
+/// Stiffness of the `epsd` rolling spring (`rolling_stiffness`), k_r = k_t(δ) R*².
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RollingStiffness {
+    /// k_t at the contact's current overlap δ, so k_r grows with √δ (LIGGGHTS `epsd2`).
+    #[default]
+    Overlap,
+    /// k_t at a fixed reference overlap δ_ref, the Hertz overlap under the weight of the
+    /// lighter body (10⁻³ R* without gravity): what YADE's Mindlin law holds, a `kr` set
+    /// once per contact (heapseg's YADE script sets it so). A model of the codes, for
+    /// measuring what that difference does; the report's model is Eq. 35.
+    Reference,
+}
+
 /// Angular velocity a CDT torque opposes (`rolling_omega`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -267,6 +281,10 @@ pub struct Pair {
     pub rolling_load: Option<RollingLoad>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rolling_omega: Option<RollingOmega>,
+    /// The `epsd` spring's stiffness (unset: [`RollingStiffness::Overlap`]); only `epsd`
+    /// reads it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_stiffness: Option<RollingStiffness>,
 }
 
 fn is_default<T: Default + PartialEq>(v: &T) -> bool {
@@ -298,6 +316,11 @@ impl Pair {
     pub fn epsd_load(&self) -> Option<RollingLoad> {
         (self.effective_rolling() == RollingModel::Epsd)
             .then(|| self.rolling_load.unwrap_or(RollingLoad::Total))
+    }
+    /// The stiffness of the `epsd` spring when `epsd` runs (`None` otherwise).
+    pub fn epsd_stiffness(&self) -> Option<RollingStiffness> {
+        (self.effective_rolling() == RollingModel::Epsd)
+            .then(|| self.rolling_stiffness.unwrap_or_default())
     }
     /// True when some CDT switch differs from the model's own choice.
     pub fn cdt_switched(&self) -> bool {

@@ -326,6 +326,18 @@ fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
             }),
         ),
     ];
+    if let Some(k) = p.rolling_stiffness
+        && m != RollingModel::Epsd
+    {
+        v.push(format!(
+            "{key}.rolling_stiffness = \"{}\": only the epsd rolling model reads it (the stiffness of its spring), and rolling_model is \"{}\"; remove it or set rolling_model to \"epsd\"",
+            match k {
+                crate::scene::RollingStiffness::Overlap => "overlap",
+                crate::scene::RollingStiffness::Reference => "reference",
+            },
+            m.as_str()
+        ));
+    }
     for (name, val) in set {
         let Some(val) = val else { continue };
         // epsd reads rolling_load too: the load of its cap, total (its default) or elastic

@@ -25,7 +25,7 @@ pub mod tangential;
 
 use crate::math::{Dim, Vector};
 use crate::model::{MaterialPair, PairParams};
-use crate::scene::{RollingArm, RollingLoad, RollingModel, RollingOmega};
+use crate::scene::{RollingArm, RollingLoad, RollingModel, RollingOmega, RollingStiffness};
 use batch::{Coef, LawIn, LawOut};
 use history::ContactState;
 use normal::NormalLaw;
@@ -73,6 +73,9 @@ pub struct ContactParams {
     /// The CDT torque and the `epsd` cap take the elastic part of F_n (else the total):
     /// `rolling_load`, else the model's own choice (`epsd`: total).
     pub rolling_load_elastic: bool,
+    /// √δ of the `epsd` spring's stiffness when it is fixed (`rolling_stiffness =
+    /// "reference"`: √δ_ref of the pair); `None`: the contact's current √δ.
+    pub epsd_sq_ref: Option<f64>,
     pub mu_r: f64,
     /// Input restitution and the β the dashpots use.
     pub restitution: f64,
@@ -116,6 +119,8 @@ impl ContactParams {
             },
             cdt_arm_rstar,
             rolling_load_elastic,
+            epsd_sq_ref: (m.epsd_stiffness == Some(RollingStiffness::Reference))
+                .then(|| p.delta_ref.sqrt()),
             mu_r: m.mu_r,
             restitution: m.restitution,
             beta: m.beta,
@@ -251,7 +256,7 @@ pub fn add_epsd<D: Dim>(
         load,
         p.r_star,
         p.kt_sqrt,
-        o.sq,
+        p.epsd_sq_ref.unwrap_or(o.sq),
         w_rel,
         n,
         dt,

@@ -340,13 +340,20 @@ fn rolling_of(scene: &Scene) -> Result<(RollingModel, bool)> {
 /// plain `cdt` is replaced by it with a warning, as before. `cdt-explicit` and switched
 /// CDT ingredients (`rolling_arm`, `rolling_load`, `rolling_omega`) other than exactly
 /// LIGGGHTS's own are refused, and so is `epsd` with the elastic load (`epsd2` caps
-/// with the total normal force).
+/// with the total normal force) or the reference stiffness (`epsd2`'s k_r follows the
+/// current k_t).
 fn refuse_cdt_variant(p: &crate::scene::Pair) -> Result<()> {
     let m = p.effective_rolling();
     let lig = crate::scene::CdtSwitches::defaults(RollingModel::CdtRelative);
     if p.epsd_load() == Some(crate::scene::RollingLoad::Elastic) {
         return Err(Error::Input(format!(
             "pairs {}/{}: rolling_model = \"epsd\" with rolling_load = \"elastic\" has no LIGGGHTS equivalent: `rolling_friction epsd2` caps the torque with the total normal force (remove rolling_load, or run this scene on the native engine)",
+            p.materials[0], p.materials[1]
+        )));
+    }
+    if p.epsd_stiffness() == Some(crate::scene::RollingStiffness::Reference) {
+        return Err(Error::Input(format!(
+            "pairs {}/{}: rolling_model = \"epsd\" with rolling_stiffness = \"reference\" has no LIGGGHTS equivalent: `rolling_friction epsd2` takes k_r from the current tangential stiffness (remove rolling_stiffness, or run this scene on the native engine or YADE)",
             p.materials[0], p.materials[1]
         )));
     }

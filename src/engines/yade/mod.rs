@@ -86,5 +86,15 @@ pub fn model_notes(scene: &Scene) -> Vec<String> {
     if scene.pairs.iter().any(|p| p.effective_rolling().is_cdt()) {
         notes.push("YADE has no CDT rolling model".into());
     }
+    if scene
+        .pairs
+        .iter()
+        .any(|p| p.epsd_stiffness() == Some(crate::scene::RollingStiffness::Overlap))
+    {
+        notes.push(
+            "YADE's rolling stiffness is fixed per contact at the overlap under the lighter body's weight (heapseg's epsd grows with the overlap; rolling_stiffness = \"reference\" runs YADE's)"
+                .into(),
+        );
+    }
     notes
 }
