@@ -20,20 +20,20 @@ use std::path::Path;
 /// 80 s, six of them (one per stored reference) at 4.5 min measured: too much for CI.
 const NATIVE_BUDGET_S: f64 = 40.0;
 
-/// The scene of a stored case: a label of the built-in set, or `tests/data/<case>.toml`;
-/// its native ensemble gets the reference's seed count (not a built-in case's own).
+/// The scene of a stored case: a label of the built-in set, or `tests/data/<case>.toml`.
 fn case_of(label: &str) -> Option<Case> {
     if let Some(c) = verify::default_cases()
         .unwrap()
         .into_iter()
         .find(|c| c.label == label)
     {
-        return Some(Case { seeds: None, ..c });
+        return Some(c);
     }
     let p = format!("tests/data/{label}.toml");
-    Path::new(&p)
-        .exists()
-        .then(|| Case::new(label, heapseg::scene::load(&p, &[]).unwrap()))
+    Path::new(&p).exists().then(|| Case {
+        label: label.into(),
+        scene: heapseg::scene::load(&p, &[]).unwrap(),
+    })
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {

@@ -222,7 +222,10 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         perturb: Vec::new(),
         live_budget_s: None,
     };
-    let case = Case::new("tiny-repose", s.clone());
+    let case = Case {
+        label: "tiny-repose".into(),
+        scene: s.clone(),
+    };
     let o = verify::outcome(&case, Engine::Yade, &opts, &mut |_| {}).unwrap();
     assert_eq!(o.source, Source::Stored);
     assert_eq!(o.seeds, [1, 2]);
@@ -296,7 +299,10 @@ fn stored_reference_is_used_when_its_scene_hash_matches_and_refused_when_stale()
         &scene::parse_overrides(&["run.seed=9".into()]).unwrap(),
     )
     .unwrap();
-    let case2 = Case::new("tiny-repose", changed);
+    let case2 = Case {
+        label: "tiny-repose".into(),
+        scene: changed,
+    };
     // With a live budget far below the estimated YADE run, verify does not start it on
     // its own: the engine is unavailable, and the message says how to store a reference.
     let opts2 = VerifyOptions {
@@ -343,7 +349,10 @@ fn a_scene_liggghts_refuses_is_not_compared_rather_than_failed() {
         perturb: Vec::new(),
         live_budget_s: None,
     };
-    let case = Case::new("tiny-repose", s);
+    let case = Case {
+        label: "tiny-repose".into(),
+        scene: s,
+    };
     let o = verify::outcome(&case, Engine::Liggghts, &opts, &mut |e| {
         panic!("nothing may run for a refused scene: {e:?}")
     })
@@ -376,49 +385,4 @@ fn yade_agrees_on_the_tiny_heap() {
     }
     let dir = tempfile::tempdir().unwrap();
     assert_live_agreement("yade", &dir.path().join("yade"), &["--threads", "1"]);
-}
-
-/// The built-in segregation case 2 runs its native ensemble at its own seed count (its
-/// measured spread needs 40 to decide), every other case at the options' count; a given
-/// `--seeds` is the options' count for every case (the CLI clears the case's own).
-#[test]
-fn the_builtin_case_2_carries_its_own_seed_count() {
-    use heapseg::verify::{self, CASE2_SEEDS, Case, VerifyOptions};
-    let opts = VerifyOptions {
-        engines: vec![Engine::Native],
-        seeds: 10,
-        live: false,
-        reference_root: "reference".into(),
-        out: "unused".into(),
-        threads: None,
-        jobs: 1,
-        perturb: Vec::new(),
-        live_budget_s: None,
-    };
-    let cases = verify::default_cases().unwrap();
-    let seeds: Vec<(String, usize)> = cases
-        .iter()
-        .map(|c| (c.label.clone(), c.seeds_under(&opts)))
-        .collect();
-    for (label, n) in &seeds {
-        let want = if label == "segregation-slot-case2-ci" {
-            CASE2_SEEDS
-        } else {
-            10
-        };
-        assert_eq!(*n, want, "{label}: {seeds:?}");
-    }
-    let c2 = cases
-        .iter()
-        .find(|c| c.label.ends_with("case2-ci"))
-        .unwrap();
-    let cleared = Case {
-        seeds: None,
-        ..c2.clone()
-    };
-    assert_eq!(cleared.seeds_under(&opts), 10);
-    assert_eq!(
-        Case::new("x", c2.scene.clone()).seeds_under(&opts),
-        opts.seeds
-    );
 }

@@ -27,12 +27,11 @@ pub struct VerifyArgs {
     /// Scenes (files or built-in names); default: the built-in CI-scale set.
     pub scenes: Vec<String>,
     /// Native seeds per scene (an ensemble; at least 2 for a verdict), and of a live
-    /// external engine; given, it applies to every case. A stored reference keeps the
-    /// seeds it holds (LIGGGHTS 20, YADE 5–20 in the built-in set). The default, 10 (40 for
-    /// the built-in segregation case 2, whose spread needs them), decides the angle rows of
-    /// the built-in set within 15 minutes on 2 cores; with 2 (t = 6.3 at 90 %) none can be.
-    #[arg(long)]
-    pub seeds: Option<usize>,
+    /// external engine. A stored reference keeps the seeds it holds (LIGGGHTS 10–20,
+    /// YADE 5–10 in the built-in set). The default, 10, is what decides most angle rows of the
+    /// built-in set within 15 minutes on 2 cores; with 2 (t = 6.3 at 90 %) none can be.
+    #[arg(long, default_value_t = 10)]
+    pub seeds: usize,
     /// Engines to compare (native is always the baseline).
     #[arg(
         long,
@@ -166,9 +165,6 @@ pub struct RegenerateArgs {
     pub fresh: bool,
 }
 
-/// Native seeds of a verify case without `--seeds` (unless the built-in case sets its own).
-pub const DEFAULT_SEEDS: usize = 10;
-
 /// `reference regenerate --emit KIND DIR`.
 fn emit(a: &RegenerateArgs) -> Result<()> {
     use crate::verify::emit::{EmitKind, emit};
@@ -225,10 +221,16 @@ fn cases(names: &[String], set: &[Override]) -> Result<Vec<Case>> {
             // A label of the built-in set (e.g. repose-slot-ci-mu0.3) names that case.
             if let Some(c) = defaults.iter().find(|c| &c.label == n) {
                 let scene = scene::load_str(&c.scene.to_toml(), &c.label, set)?;
-                return Ok(Case { scene, ..c.clone() });
+                return Ok(Case {
+                    label: c.label.clone(),
+                    scene,
+                });
             }
             let s = scene::load_any(n, set)?;
-            Ok(Case::new(s.name.clone(), s))
+            Ok(Case {
+                label: s.name.clone(),
+                scene: s,
+            })
         })
         .collect()
 }
@@ -257,7 +259,7 @@ fn progress(len: u64) -> ProgressBar {
 }
 
 pub fn run(a: VerifyArgs) -> Result<()> {
-    if a.seeds == Some(0) {
+    if a.seeds == 0 {
         return Err(Error::Input("--seeds must be at least 1".into()));
     }
     super::stop_on_signals()?;
@@ -277,18 +279,12 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     for m in &a.margin {
         margins.set(m)?;
     }
-    let mut cases = cases(&a.scenes, &set)?;
-    if a.seeds.is_some() {
-        // --seeds applies to every case, the built-in ones with their own count too
-        for c in &mut cases {
-            c.seeds = None;
-        }
-    }
+    let cases = cases(&a.scenes, &set)?;
     let mut engines = vec![Engine::Native];
     engines.extend(a.engines.iter().filter(|e| e.is_external()).copied());
     let opts = VerifyOptions {
         engines: engines.clone(),
-        seeds: a.seeds.unwrap_or(DEFAULT_SEEDS),
+        seeds: a.seeds,
         live: a.live,
         reference_root: a.reference.clone(),
         out: a.out.clone(),
@@ -299,12 +295,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     };
     verify::check_references(&cases, &opts)?;
     ensure_dir(&a.out)?;
-    let pb = progress(
-        cases
-            .iter()
-            .map(|c| engines.len() * c.seeds_under(&opts))
-            .sum::<usize>() as u64,
-    );
+    let pb = progress((cases.len() * engines.len() * a.seeds) as u64);
     let mut all_rows: Vec<Row> = Vec::new();
     let mut all_outcomes: Vec<(String, Vec<EngineOutcome>)> = Vec::new();
     for case in &cases {

@@ -56,33 +56,7 @@ use std::path::{Path, PathBuf};
 pub struct Case {
     pub label: String,
     pub scene: Scene,
-    /// Seeds of this case's native (and live external) ensembles when the user gives
-    /// none; `None`: [`VerifyOptions::seeds`]. The built-in set sets it where the
-    /// measured spread needs more than the default to decide (see [`default_cases`]).
-    pub seeds: Option<usize>,
 }
-
-impl Case {
-    /// A case of `scene` under `label`, with the options' seed count.
-    pub fn new(label: impl Into<String>, scene: Scene) -> Self {
-        Self {
-            label: label.into(),
-            scene,
-            seeds: None,
-        }
-    }
-    /// The seeds of this case's ensembles under `o`.
-    pub fn seeds_under(&self, o: &VerifyOptions) -> usize {
-        self.seeds.unwrap_or(o.seeds)
-    }
-}
-
-/// Native seeds of the built-in segregation case 2. Its angle rows stayed inconclusive at
-/// the default 10 (LIGGGHTS − native 1.40° [0.20, 2.61], YADE 1.45° [0.02, 2.89] on
-/// 2026-12-21): the native sample's sd of 1.71° over 40 seeds and differences near 1.1°
-/// need about 40 seeds to put the 90 % interval inside the 2° margin
-/// (docs/measured/verify-case2-40seeds).
-pub const CASE2_SEEDS: usize = 40;
 
 /// The built-in CI-scale set: repose-slot-ci at μr 0.1, 0.3, 0.5 and the reduced
 /// segregation cases, all with the `epsd` rolling model — the one rolling resistance
@@ -96,21 +70,17 @@ pub fn default_cases() -> Result<Vec<Case>> {
             "pairs.glass/glass.rolling_friction",
             toml::Value::Float(mu),
         ));
-        out.push(Case::new(
-            format!("repose-slot-ci-mu{mu}"),
-            scene::load_any("repose-slot-ci", &ov)?,
-        ));
+        out.push(Case {
+            label: format!("repose-slot-ci-mu{mu}"),
+            scene: scene::load_any("repose-slot-ci", &ov)?,
+        });
     }
     for c in 1..=3 {
         let ov = epsd_everywhere();
-        let mut case = Case::new(
-            format!("segregation-slot-case{c}-ci"),
-            scene::load_any(&format!("segregation-slot-case{c}-ci"), &ov)?,
-        );
-        if c == 2 {
-            case.seeds = Some(CASE2_SEEDS);
-        }
-        out.push(case);
+        out.push(Case {
+            label: format!("segregation-slot-case{c}-ci"),
+            scene: scene::load_any(&format!("segregation-slot-case{c}-ci"), &ov)?,
+        });
     }
     Ok(out)
 }
@@ -293,7 +263,6 @@ pub fn outcome(
     each: &mut dyn FnMut(ensemble::Event),
 ) -> Result<EngineOutcome> {
     let mut scene = case.scene.clone();
-    let n_seeds = case.seeds_under(o);
     let pert: Vec<Override> = o
         .perturb
         .iter()
@@ -356,12 +325,12 @@ pub fn outcome(
                         .map(|n| format!("stored reference: {n}")),
                 );
                 let runs = reference::load(&dir, &provenance, &scene)?;
-                each(ensemble::Event::Stored { seeds: n_seeds });
-                if runs.len() < n_seeds {
+                each(ensemble::Event::Stored { seeds: o.seeds });
+                if runs.len() < o.seeds {
                     notes.push(format!(
                         "the stored reference holds {} seed(s), {} asked for",
                         runs.len(),
-                        n_seeds
+                        o.seeds
                     ));
                 }
                 for f in &provenance.failed {
@@ -383,7 +352,7 @@ pub fn outcome(
                 return Ok(out);
             }
             Some(reference::Stored::Legacy(r)) if r.scene_hash == hash => {
-                each(ensemble::Event::Stored { seeds: n_seeds });
+                each(ensemble::Event::Stored { seeds: o.seeds });
                 notes.push(format!(
                     "legacy summary, not re-analysed: {} holds no frames (regenerate it: heapseg reference regenerate {} --engines {engine})",
                     reference_dir(&o.reference_root, &case.label, engine).display(),
@@ -424,7 +393,7 @@ pub fn outcome(
     if engine.is_external()
         && let (Some(budget), Some(est)) = (
             o.live_budget_s,
-            live_cost_estimate_s(engine, &scene, n_seeds),
+            live_cost_estimate_s(engine, &scene, o.seeds),
         )
         && est > budget
     {
@@ -446,7 +415,7 @@ pub fn outcome(
         threads: o.threads,
         reuse: true,
     };
-    let seeds = ensemble::seeds_of(&scene, n_seeds);
+    let seeds = ensemble::seeds_of(&scene, o.seeds);
     match ensemble::run_seeds(engine, &scene, &seeds, &dir, &eo, each) {
         Ok(ens) => {
             let failed: Vec<String> = ens
