@@ -650,7 +650,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
             let seeds = ensemble::seeds_of(&case.scene, a.seeds_of(*e));
             let scene_hash = case.scene.content_hash();
             let fingerprint = e.input_fingerprint(&case.scene);
-            let kept = if a.fresh {
+            let from_ref = if a.fresh {
                 reference::Kept::default()
             } else {
                 reference::keepable(
@@ -663,24 +663,24 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                     &seeds,
                 )?
             };
-            for w in &kept.not_kept {
+            for w in &from_ref.not_kept {
                 say(&pb, format!("{} / {e}: {w}", case.label));
             }
-            if !kept.runs.is_empty() {
-                pb.inc(kept.runs.len() as u64);
+            if !from_ref.runs.is_empty() {
+                pb.inc(from_ref.runs.len() as u64);
                 say(
                     &pb,
                     format!(
                         "{} / {e}: keeping stored seeds {:?} (same scene, inputs and {e} version; --fresh runs them again)",
                         case.label,
-                        kept.runs.iter().map(|r| r.0).collect::<Vec<_>>()
+                        from_ref.runs.iter().map(|r| r.0).collect::<Vec<_>>()
                     ),
                 );
             }
             let todo: Vec<u64> = seeds
                 .iter()
                 .copied()
-                .filter(|s| !kept.runs.iter().any(|r| r.0 == *s))
+                .filter(|s| !from_ref.runs.iter().any(|r| r.0 == *s))
                 .collect();
             let eo = ensemble::EnsembleOptions {
                 jobs,
@@ -698,7 +698,6 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                     reason: f.error.to_string(),
                 })
                 .collect();
-            let stored = kept;
             let (kept, lost) = verify::account_particles(&case.scene, ens.runs);
             failed.extend(
                 lost.into_iter()
@@ -717,7 +716,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                     ),
                 );
             }
-            if kept.is_empty() && stored.runs.is_empty() {
+            if kept.is_empty() && from_ref.runs.is_empty() {
                 say(
                     &pb,
                     format!(
@@ -727,7 +726,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 );
                 continue;
             }
-            let mut runs: Vec<(u64, RunMetrics, Frame)> = stored.runs;
+            let mut runs: Vec<(u64, RunMetrics, Frame)> = from_ref.runs;
             for r in kept {
                 let f = Frame::read_csv(ensemble::seed_dir(&dir, r.seed).join("final.csv"))?;
                 runs.push((r.seed, r.run, f));
@@ -746,7 +745,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 command: command.clone(),
                 date: date.clone(),
                 failed,
-                notes: stored.notes,
+                notes: from_ref.notes,
                 imported: false,
             };
             let p = reference::write(&a.reference, &nr, &case.scene, &runs)?;
