@@ -635,8 +635,15 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
     let date = reference::utc_now();
     let command = command_line();
     let mut failures = Vec::new();
+    // each engine's installed version, asked once (it starts the program), for keeping
+    // stored seeds
+    let versions: Vec<Option<String>> = a
+        .engines
+        .iter()
+        .map(|e| (!a.fresh).then(|| e.installed_version()).flatten())
+        .collect();
     for case in &cases {
-        for e in &a.engines {
+        for (e, version) in a.engines.iter().zip(&versions) {
             pb.set_message(format!("{} on {e}", case.label));
             if !e.available() {
                 pb.inc(a.seeds_of(*e) as u64);
@@ -659,7 +666,7 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                     *e,
                     &scene_hash,
                     fingerprint.as_deref(),
-                    e.installed_version().as_deref(),
+                    version.as_deref(),
                     &seeds,
                 )?
             };

@@ -187,7 +187,7 @@ impl PairTable {
         for p in &scene.pairs {
             material_pair(&p.materials[0], &p.materials[1])?;
         }
-        let g = scene.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let g = super::mesh::norm(scene.gravity);
         let entry = |k: usize, r_star: f64, m_star, i_star, m_light: f64| PairParams {
             r_star,
             m_star,

@@ -23,6 +23,7 @@
 //! A step above min(T_R, Δt_H) is refused unless `run.force_time_step` is set.
 
 use super::hertz::hertz_max_overlap;
+use super::mesh::norm;
 use super::pairs::PairTable;
 use crate::error::{Error, Result};
 use crate::scene::Scene;
@@ -50,10 +51,6 @@ impl CriticalSteps {
     pub fn critical(&self) -> f64 {
         self.rayleigh.min(self.hertz)
     }
-}
-
-fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 /// The scene's largest speed estimate (see module docs).

@@ -300,7 +300,7 @@ fn check_pairs(v: &mut V, s: &Scene) {
 
 /// The CDT switches (`rolling_arm`, `rolling_load`, `rolling_omega`) of one pair: only
 /// the CDT models read them (and `epsd` reads `rolling_load`, the load of its cap), and
-/// `cdt-explicit` has no relative-ω form.
+/// `cdt-explicit` has no relative-ω form; `rolling_stiffness` is read by `epsd` alone.
 fn check_cdt_switches(v: &mut V, key: &str, p: &crate::scene::Pair) {
     let m = p.rolling_model;
     let set = [

@@ -68,6 +68,17 @@ impl Machine {
     }
 }
 
+impl std::fmt::Display for Machine {
+    /// `x86_64 linux (2 cores), AMD EPYC` (no CPU part when it is unknown).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {} ({} cores)", self.arch, self.os, self.cores)?;
+        if !self.cpu.is_empty() {
+            write!(f, ", {}", self.cpu)?;
+        }
+        Ok(())
+    }
+}
+
 /// One stored seed.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StoredRun {
@@ -377,16 +388,11 @@ pub fn keepable(
     if !k.runs.is_empty() {
         k.notes = provenance.notes.clone();
         k.notes.push(format!(
-            "seeds {:?} kept from the reference of {} (same scene, inputs and {engine} version; made by `{}` on {} cores{})",
+            "seeds {:?} kept from the reference of {} (same scene, inputs and {engine} version; made by `{}` on {})",
             k.runs.iter().map(|r| r.0).collect::<Vec<_>>(),
             provenance.date,
             provenance.command,
-            provenance.machine.cores,
-            if provenance.machine.cpu.is_empty() {
-                String::new()
-            } else {
-                format!(", {}", provenance.machine.cpu)
-            }
+            provenance.machine
         ));
     }
     Ok(k)
@@ -498,22 +504,8 @@ pub fn write(
 /// The `PROVENANCE` text of a frames reference.
 pub fn provenance_text(p: &Provenance) -> String {
     let mut s = format!(
-        "case: {}\nengine: {} {}\nscene hash: {}\nseeds: {:?}\ncommand: {}\ndate: {}\nmachine: {} {} ({} cores){}\nformat: final frames, gzip-compressed heapseg CSV at full precision, re-analysed by verify (index: {PROVENANCE_FILE})\n",
-        p.case,
-        p.engine,
-        p.engine_version,
-        p.scene_hash,
-        p.seeds,
-        p.command,
-        p.date,
-        p.machine.arch,
-        p.machine.os,
-        p.machine.cores,
-        if p.machine.cpu.is_empty() {
-            String::new()
-        } else {
-            format!(", {}", p.machine.cpu)
-        }
+        "case: {}\nengine: {} {}\nscene hash: {}\nseeds: {:?}\ncommand: {}\ndate: {}\nmachine: {}\nformat: final frames, gzip-compressed heapseg CSV at full precision, re-analysed by verify (index: {PROVENANCE_FILE})\n",
+        p.case, p.engine, p.engine_version, p.scene_hash, p.seeds, p.command, p.date, p.machine
     );
     s.push_str(
         "runs (seed: particles fed / in the final frame / removed; wall time; frame sha256):\n",
