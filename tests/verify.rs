@@ -161,10 +161,16 @@ fn same_scene_agrees_and_a_mismatched_model_disagrees() {
         rows.iter().any(|r| r.contains("| angle_of_repose_deg |")),
         "{table}"
     );
-    assert!(
-        rows.iter().all(|r| r.contains("perturbed on purpose")),
-        "{rows:?}"
-    );
+    // each row's notes cell names a note written once under the table
+    for r in &rows {
+        let cell = r.trim_end_matches('|').rsplit('|').next().unwrap().trim();
+        assert!(cell.starts_with('[') && cell.ends_with(']'), "{r}");
+        let note = table
+            .lines()
+            .find(|l| l.starts_with(&format!("{cell} ")))
+            .unwrap_or_else(|| panic!("no note {cell} under the table:\n{table}"));
+        assert!(note.contains("perturbed on purpose"), "{note}");
+    }
 }
 
 #[test]

@@ -780,8 +780,13 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome], margins: &Margins) -> Vec
 }
 
 /// The verification table as Markdown; values rounded so float noise does not churn
-/// snapshots (3 decimals for fractions, 2 for degrees).
+/// snapshots (3 decimals for fractions, 2 for degrees). A row's notes (the model
+/// differences of its engine, what the stored reference says of itself) are the same
+/// for every metric of a case and engine, and run to several lines: the notes column
+/// holds a reference `[k]`, and each distinct note is written once, in a numbered list
+/// under the table.
 pub fn table_markdown(rows: &[Row]) -> String {
+    let mut notes: Vec<&str> = Vec::new();
     let mut s = String::from(
         "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference [90 % CI] | margin | verdict | seeds to decide | detects ≥ | notes |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
@@ -840,6 +845,18 @@ pub fn table_markdown(rows: &[Row]) -> String {
         } else {
             "—".into()
         };
+        let note = if r.note.is_empty() {
+            String::new()
+        } else {
+            let k = match notes.iter().position(|n| *n == r.note) {
+                Some(k) => k,
+                None => {
+                    notes.push(&r.note);
+                    notes.len() - 1
+                }
+            };
+            format!("[{}]", k + 1)
+        };
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.case,
@@ -853,8 +870,14 @@ pub fn table_markdown(rows: &[Row]) -> String {
             verdict,
             decide,
             detect,
-            r.note
+            note
         ));
+    }
+    if !notes.is_empty() {
+        s.push_str("\nNotes:\n\n");
+        for (k, n) in notes.iter().enumerate() {
+            s.push_str(&format!("[{}] {n}\n\n", k + 1));
+        }
     }
     s
 }
