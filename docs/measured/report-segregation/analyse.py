@@ -2,7 +2,9 @@
 """Where the fines of the report-scale case-1 heaps are (issue 14): per seed, the
 heapseg analysis (angle, I_s, the ten surface boxes of Fig. 10) and, from final.csv, the
 fine fraction by volume in bands of depth below the fitted heap surface and in thirds of
-the heap line. Usage: analyse.py RUNS_DIR (the ensemble directory with seed-<k>/)."""
+the heap line. Usage: analyse.py RUNS_DIR (the ensemble directory with seed-<k>/; a
+seed directory of `heapseg run` counts as finished once `heapseg analyze` has written
+its analysis/, as for the LIGGGHTS run)."""
 import csv
 import json
 import math
@@ -14,7 +16,7 @@ BANDS = [(0.0, 0.006), (0.006, 0.012), (0.012, 0.024), (0.024, 1.0)]
 print("seed,angle_deg,I_s,packing,surface_profile,fine_fraction_by_depth_mm,"
       "bulk_fine_fraction_by_third")
 for d in sorted(runs.glob("seed-*"), key=lambda p: int(p.name[5:])):
-    if not (d / "result.json").exists():
+    if not (d / "result.json").exists() and not (d / "analysis" / "metrics.json").exists():
         continue  # not finished
     a = json.loads((d / "analysis" / "metrics.json").read_text())
     fl = a["flanks"][0]
