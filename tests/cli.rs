@@ -100,6 +100,7 @@ fn help_on_every_subcommand() {
         &["scene", "check"],
         &["scene", "show"],
         &["run"],
+        &["compare"],
         &["slm"],
     ] {
         heapseg()

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 pub mod analyze;
 pub mod bench;
 pub mod calibrate;
+pub mod compare;
 pub mod export;
 pub mod run;
 pub mod scene;
@@ -42,6 +43,8 @@ pub enum Command {
     Segregation(segregation::SegregationArgs),
     /// Run scenes on every engine and say, with numbers, whether they agree.
     Verify(verify::VerifyArgs),
+    /// Compare two ensembles of runs (any codes, your own runs): verdicts per metric.
+    Compare(compare::CompareArgs),
     /// Stored references of the external engines.
     #[command(subcommand)]
     Reference(verify::ReferenceCmd),
@@ -93,6 +96,7 @@ pub fn main() -> ExitCode {
         Command::Calibrate(cmd) => calibrate::run(cmd),
         Command::Segregation(args) => segregation::run(args),
         Command::Verify(args) => verify::run(args),
+        Command::Compare(args) => compare::run(args),
         Command::Reference(cmd) => verify::regenerate(cmd),
         Command::Slm(args) => slm::run(args),
         Command::Tradeoff(args) => tradeoff::run(args),

@@ -272,6 +272,32 @@ pub fn read(path: &Path, scene: &Scene, opts: &ReadOptions) -> Result<Loaded> {
     };
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
     let file = path.display().to_string();
+    // A gzip-compressed file (a stored reference's `seed-<k>.csv.gz`, a user's `dump.gz`)
+    // is read decompressed, whatever its format.
+    let gzipped = bytes.starts_with(&[0x1f, 0x8b]);
+    let bytes = if gzipped {
+        use std::io::Read;
+        let mut out = Vec::new();
+        flate2::read::GzDecoder::new(&bytes[..])
+            .read_to_end(&mut out)
+            .map_err(|e| {
+                Error::Input(format!(
+                    "{file}: starts like a gzip file but cannot be decompressed: {e}"
+                ))
+            })?;
+        out
+    } else {
+        bytes
+    };
+    let mut loaded = read_bytes(path, bytes, scene, opts)?;
+    if gzipped {
+        loaded.detail.push_str(", gzip-compressed");
+    }
+    Ok(loaded)
+}
+
+fn read_bytes(path: PathBuf, bytes: Vec<u8>, scene: &Scene, opts: &ReadOptions) -> Result<Loaded> {
+    let file = path.display().to_string();
     // XML VTK may carry raw (non-UTF-8) appended data: read it as bytes.
     let xml = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'<');
     if xml && matches!(opts.format, None | Some(Format::Vtk)) && opts.columns.is_none() {

@@ -21,6 +21,8 @@ pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
     pub style: Style,
+    /// Index into [`PALETTE`] (default: the series' position).
+    pub color: Option<usize>,
 }
 
 impl Series {
@@ -29,6 +31,7 @@ impl Series {
             label: label.into(),
             points,
             style: Style::Line,
+            color: None,
         }
     }
     pub fn points(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
@@ -36,6 +39,7 @@ impl Series {
             label: label.into(),
             points,
             style: Style::Points,
+            color: None,
         }
     }
     pub fn line_points(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
@@ -43,7 +47,13 @@ impl Series {
             label: label.into(),
             points,
             style: Style::LinePoints,
+            color: None,
         }
+    }
+    /// Draw in colour `k` of [`PALETTE`] (to match series that belong together).
+    pub fn with_color(mut self, k: usize) -> Self {
+        self.color = Some(k);
+        self
     }
 }
 
@@ -117,7 +127,7 @@ pub fn line_plot(path: impl AsRef<Path>, axes: &Axes, series: &[Series]) -> Resu
             .draw()
             .map_err(|e| err(&e))?;
         for (i, s) in series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
+            let color = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
             let pts: Vec<(f64, f64)> = s
                 .points
                 .iter()

@@ -38,6 +38,7 @@
 //! interrupted verification under the output directory, and go on past a failed run
 //! (which fails the verification): [`ensemble`].
 
+pub mod compare;
 pub mod emit;
 pub mod ensemble;
 pub mod reference;
