@@ -273,3 +273,33 @@ fn run_directories_give_seed_and_engine_and_bad_inputs_are_named() {
     assert_eq!(code, 2);
     assert!(err.contains("--metrics slope"), "{err}");
 }
+
+#[test]
+fn a_stored_reference_directory_stands_for_its_seeds() {
+    let t = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference/repose-slot-ci-mu0.3");
+    let (code, j, err) = compare(
+        "repose-slot-ci",
+        &[root.join("liggghts")],
+        &[root.join("yade")],
+        &["--metrics", "angle"],
+        &t.path().join("dirs"),
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(j["a"]["label"], "liggghts");
+    assert_eq!(j["b"]["label"], "yade");
+    assert_eq!(j["a"]["runs"][0]["seed_from"], "provenance.json");
+    assert_eq!(j["a"]["runs"].as_array().unwrap().len(), 20);
+    // the same frames given one by one give the same numbers
+    let (_, k, _) = compare(
+        "repose-slot-ci",
+        &frames("repose-slot-ci-mu0.3", "liggghts", 1..=20),
+        &frames("repose-slot-ci-mu0.3", "yade", 1..=5),
+        &["--metrics", "angle"],
+        &t.path().join("files"),
+    );
+    assert_eq!(
+        row(&j, "angle_of_repose_deg")["difference_ci90"],
+        row(&k, "angle_of_repose_deg")["difference_ci90"]
+    );
+}

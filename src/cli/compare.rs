@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 #[command(
-    after_help = "Each run is a `heapseg run` directory (its final.csv and metrics.json, any engine) or a frame file in any format `heapseg analyze` reads (LIGGGHTS dump, YADE text, VTK, heapseg CSV, a table with --columns), gzip-compressed or not. A run's seed comes from its metrics.json, else from a `seed-<k>` in its path.\n\nVerdicts per metric (difference = a − b): equivalent (90 % CI inside ±margin), different (entirely outside), inconclusive (neither; the table says how many seeds per side would decide), not compared (fewer than 2 runs on a side).\n\nExit codes: 0 every compared row equivalent; 1 any row different or any run excluded for lost particles; 3 otherwise (something inconclusive); 2 bad input."
+    after_help = "Each run is a `heapseg run` directory (its final.csv and metrics.json, any engine), a stored reference's directory (all its seeds), or a frame file in any format `heapseg analyze` reads (LIGGGHTS dump, YADE text, VTK, heapseg CSV, a table with --columns), gzip-compressed or not. A run's seed comes from its metrics.json, else from a `seed-<k>` in its path.\n\nVerdicts per metric (difference = a − b): equivalent (90 % CI inside ±margin), different (entirely outside), inconclusive (neither; the table says how many seeds per side would decide), not compared (fewer than 2 runs on a side).\n\nExit codes: 0 every compared row equivalent; 1 any row different or any run excluded for lost particles; 3 otherwise (something inconclusive); 2 bad input."
 )]
 pub struct CompareArgs {
     /// The scene the runs are of (file or built-in name): heap line, boxes, species, feed.
@@ -23,7 +23,8 @@ pub struct CompareArgs {
     /// Override scene keys of the analysis, `KEY=VALUE`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// The first ensemble: run directories or frame files.
+    /// The first ensemble: run directories, frame files, or a stored reference's directory
+    /// (`reference/CASE/ENGINE`: all its seeds).
     #[arg(long, num_args = 1.., required = true, value_name = "RUN")]
     pub a: Vec<PathBuf>,
     /// The second ensemble.
@@ -110,13 +111,10 @@ pub fn run(args: CompareArgs) -> Result<()> {
         frame: FrameSel::Last,
         columns: args.columns.as_deref().map(ColumnMap::parse).transpose()?,
     };
-    let load = |paths: &[PathBuf]| -> Result<Vec<Member>> {
-        paths
-            .iter()
-            .map(|p| compare::load_member(p, &scene, &opts))
-            .collect()
-    };
-    let (ma, mb) = (load(&args.a)?, load(&args.b)?);
+    let (ma, mb) = (
+        compare::load_side(&args.a, &scene, &opts)?,
+        compare::load_side(&args.b, &scene, &opts)?,
+    );
     let la = label_of(args.label_a, &ma, "a");
     let mut lb = label_of(args.label_b, &mb, "b");
     if lb == la {

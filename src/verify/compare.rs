@@ -14,7 +14,8 @@
 //! # Seeds and the particle accounting
 //! A run's seed comes from its `metrics.json` (a `heapseg run` directory, or the
 //! directory of a `final.csv`), else from a path component named `seed-<k>` (a stored
-//! reference's `seed-<k>.csv.gz`, a directory `seed-3/`), else it is unknown. With a seed
+//! reference's `seed-<k>.csv.gz`, a directory `seed-3/`), else it is unknown. A stored
+//! reference's directory stands for all its seeds, as its `provenance.json` lists them. With a seed
 //! the run is accounted like `verify` does: a frame holding fewer particles than the
 //! scene feeds for that seed lost particles (none of the slot scenes has an outlet), and
 //! it is excluded and reported as a failed run (`keep_lost` keeps it, with a note). Two
@@ -123,6 +124,51 @@ fn run_metadata(path: &Path) -> Result<Option<(u64, String)>> {
     Ok(Some((seed, engine)))
 }
 
+/// Read and analyse the runs of one side against `scene`: each path a run or, when it is
+/// a stored reference's directory (it holds `provenance.json`), every seed stored there
+/// (each frame checked against its SHA-256; seed, engine and particles fed from the
+/// provenance; an imported reference's fed count is unknown).
+pub fn load_side(paths: &[PathBuf], scene: &Scene, opts: &ReadOptions) -> Result<Vec<Member>> {
+    let mut out = Vec::new();
+    for p in paths {
+        let prov = p.join(super::reference::PROVENANCE_FILE);
+        if p.is_dir() && prov.is_file() {
+            let pv = super::reference::read_provenance(&prov)?;
+            for r in &pv.runs {
+                let frame = super::reference::read_frame(p, r)?;
+                let path = p.join(&r.frame);
+                let heap = analyse(&frame, scene, &path)?;
+                out.push(Member {
+                    path,
+                    seed: Some(r.seed),
+                    seed_from: "provenance.json",
+                    engine: Some(pv.engine.name().to_string()),
+                    particles: frame.len(),
+                    fed: (!pv.imported).then_some(r.particles_fed),
+                    format: format!(
+                        "stored reference frame ({} {})",
+                        pv.engine.name(),
+                        pv.engine_version
+                    ),
+                    heap,
+                });
+            }
+        } else {
+            out.push(load_member(p, scene, opts)?);
+        }
+    }
+    Ok(out)
+}
+
+fn analyse(frame: &crate::frame::Frame, scene: &Scene, path: &Path) -> Result<HeapMetrics> {
+    heap::analyze(frame, scene).map_err(|e| {
+        Error::Run(format!(
+            "{}: the heap analysis cannot analyse this frame: {e}",
+            path.display()
+        ))
+    })
+}
+
 /// Read and analyse one run of a side against `scene`.
 pub fn load_member(path: &Path, scene: &Scene, opts: &ReadOptions) -> Result<Member> {
     let loaded = formats::read(path, scene, opts)?;
@@ -133,12 +179,7 @@ pub fn load_member(path: &Path, scene: &Scene, opts: &ReadOptions) -> Result<Mem
             None => (None, "unknown", None),
         },
     };
-    let heap = heap::analyze(&loaded.frame, scene).map_err(|e| {
-        Error::Run(format!(
-            "{}: the heap analysis cannot analyse this frame: {e}",
-            loaded.path.display()
-        ))
-    })?;
+    let heap = analyse(&loaded.frame, scene, &loaded.path)?;
     Ok(Member {
         path: path.to_path_buf(),
         seed,
