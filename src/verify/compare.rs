@@ -242,6 +242,16 @@ pub fn side(label: &str, members: Vec<Member>, keep_lost: bool) -> Result<Side> 
     Ok(s)
 }
 
+/// The most sampling boxes any run of either side has.
+fn max_boxes(a: &Side, b: &Side) -> usize {
+    a.members
+        .iter()
+        .chain(&b.members)
+        .map(|m| m.heap.fine_fraction_profile.len())
+        .max()
+        .unwrap_or(0)
+}
+
 /// The metric names both sides can be compared on, in table order.
 fn metric_names(a: &Side, b: &Side) -> Vec<String> {
     let mut names = vec![
@@ -251,13 +261,7 @@ fn metric_names(a: &Side, b: &Side) -> Vec<String> {
     let seg = |s: &Side| s.members.iter().any(|m| m.heap.segregation_index.is_some());
     if seg(a) || seg(b) {
         names.push("segregation_index".into());
-        let boxes = a
-            .members
-            .iter()
-            .chain(&b.members)
-            .map(|m| m.heap.fine_fraction_profile.len())
-            .max()
-            .unwrap_or(0);
+        let boxes = max_boxes(a, b);
         names.extend((1..=boxes).map(|k| format!("fine_fraction_box{k:02}")));
     }
     names
@@ -356,16 +360,6 @@ pub fn compare(a: &Side, b: &Side, margins: &Margins, paired: bool) -> Result<Ve
     Ok(rows)
 }
 
-fn fmt(metric: &str, v: f64) -> String {
-    if !v.is_finite() {
-        "—".to_string()
-    } else if metric.starts_with("angle") {
-        format!("{v:.2}")
-    } else {
-        format!("{v:.3}")
-    }
-}
-
 /// The comparison as Markdown: the verdict table, then every run of each side.
 pub fn markdown(a: &Side, b: &Side, rows: &[Row], scene: &str) -> String {
     let paired = rows.first().is_some_and(|r| r.comparison.paired);
@@ -385,31 +379,11 @@ pub fn markdown(a: &Side, b: &Side, rows: &[Row], scene: &str) -> String {
         "| metric | {} (mean ± 95 % CI) | {} (mean ± 95 % CI) | difference [90 % CI] | margin | verdict | seeds to decide | detects ≥ |\n|---|---|---|---|---|---|---|---|\n",
         a.label, b.label
     ));
-    let mc = |m: &str, v: &Option<MeanCi>| match v {
-        Some(x) if x.ci95.is_finite() => {
-            format!("{} ± {} (n={})", fmt(m, x.mean), fmt(m, x.ci95), x.n)
-        }
-        Some(x) => format!("{} (n={})", fmt(m, x.mean), x.n),
-        None => "—".into(),
-    };
+    use super::{fmt_difference, fmt_mean_ci as mc, fmt_value as fmt, fmt_verdict};
     for r in rows {
         let c = &r.comparison;
-        let diff = if c.difference.is_finite() {
-            format!(
-                "{} [{}, {}]",
-                fmt(&r.metric, c.difference),
-                fmt(&r.metric, c.ci90[0]),
-                fmt(&r.metric, c.ci90[1])
-            )
-        } else {
-            "—".into()
-        };
-        let verdict = match c.verdict {
-            Verdict::Equivalent => "equivalent",
-            Verdict::Different => "**DIFFERENT**",
-            Verdict::Inconclusive => "inconclusive",
-            Verdict::NotCompared => "not compared",
-        };
+        let diff = fmt_difference(&r.metric, c);
+        let verdict = fmt_verdict(c.verdict);
         let decide = match (c.verdict, c.seeds_to_decide) {
             (Verdict::Inconclusive, Some(n)) => format!("{n} per side"),
             (Verdict::Inconclusive, None) => "> 1000 (on the margin)".into(),
@@ -524,13 +498,7 @@ pub fn json(a: &Side, b: &Side, rows: &[Row], scene: &str) -> serde_json::Value 
 
 /// `runs.csv`: one line per run of either side.
 pub fn runs_csv(a: &Side, b: &Side) -> String {
-    let boxes = a
-        .members
-        .iter()
-        .chain(&b.members)
-        .map(|m| m.heap.fine_fraction_profile.len())
-        .max()
-        .unwrap_or(0);
+    let boxes = max_boxes(a, b);
     let mut s = String::from(
         "side,path,seed,engine,particles,particles_fed,angle_of_repose_deg,segregation_index,packing_fraction",
     );

@@ -786,48 +786,69 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome], margins: &Margins) -> Vec
 /// for every metric of a case and engine, and run to several lines: the notes column
 /// holds a reference `[k]`, and each distinct note is written once, in a numbered list
 /// under the table.
+/// A metric's value in a table: 2 decimals for degrees, 3 for fractions, `—` if unknown.
+pub fn fmt_value(metric: &str, v: f64) -> String {
+    if !v.is_finite() {
+        "—".to_string()
+    } else if metric.starts_with("angle") {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
+/// `mean ± ci95 (n=N)` of a metric in a table.
+pub fn fmt_mean_ci(metric: &str, v: &Option<MeanCi>) -> String {
+    match v {
+        Some(x) if x.ci95.is_finite() => format!(
+            "{} ± {} (n={})",
+            fmt_value(metric, x.mean),
+            fmt_value(metric, x.ci95),
+            x.n
+        ),
+        Some(x) => format!("{} (n={})", fmt_value(metric, x.mean), x.n),
+        None => "—".into(),
+    }
+}
+
+/// `difference [lo, hi]` (the 90 % interval) of a comparison in a table.
+pub fn fmt_difference(metric: &str, c: &Comparison) -> String {
+    if c.difference.is_finite() {
+        format!(
+            "{} [{}, {}]",
+            fmt_value(metric, c.difference),
+            fmt_value(metric, c.ci90[0]),
+            fmt_value(metric, c.ci90[1])
+        )
+    } else {
+        "—".into()
+    }
+}
+
+/// A verdict in a table (a difference in bold capitals).
+pub fn fmt_verdict(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Equivalent => "equivalent",
+        Verdict::Different => "**DIFFERENT**",
+        Verdict::Inconclusive => "inconclusive",
+        Verdict::NotCompared => "not compared",
+    }
+}
+
 pub fn table_markdown(rows: &[Row]) -> String {
     let mut notes: Vec<&str> = Vec::new();
     let mut s = String::from(
         "| case | metric | engine | source | value (mean ± 95 % CI) | native | difference [90 % CI] | margin | verdict | seeds to decide | detects ≥ | notes |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let fmt = |m: &str, v: f64| {
-        if !v.is_finite() {
-            "—".to_string()
-        } else if m.starts_with("angle") {
-            format!("{v:.2}")
-        } else {
-            format!("{v:.3}")
-        }
-    };
-    let mc = |m: &str, v: &Option<MeanCi>| match v {
-        Some(x) if x.ci95.is_finite() => {
-            format!("{} ± {} (n={})", fmt(m, x.mean), fmt(m, x.ci95), x.n)
-        }
-        Some(x) => format!("{} (n={})", fmt(m, x.mean), x.n),
-        None => "—".into(),
-    };
+    let fmt = fmt_value;
+    let mc = fmt_mean_ci;
     for r in rows {
         if r.engine == Engine::Native {
             continue;
         }
         let c = &r.comparison;
-        let diff = if c.difference.is_finite() {
-            format!(
-                "{} [{}, {}]",
-                fmt(&r.metric, c.difference),
-                fmt(&r.metric, c.ci90[0]),
-                fmt(&r.metric, c.ci90[1])
-            )
-        } else {
-            "—".into()
-        };
-        let verdict = match c.verdict {
-            Verdict::Equivalent => "equivalent",
-            Verdict::Different => "**DIFFERENT**",
-            Verdict::Inconclusive => "inconclusive",
-            Verdict::NotCompared => "not compared",
-        };
+        let diff = fmt_difference(&r.metric, c);
+        let verdict = fmt_verdict(c.verdict);
         let decide = match (c.verdict, c.seeds_to_decide, c.seeds_to_decide_b) {
             // a stored reference is fixed: say when native seeds alone would do
             (Verdict::Inconclusive, Some(n), Some(b)) => {
