@@ -1,0 +1,57 @@
+#!/usr/bin/python3
+"""Issue 14, experiment 2: the report-scale slot at E = 1e8 Pa against E = 1e7 Pa.
+
+Reads the per-seed angles and packing fractions of run.sh's E=1e8 output
+(SCALE/E1e8-MODEL/mu_r-X/seed-K/analysis/metrics.json; several SCALE roots may be given)
+and the E = 1e7 report-scale statistics kept in angles.csv (scale_mean, scale_sd, n_scale:
+the E = 1e7 runs themselves were on an earlier machine). Prints, per model and mu_r, both
+means (sd), 1e8 - 1e7 with its Welch 90 % CI (Welch-Satterthwaite dof, scipy) and the
+verdict at the 2 deg margin of `heapseg verify`, then the wall time and steps of a run.
+Usage: modulus.py SCALE [SCALE ...]
+"""
+import csv
+import glob
+import json
+import math
+import os
+import statistics
+import sys
+
+from scipy.stats import t as tdist
+
+here = os.path.dirname(os.path.abspath(__file__))
+ref = {(r["model"], r["mu_r"]): r for r in csv.DictReader(open(os.path.join(here, "angles.csv")))
+       if r["E"] == "1e7"}
+print("model,mu_r,E1e7_mean,E1e7_sd,n_1e7,E1e8_mean,E1e8_sd,n_1e8,diff,ci90_lo,ci90_hi,verdict,"
+      "packing_1e8_mean,wall_s_per_run,steps_per_run,angles_1e8")
+for model in ["cdt-relative", "cdt"]:
+    groups = {}
+    for root in sys.argv[1:]:
+        for d in glob.glob(os.path.join(root, f"E1e8-{model}", "mu_r-*", "seed-*")):
+            if not os.path.exists(os.path.join(d, "analysis", "metrics.json")):
+                continue  # still running
+            mu = os.path.basename(os.path.dirname(d))[5:]
+            a = json.load(open(os.path.join(d, "analysis", "metrics.json")))
+            m = json.load(open(os.path.join(d, "metrics.json")))
+            groups.setdefault(mu, []).append((a, m))
+    for mu in sorted(groups):
+        runs = groups[mu]
+        b = [a["angle_of_repose_deg"] for a, _ in runs]
+        r = ref.get((model, mu))
+        if r is None or len(b) < 2:
+            continue
+        ma, sa, na = float(r["scale_mean"]), float(r["scale_sd"]), int(r["n_scale"])
+        mb, sb, nb = statistics.mean(b), statistics.stdev(b), len(b)
+        va, vb = sa * sa / na, sb * sb / nb
+        se = math.sqrt(va + vb)
+        dof = (va + vb) ** 2 / (va * va / (na - 1) + vb * vb / (nb - 1))
+        h = tdist.ppf(0.95, dof) * se
+        d = mb - ma
+        lo, hi = d - h, d + h
+        verdict = ("equivalent" if -2 < lo and hi < 2 else
+                   "different" if lo > 2 or hi < -2 else "inconclusive")
+        pk = statistics.mean(a["packing_fraction"] for a, _ in runs)
+        wall = statistics.mean(m["wall_time_s"] for _, m in runs)
+        steps = runs[0][1]["steps"]
+        print(f"{model},{mu},{ma:.2f},{sa:.2f},{na},{mb:.2f},{sb:.2f},{nb},{d:.2f},{lo:.2f},{hi:.2f},"
+              f"{verdict},{pk:.3f},{wall:.0f},{steps},{' '.join(f'{x:.2f}' for x in sorted(b))}")
