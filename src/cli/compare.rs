@@ -7,8 +7,8 @@ use crate::error::{Error, Result};
 use crate::formats::{ColumnMap, Format, FrameSel, ReadOptions};
 use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::scene;
-use crate::verify::Margins;
 use crate::verify::compare::{self, Member};
+use crate::verify::{Margins, Verdict};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -143,13 +143,9 @@ pub fn run(args: CompareArgs) -> Result<()> {
         }
         let _ = writeln!(std::io::stdout(), "\nwrote {}", dir.display());
     }
-    let count =
-        |v: crate::verify::Verdict| rows.iter().filter(|r| r.comparison.verdict == v).count();
+    let count = |v: Verdict| rows.iter().filter(|r| r.comparison.verdict == v).count();
     let excluded = a.excluded.len() + b.excluded.len();
-    let (bad, undecided) = (
-        count(crate::verify::Verdict::Different),
-        count(crate::verify::Verdict::Inconclusive),
-    );
+    let (bad, undecided) = (count(Verdict::Different), count(Verdict::Inconclusive));
     if excluded > 0 || bad > 0 {
         return Err(Error::Run(format!(
             "{bad} comparison(s) different (90 % CI of the difference outside its margin){}",

@@ -327,10 +327,9 @@ pub fn compare(a: &Side, b: &Side, margins: &Margins, paired: bool) -> Result<Ve
     for metric in metric_names(a, b) {
         let margin = margins.of(&metric);
         let (va, vb): (Vec<f64>, Vec<f64>) = if paired {
+            // a's members are in seed order already ([`side`])
             let mut pairs = Vec::new();
-            let mut ma: Vec<&Member> = a.members.iter().collect();
-            ma.sort_by_key(|m| m.seed);
-            for m in ma {
+            for m in &a.members {
                 let o = b.members.iter().find(|o| o.seed == m.seed);
                 if let (Some(x), Some(y)) = (
                     value(&m.heap, &metric),
