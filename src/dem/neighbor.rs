@@ -103,32 +103,43 @@ impl<D: Dim> Pool<D> {
 /// an entry `h` of its particle's chunk's pool, in list order, the others [`FREE`]. The
 /// pools are first given room for exactly those entries, so that a list build leaves no
 /// doubling slack; they grow by 1/16 from there ([`push_lean`]).
-fn pooled<D: Dim, S>(
+fn pooled<D: Dim, S: Send>(
     pools: &mut [Pool<D>],
     chunk: usize,
     starts: &[u32],
     full: &[(u32, ContactState<D>)],
-    slot: impl Fn(u32, u32) -> S,
+    slot: impl Fn(u32, u32) -> S + Sync,
 ) -> Vec<S> {
     let n = starts.len().saturating_sub(1);
     let row = |i: usize| &full[starts[i] as usize..starts[i + 1] as usize];
-    for (c, pool) in pools.iter_mut().enumerate() {
-        let k: usize = (c * chunk..((c + 1) * chunk).min(n))
-            .map(|i| row(i).iter().filter(|e| e.1.touching).count())
-            .sum();
-        pool.disp.reserve_exact(k);
-    }
+    // One task per chunk (each owns its pool), concatenated in chunk order.
+    let parts: Vec<Vec<S>> = pools
+        .par_iter_mut()
+        .enumerate()
+        .map(|(c, pool)| {
+            let rows = c * chunk..((c + 1) * chunk).min(n);
+            let k: usize = rows
+                .clone()
+                .map(|i| row(i).iter().filter(|e| e.1.touching).count())
+                .sum();
+            pool.disp.reserve_exact(k);
+            let mut out = Vec::with_capacity(rows.clone().map(|i| row(i).len()).sum());
+            for i in rows {
+                for &(x, st) in row(i) {
+                    let h = if st.touching {
+                        pool.alloc(st.disp)
+                    } else {
+                        FREE
+                    };
+                    out.push(slot(x, h));
+                }
+            }
+            out
+        })
+        .collect();
     let mut out = Vec::with_capacity(full.len());
-    for i in 0..n {
-        let pool = &mut pools[i / chunk];
-        for &(x, st) in row(i) {
-            let h = if st.touching {
-                pool.alloc(st.disp)
-            } else {
-                FREE
-            };
-            out.push(slot(x, h));
-        }
+    for p in parts {
+        out.extend(p);
     }
     out
 }
@@ -606,7 +617,7 @@ pub fn build_rows<T: Send>(
     n: usize,
     fill: impl Fn(usize, &mut Vec<T>) + Sync,
 ) -> (Vec<T>, Vec<u32>) {
-    const BLOCK: usize = 512;
+    const BLOCK: usize = 128;
     let blocks: Vec<(Vec<T>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {

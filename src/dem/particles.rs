@@ -189,21 +189,43 @@ impl<D: Dim> Particles<D> {
 
     /// Reorder: new index k holds old particle `perm[k]` (and drops the others).
     pub fn permute(&mut self, perm: &[u32]) {
-        fn take<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+        fn take<T: Copy + Send>(v: &mut Vec<T>, perm: &[u32]) {
             let out: Vec<T> = perm.iter().map(|&k| v[k as usize]).collect();
             *v = out;
         }
-        take(&mut self.id, perm);
-        take(&mut self.species, perm);
-        take(&mut self.pos, perm);
-        take(&mut self.vel, perm);
-        take(&mut self.omega, perm);
-        take(&mut self.vpred, perm);
-        take(&mut self.wpred, perm);
-        take(&mut self.force, perm);
-        take(&mut self.torque, perm);
-        take(&mut self.pos_at_build, perm);
-        take(&mut self.touched, perm);
+        let Self {
+            id,
+            species,
+            pos,
+            vel,
+            omega,
+            vpred,
+            wpred,
+            force,
+            torque,
+            pos_at_build,
+            touched,
+            ..
+        } = self;
+        // Two halves of about the same bytes, one per task (a list build is otherwise
+        // serial here).
+        rayon::join(
+            || {
+                take(id, perm);
+                take(species, perm);
+                take(pos, perm);
+                take(vel, perm);
+                take(omega, perm);
+                take(touched, perm);
+            },
+            || {
+                take(vpred, perm);
+                take(wpred, perm);
+                take(force, perm);
+                take(torque, perm);
+                take(pos_at_build, perm);
+            },
+        );
         if self.with_cdt {
             // scratch: recomputed by every force pass
             self.cdt.resize(perm.len(), 0.0);

@@ -8,19 +8,24 @@
 #
 # Usage: HEAPSEG=./heapseg-bin OUT=/work/scale E=1e7 MU=0.1,0.3,0.5 ./run.sh [MODEL...]
 # Writes $OUT/E$E-MODEL (calibration.csv, .svg and every run); finished runs are reused.
+# SCENE=NAME runs another built-in slot (into $OUT/NAME-E$E-MODEL); STEEL_E sets the
+# steel modulus apart (Table 2: 2e11 beside glass 7e10; default: E).
 set -e
 HEAPSEG=${HEAPSEG:-heapseg}
 OUT=${OUT:-scale-runs}
 E=${E:-1e7}
+SCENE=${SCENE:-repose-slot}
+STEEL_E=${STEEL_E:-$E}
 MU=${MU:-0.1,0.3,0.5}
 JOBS=${JOBS:-2}
 MODELS=${*:-cdt-relative cdt}
 mkdir -p "$OUT"
 for m in $MODELS; do
   d="$OUT/E$E-$m"
+  [ "$SCENE" = repose-slot ] || d="$OUT/$SCENE-E$E-$m"
   # shellcheck disable=SC2086
-  "$HEAPSEG" calibrate repose --scene repose-slot --mu-r "$MU" --seeds 3 --jobs "$JOBS" --threads 1 \
-    --set materials.glass.youngs_modulus=$E --set materials.steel.youngs_modulus=$E \
+  "$HEAPSEG" calibrate repose --scene "$SCENE" --mu-r "$MU" --seeds 3 --jobs "$JOBS" --threads 1 \
+    --set materials.glass.youngs_modulus=$E --set materials.steel.youngs_modulus=$STEEL_E \
     --set materials.mirror.youngs_modulus=$E \
     --set pairs.glass/glass.rolling_model=$m --set pairs.glass/steel.rolling_model=$m \
     --out "$d" > "$d.log" 2>&1

@@ -1,0 +1,23 @@
+#!/bin/bash
+# A/B of two heapseg binaries on the same pour, run by run alternating (the host is
+# shared and its speed drifts by 20-40 % within minutes, so only interleaved pairs
+# compare). Prints each pair's wall times, their ratio A/B and the native stage times
+# (metrics.json), then the median ratio.
+# Usage: A=old-binary B=new-binary [THREADS=2] [REPS=6] [DURATION=0.8] [SCENE=bench-pour] ab.sh
+set -e
+THREADS=${THREADS:-2}; REPS=${REPS:-6}; DURATION=${DURATION:-0.8}; SCENE=${SCENE:-bench-pour}
+T=$(mktemp -d)
+ratios=()
+for r in $(seq "$REPS"); do
+  for b in A B; do
+    /usr/bin/time -o "$T/t$b" -f "%e" "${!b}" run "$SCENE" --set run.duration="$DURATION" \
+      --set feed.stop="$DURATION" --no-vtk --threads "$THREADS" --out "$T/$b" >/dev/null 2>&1
+  done
+  cmp -s "$T/A/final.csv" "$T/B/final.csv" && same=same || same=DIFFERENT
+  ratio=$(echo "$(cat "$T/tA") $(cat "$T/tB")" | awk '{printf "%.3f", $1/$2}')
+  ratios+=("$ratio")
+  st() { python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['extra']['stage_times']; print(' '.join('%s %.2f' % (k[:-2], v) for k, v in s.items() if v > 0.1))" "$1/metrics.json"; }
+  echo "pair $r ($THREADS threads): A $(cat "$T/tA") s, B $(cat "$T/tB") s, A/B $ratio, final.csv $same; stages A: $(st "$T/A"); B: $(st "$T/B")"
+done
+printf '%s\n' "${ratios[@]}" | sort -n | awk '{a[NR]=$1} END {m=(NR%2)?a[(NR+1)/2]:(a[NR/2]+a[NR/2+1])/2; printf "median A/B %.3f (min %.3f, max %.3f) over %d pairs\n", m, a[1], a[NR], NR}'
+rm -rf "$T"
