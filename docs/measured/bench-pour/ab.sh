@@ -9,7 +9,10 @@ THREADS=${THREADS:-2}; REPS=${REPS:-6}; DURATION=${DURATION:-0.8}; SCENE=${SCENE
 T=$(mktemp -d)
 ratios=()
 for r in $(seq "$REPS"); do
-  for b in A B; do
+  # ABBA: the first run of a pair is slower on this host (an A/A test of one binary gave a
+  # median "A/B" of 1.10 in 6 pairs with A always first), so the order alternates.
+  order="A B"; [ $((r % 2)) -eq 0 ] && order="B A"
+  for b in $order; do
     /usr/bin/time -o "$T/t$b" -f "%e" "${!b}" run "$SCENE" --set run.duration="$DURATION" \
       --set feed.stop="$DURATION" --no-vtk --threads "$THREADS" --out "$T/$b" >/dev/null 2>&1
   done
@@ -17,7 +20,7 @@ for r in $(seq "$REPS"); do
   ratio=$(echo "$(cat "$T/tA") $(cat "$T/tB")" | awk '{printf "%.3f", $1/$2}')
   ratios+=("$ratio")
   st() { python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['extra']['stage_times']; print(' '.join('%s %.2f' % (k[:-2], v) for k, v in s.items() if v > 0.1))" "$1/metrics.json"; }
-  echo "pair $r ($THREADS threads): A $(cat "$T/tA") s, B $(cat "$T/tB") s, A/B $ratio, final.csv $same; stages A: $(st "$T/A"); B: $(st "$T/B")"
+  echo "pair $r ($THREADS threads, $order): A $(cat "$T/tA") s, B $(cat "$T/tB") s, A/B $ratio, final.csv $same; stages A: $(st "$T/A"); B: $(st "$T/B")"
 done
 printf '%s\n' "${ratios[@]}" | sort -n | awk '{a[NR]=$1} END {m=(NR%2)?a[(NR+1)/2]:(a[NR/2]+a[NR/2+1])/2; printf "median A/B %.3f (min %.3f, max %.3f) over %d pairs\n", m, a[1], a[NR], NR}'
 rm -rf "$T"
