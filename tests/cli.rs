@@ -74,6 +74,33 @@ fn scene_show_prints_a_scene_that_checks_again() {
     assert_eq!(s.pair("glass", "glass").unwrap().rolling_friction, 0.4);
 }
 
+/// `heapseg scene show X | head -1`: a reader that closed the pipe ends the command
+/// quietly (SIGPIPE, as for other tools), not with a panic "failed printing to stdout".
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_ends_the_command_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader); // closed before the command writes a byte
+    let bin = assert_cmd::cargo::cargo_bin("heapseg");
+    let out = std::process::Command::new(bin)
+        .args(["scene", "show", "segregation-slot-case1"])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+        .wait_with_output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "stderr: {err}");
+    assert_eq!(
+        out.status.signal(),
+        Some(libc::SIGPIPE),
+        "status {:?}",
+        out.status
+    );
+}
+
 #[test]
 fn scene_show_preset_keeps_its_comments() {
     heapseg()

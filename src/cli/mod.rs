@@ -86,7 +86,22 @@ pub(crate) fn stop_on_signals()
 }
 
 /// Parse the command line and run it; map errors to exit codes.
+/// The Rust runtime ignores SIGPIPE, so a `println!` into a closed pipe (`heapseg scene
+/// list | head -3`) panics with "failed printing to stdout". Restore the default: the
+/// command then ends quietly, as other command-line tools do. Output files are never
+/// half-written (temporary files renamed into place), and a killed run's temporaries
+/// are removed by the next run in that directory.
+fn restore_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal disposition to its default at the start of `main`,
+    // before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 pub fn main() -> ExitCode {
+    restore_sigpipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Scene(cmd) => scene::run(cmd),
