@@ -12,12 +12,11 @@ Usage: modulus.py SCALE [SCALE ...]
 import csv
 import glob
 import json
-import math
 import os
 import statistics
 import sys
 
-from scipy.stats import t as tdist
+from welch_stats import welch_vs_stored
 
 here = os.path.dirname(os.path.abspath(__file__))
 ref = {(r["model"], r["mu_r"]): r for r in csv.DictReader(open(os.path.join(here, "angles.csv")))
@@ -41,15 +40,7 @@ for model in ["cdt-relative", "cdt"]:
         if r is None or len(b) < 2:
             continue
         ma, sa, na = float(r["scale_mean"]), float(r["scale_sd"]), int(r["n_scale"])
-        mb, sb, nb = statistics.mean(b), statistics.stdev(b), len(b)
-        va, vb = sa * sa / na, sb * sb / nb
-        se = math.sqrt(va + vb)
-        dof = (va + vb) ** 2 / (va * va / (na - 1) + vb * vb / (nb - 1))
-        h = tdist.ppf(0.95, dof) * se
-        d = mb - ma
-        lo, hi = d - h, d + h
-        verdict = ("equivalent" if -2 < lo and hi < 2 else
-                   "different" if lo > 2 or hi < -2 else "inconclusive")
+        mb, sb, nb, d, lo, hi, verdict = welch_vs_stored(ma, sa, na, b)
         pk = statistics.mean(a["packing_fraction"] for a, _ in runs)
         wall = statistics.mean(m["wall_time_s"] for _, m in runs)
         steps = runs[0][1]["steps"]

@@ -13,12 +13,11 @@ Usage: stiffness-ci.py ROOT [MODEL]
 import csv
 import glob
 import json
-import math
 import os
 import statistics
 import sys
 
-from scipy.stats import t as tdist
+from welch_stats import seeds_to_decide, welch_vs_stored
 
 here = os.path.dirname(os.path.abspath(__file__))
 root = sys.argv[1]
@@ -26,7 +25,7 @@ model = sys.argv[2] if len(sys.argv) > 2 else "cdt-relative"
 ref = {r["mu_r"]: r for r in csv.DictReader(open(os.path.join(here, "angles.csv")))
        if r["E"] == "1e7" and r["model"] == model}
 print("model,mu_r,E1e7_mean,E1e7_sd,n_1e7,E7e10_mean,E7e10_sd,n_7e10,diff,ci90_lo,ci90_hi,"
-      "verdict,packing_7e10_mean,dt_s,steps_per_run,wall_s_per_run,angles_7e10")
+      "verdict,seeds_to_decide,packing_7e10_mean,dt_s,steps_per_run,wall_s_per_run,angles_7e10")
 groups = {}
 for d in glob.glob(os.path.join(root, f"repose-slot-ci-E7e10-{model}", "mu_r-*", "seed-*")):
     if not os.path.exists(os.path.join(d, "analysis", "metrics.json")):
@@ -42,18 +41,10 @@ for mu in sorted(groups):
     if r is None or len(b) < 2:
         continue
     ma, sa, na = float(r["ci_mean"]), float(r["ci_sd"]), int(r["n_ci"])
-    mb, sb, nb = statistics.mean(b), statistics.stdev(b), len(b)
-    va, vb = sa * sa / na, sb * sb / nb
-    se = math.sqrt(va + vb)
-    dof = (va + vb) ** 2 / (va * va / (na - 1) + vb * vb / (nb - 1))
-    h = tdist.ppf(0.95, dof) * se
-    diff = mb - ma
-    lo, hi = diff - h, diff + h
-    verdict = ("equivalent" if -2 < lo and hi < 2 else
-               "different" if lo > 2 or hi < -2 else "inconclusive")
+    mb, sb, nb, diff, lo, hi, verdict = welch_vs_stored(ma, sa, na, b)
     pk = statistics.mean(a["packing_fraction"] for a, _ in runs)
     wall = statistics.mean(m["wall_time_s"] for _, m in runs)
     m0 = runs[0][1]
     print(f"{model},{mu},{ma:.2f},{sa:.2f},{na},{mb:.2f},{sb:.2f},{nb},{diff:.2f},{lo:.2f},"
-          f"{hi:.2f},{verdict},{pk:.3f},{m0['time_step_s']:.3e},{m0['steps']},{wall:.0f},"
+          f"{hi:.2f},{verdict},{'' if verdict != 'inconclusive' else seeds_to_decide(diff, sa, sb)},{pk:.3f},{m0['time_step_s']:.3e},{m0['steps']},{wall:.0f},"
           f"{' '.join(f'{x:.2f}' for x in sorted(b))}")
