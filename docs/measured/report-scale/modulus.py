@@ -10,13 +10,11 @@ verdict at the 2 deg margin of `heapseg verify`, then the wall time and steps of
 Usage: modulus.py SCALE [SCALE ...]
 """
 import csv
-import glob
-import json
 import os
 import statistics
 import sys
 
-from welch_stats import welch_vs_stored
+from welch_stats import finished_runs, welch_vs_stored
 
 here = os.path.dirname(os.path.abspath(__file__))
 ref = {(r["model"], r["mu_r"]): r for r in csv.DictReader(open(os.path.join(here, "angles.csv")))
@@ -24,15 +22,7 @@ ref = {(r["model"], r["mu_r"]): r for r in csv.DictReader(open(os.path.join(here
 print("model,mu_r,E1e7_mean,E1e7_sd,n_1e7,E1e8_mean,E1e8_sd,n_1e8,diff,ci90_lo,ci90_hi,verdict,"
       "packing_1e8_mean,wall_s_per_run,steps_per_run,angles_1e8")
 for model in ["cdt-relative", "cdt"]:
-    groups = {}
-    for root in sys.argv[1:]:
-        for d in glob.glob(os.path.join(root, f"E1e8-{model}", "mu_r-*", "seed-*")):
-            if not os.path.exists(os.path.join(d, "analysis", "metrics.json")):
-                continue  # still running
-            mu = os.path.basename(os.path.dirname(d))[5:]
-            a = json.load(open(os.path.join(d, "analysis", "metrics.json")))
-            m = json.load(open(os.path.join(d, "metrics.json")))
-            groups.setdefault(mu, []).append((a, m))
+    groups = finished_runs(sys.argv[1:], f"E1e8-{model}")
     for mu in sorted(groups):
         runs = groups[mu]
         b = [a["angle_of_repose_deg"] for a, _ in runs]

@@ -11,13 +11,11 @@ verify`, the time step, steps and wall time of a run.
 Usage: stiffness-ci.py ROOT [MODEL]
 """
 import csv
-import glob
-import json
 import os
 import statistics
 import sys
 
-from welch_stats import seeds_to_decide, welch_vs_stored
+from welch_stats import finished_runs, seeds_to_decide, welch_vs_stored
 
 here = os.path.dirname(os.path.abspath(__file__))
 root = sys.argv[1]
@@ -26,14 +24,7 @@ ref = {r["mu_r"]: r for r in csv.DictReader(open(os.path.join(here, "angles.csv"
        if r["E"] == "1e7" and r["model"] == model}
 print("model,mu_r,E1e7_mean,E1e7_sd,n_1e7,E7e10_mean,E7e10_sd,n_7e10,diff,ci90_lo,ci90_hi,"
       "verdict,seeds_to_decide,packing_7e10_mean,dt_s,steps_per_run,wall_s_per_run,angles_7e10")
-groups = {}
-for d in glob.glob(os.path.join(root, f"repose-slot-ci-E7e10-{model}", "mu_r-*", "seed-*")):
-    if not os.path.exists(os.path.join(d, "analysis", "metrics.json")):
-        continue  # still running
-    mu = os.path.basename(os.path.dirname(d))[5:]
-    a = json.load(open(os.path.join(d, "analysis", "metrics.json")))
-    m = json.load(open(os.path.join(d, "metrics.json")))
-    groups.setdefault(mu, []).append((a, m))
+groups = finished_runs([root], f"repose-slot-ci-E7e10-{model}")
 for mu in sorted(groups):
     runs = groups[mu]
     b = [a["angle_of_repose_deg"] for a, _ in runs]

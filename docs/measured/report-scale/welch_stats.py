@@ -1,7 +1,13 @@
 """Welch's difference of two means with its 90 % CI and the 2-degree angle verdict of
 `heapseg verify` (equivalent / different / inconclusive), for the report-scale scripts."""
+import glob
+import json
 import math
+import os
+import glob
+import json
 import math
+import os
 import statistics
 
 from scipy.stats import t as tdist
@@ -32,3 +38,18 @@ def seeds_to_decide(d, sa, sb, margin=2.0, limit=1000):
         if tdist.ppf(0.95, dof) * math.sqrt(va + vb) < gap:
             return n
     return None
+
+
+def finished_runs(roots, name):
+    """Finished calibrate runs under ROOT/NAME/mu_r-X/seed-K for every root, by mu_r (as
+    text): lists of (analysis metrics, run metrics). Runs still going are skipped."""
+    groups = {}
+    for root in roots:
+        for d in glob.glob(os.path.join(root, name, "mu_r-*", "seed-*")):
+            if not os.path.exists(os.path.join(d, "analysis", "metrics.json")):
+                continue  # still running
+            mu = os.path.basename(os.path.dirname(d))[5:]
+            a = json.load(open(os.path.join(d, "analysis", "metrics.json")))
+            m = json.load(open(os.path.join(d, "metrics.json")))
+            groups.setdefault(mu, []).append((a, m))
+    return groups
