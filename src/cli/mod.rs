@@ -85,7 +85,6 @@ pub(crate) fn stop_on_signals()
     Ok(crate::engines::install_stop_flag(flag))
 }
 
-/// Parse the command line and run it; map errors to exit codes.
 /// The Rust runtime ignores SIGPIPE, so a `println!` into a closed pipe (`heapseg scene
 /// list | head -3`) panics with "failed printing to stdout". Restore the default: the
 /// command then ends quietly, as other command-line tools do. Output files are never
@@ -100,6 +99,7 @@ fn restore_sigpipe() {
     }
 }
 
+/// Parse the command line and run it; map errors to exit codes.
 pub fn main() -> ExitCode {
     restore_sigpipe();
     let cli = Cli::parse();

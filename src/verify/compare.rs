@@ -242,11 +242,11 @@ pub fn side(label: &str, members: Vec<Member>, keep_lost: bool) -> Result<Side> 
     Ok(s)
 }
 
-/// The most sampling boxes any run of either side has.
-fn max_boxes(a: &Side, b: &Side) -> usize {
-    a.members
-        .iter()
-        .chain(&b.members)
+/// The most sampling boxes any run of these sides has.
+fn max_boxes<'a>(sides: impl IntoIterator<Item = &'a Side>) -> usize {
+    sides
+        .into_iter()
+        .flat_map(|s| &s.members)
         .map(|m| m.heap.fine_fraction_profile.len())
         .max()
         .unwrap_or(0)
@@ -261,7 +261,7 @@ fn metric_names(a: &Side, b: &Side) -> Vec<String> {
     let seg = |s: &Side| s.members.iter().any(|m| m.heap.segregation_index.is_some());
     if seg(a) || seg(b) {
         names.push("segregation_index".into());
-        let boxes = max_boxes(a, b);
+        let boxes = max_boxes([a, b]);
         names.extend((1..=boxes).map(|k| format!("fine_fraction_box{k:02}")));
     }
     names
@@ -497,7 +497,7 @@ pub fn json(a: &Side, b: &Side, rows: &[Row], scene: &str) -> serde_json::Value 
 
 /// `runs.csv`: one line per run of either side.
 pub fn runs_csv(a: &Side, b: &Side) -> String {
-    let boxes = max_boxes(a, b);
+    let boxes = max_boxes([a, b]);
     let mut s = String::from(
         "side,path,seed,engine,particles,particles_fed,angle_of_repose_deg,segregation_index,packing_fraction",
     );
@@ -535,12 +535,7 @@ pub fn plot_profiles(path: &Path, a: &Side, b: &Side, scene: &str) -> Result<()>
     use crate::output::plot::{Axes, Series, line_plot};
     let mut series = Vec::new();
     for (c, s) in [a, b].into_iter().enumerate() {
-        let boxes = s
-            .members
-            .iter()
-            .map(|m| m.heap.fine_fraction_profile.len())
-            .max()
-            .unwrap_or(0);
+        let boxes = max_boxes([s]);
         let mean: Vec<(f64, f64)> = (0..boxes)
             .filter_map(|k| {
                 let v: Vec<f64> = s

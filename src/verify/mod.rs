@@ -780,12 +780,6 @@ pub fn compare(case: &str, outcomes: &[EngineOutcome], margins: &Margins) -> Vec
     rows
 }
 
-/// The verification table as Markdown; values rounded so float noise does not churn
-/// snapshots (3 decimals for fractions, 2 for degrees). A row's notes (the model
-/// differences of its engine, what the stored reference says of itself) are the same
-/// for every metric of a case and engine, and run to several lines: the notes column
-/// holds a reference `[k]`, and each distinct note is written once, in a numbered list
-/// under the table.
 /// A metric's value in a table: 2 decimals for degrees, 3 for fractions, `—` if unknown.
 pub fn fmt_value(metric: &str, v: f64) -> String {
     if !v.is_finite() {
@@ -835,6 +829,12 @@ pub fn fmt_verdict(v: Verdict) -> &'static str {
     }
 }
 
+/// The verification table as Markdown; values rounded so float noise does not churn
+/// snapshots (3 decimals for fractions, 2 for degrees). A row's notes (the model
+/// differences of its engine, what the stored reference says of itself) are the same
+/// for every metric of a case and engine, and run to several lines: the notes column
+/// holds a reference `[k]`, and each distinct note is written once, in a numbered list
+/// under the table.
 pub fn table_markdown(rows: &[Row]) -> String {
     let mut notes: Vec<&str> = Vec::new();
     let mut s = String::from(

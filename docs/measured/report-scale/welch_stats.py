@@ -4,10 +4,6 @@ import glob
 import json
 import math
 import os
-import glob
-import json
-import math
-import os
 import statistics
 
 from scipy.stats import t as tdist
