@@ -5,6 +5,7 @@
 //!   ensemble is ordered by seed and every run is deterministic whatever its threads);
 //! - a verify started again after one seed's result was deleted runs only that seed,
 //!   says it reuses the others, leaves their files untouched and writes the same table;
+//!   `--seeds CASE=N` raises one case's count and runs only the new seeds;
 //! - a stored reference of frames (`tests/data/reference/tiny-repose/liggghts`, 3 seeds
 //!   of LIGGGHTS 3.8) is re-analysed ("Stored"), a legacy `summary.json` is used but
 //!   labelled "legacy summary, not re-analysed";
@@ -173,6 +174,31 @@ fn jobs_do_not_change_the_verdicts_and_a_rerun_runs_only_what_is_missing() {
         "seed 1 ran again"
     );
     assert_eq!(read(b.join("verify.json")), json_a);
+
+    // One case's own seed count (`--seeds CASE=N`): only the new seed runs, and the
+    // row has 3 native seeds against the 3 stored.
+    let (cd, _, ed) = verify(&root, &b, &["--seeds", "2", "--seeds", "tiny-repose=3"]);
+    assert!(matches!(cd, Some(0) | Some(3)), "{ed}");
+    assert!(
+        ed.contains("tiny-repose / native: reusing 2 finished run(s), running 1"),
+        "{ed}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&read(b.join("verify.json"))).unwrap();
+    let lig = v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["engine"] == "liggghts" && r["metric"] == "angle_of_repose_deg")
+        .cloned()
+        .unwrap();
+    assert_eq!(lig["seeds"], serde_json::json!([3, 3]));
+    // a case that is not in the verification is refused, naming the ones that are
+    let (ce, _, ee) = verify(&root, &b, &["--seeds", "tiny-repos=3"]);
+    assert_eq!(ce, Some(2));
+    assert!(
+        ee.contains("--seeds tiny-repos=3: no case \"tiny-repos\" in this verification; its cases are tiny-repose"),
+        "{ee}"
+    );
 }
 
 #[test]

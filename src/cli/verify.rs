@@ -30,8 +30,11 @@ pub struct VerifyArgs {
     /// external engine. A stored reference keeps the seeds it holds (LIGGGHTS 10–20,
     /// YADE 5–10 in the built-in set). The default, 10, is what decides most angle rows of the
     /// built-in set within 15 minutes on 2 cores; with 2 (t = 6.3 at 90 %) none can be.
-    #[arg(long, default_value_t = 10)]
-    pub seeds: usize,
+    /// `CASE=N` (repeatable) gives one case its own count, e.g.
+    /// `--seeds segregation-slot-case2-ci=40`, which decides that case's angle rows;
+    /// finished runs are reused, so raising a count runs only the new seeds.
+    #[arg(long, value_name = "N | CASE=N", default_value = "10")]
+    pub seeds: Vec<String>,
     /// Engines to compare (native is always the baseline).
     #[arg(
         long,
@@ -258,10 +261,50 @@ fn progress(len: u64) -> ProgressBar {
     b
 }
 
-pub fn run(a: VerifyArgs) -> Result<()> {
-    if a.seeds == 0 {
-        return Err(Error::Input("--seeds must be at least 1".into()));
+/// `--seeds` values: a count for every case (`N`, at most once; default 10) and counts
+/// for named cases (`CASE=N`), checked against the case labels.
+pub fn seed_plan(values: &[String], labels: &[String]) -> Result<(usize, Vec<(String, usize)>)> {
+    let count = |v: &str, what: &str| -> Result<usize> {
+        match v.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(n),
+            _ => Err(Error::Input(format!(
+                "--seeds {what}: expected a whole number of seeds, at least 1"
+            ))),
+        }
+    };
+    let mut all = None;
+    let mut per: Vec<(String, usize)> = Vec::new();
+    for v in values {
+        match v.split_once('=') {
+            None => {
+                if all.is_some() {
+                    return Err(Error::Input(format!(
+                        "--seeds {v}: a count for every case is given twice; name a case with CASE=N"
+                    )));
+                }
+                all = Some(count(v, v)?);
+            }
+            Some((case, n)) => {
+                let case = case.trim();
+                if !labels.iter().any(|l| l == case) {
+                    return Err(Error::Input(format!(
+                        "--seeds {v}: no case \"{case}\" in this verification; its cases are {}",
+                        labels.join(", ")
+                    )));
+                }
+                if per.iter().any(|(c, _)| c == case) {
+                    return Err(Error::Input(format!(
+                        "--seeds {v}: case \"{case}\" is given twice"
+                    )));
+                }
+                per.push((case.to_string(), count(n, v)?));
+            }
+        }
     }
+    Ok((all.unwrap_or(10), per))
+}
+
+pub fn run(a: VerifyArgs) -> Result<()> {
     super::stop_on_signals()?;
     let set = scene::parse_overrides(&a.set)?;
     let mut perturb = Vec::new();
@@ -280,11 +323,19 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         margins.set(m)?;
     }
     let cases = cases(&a.scenes, &set)?;
+    let labels: Vec<String> = cases.iter().map(|c| c.label.clone()).collect();
+    let (seeds, per_case) = seed_plan(&a.seeds, &labels)?;
+    let seeds_of = |label: &str| {
+        per_case
+            .iter()
+            .find(|(c, _)| c == label)
+            .map_or(seeds, |(_, n)| *n)
+    };
     let mut engines = vec![Engine::Native];
     engines.extend(a.engines.iter().filter(|e| e.is_external()).copied());
     let opts = VerifyOptions {
         engines: engines.clone(),
-        seeds: a.seeds,
+        seeds,
         live: a.live,
         reference_root: a.reference.clone(),
         out: a.out.clone(),
@@ -295,10 +346,19 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     };
     verify::check_references(&cases, &opts)?;
     ensure_dir(&a.out)?;
-    let pb = progress((cases.len() * engines.len() * a.seeds) as u64);
+    let pb = progress(
+        cases
+            .iter()
+            .map(|c| engines.len() * seeds_of(&c.label))
+            .sum::<usize>() as u64,
+    );
     let mut all_rows: Vec<Row> = Vec::new();
     let mut all_outcomes: Vec<(String, Vec<EngineOutcome>)> = Vec::new();
     for case in &cases {
+        let opts = VerifyOptions {
+            seeds: seeds_of(&case.label),
+            ..opts.clone()
+        };
         let mut outs = Vec::new();
         for e in &engines {
             pb.set_message(format!("{} on {e}", case.label));
