@@ -263,7 +263,7 @@ fn progress(len: u64) -> ProgressBar {
 
 /// `--seeds` values: a count for every case (`N`, at most once; default 10) and counts
 /// for named cases (`CASE=N`), checked against the case labels.
-pub fn seed_plan(values: &[String], labels: &[String]) -> Result<(usize, Vec<(String, usize)>)> {
+fn seed_plan(values: &[String], labels: &[String]) -> Result<(usize, Vec<(String, usize)>)> {
     let count = |v: &str, what: &str| -> Result<usize> {
         match v.trim().parse::<usize>() {
             Ok(n) if n >= 1 => Ok(n),
