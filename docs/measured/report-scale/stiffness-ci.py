@@ -37,5 +37,5 @@ for mu in sorted(groups):
     wall = statistics.mean(m["wall_time_s"] for _, m in runs)
     m0 = runs[0][1]
     print(f"{model},{mu},{ma:.2f},{sa:.2f},{na},{mb:.2f},{sb:.2f},{nb},{diff:.2f},{lo:.2f},"
-          f"{hi:.2f},{verdict},{'' if verdict != 'inconclusive' else seeds_to_decide(diff, sa, sb)},{pk:.3f},{m0['time_step_s']:.3e},{m0['steps']},{wall:.0f},"
+          f"{hi:.2f},{verdict},{'' if verdict != 'inconclusive' else (seeds_to_decide(diff, sa, sb) or '> 1000 (on the margin)')},{pk:.3f},{m0['time_step_s']:.3e},{m0['steps']},{wall:.0f},"
           f"{' '.join(f'{x:.2f}' for x in sorted(b))}")
