@@ -11,10 +11,9 @@ Usage: modulus.py SCALE [SCALE ...]
 """
 import csv
 import os
-import statistics
 import sys
 
-from welch_stats import finished_runs, welch_vs_stored
+from welch_stats import finished_runs, run_summary, welch_vs_stored
 
 here = os.path.dirname(os.path.abspath(__file__))
 ref = {(r["model"], r["mu_r"]): r for r in csv.DictReader(open(os.path.join(here, "angles.csv")))
@@ -25,14 +24,12 @@ for model in ["cdt-relative", "cdt"]:
     groups = finished_runs(sys.argv[1:], f"E1e8-{model}")
     for mu in sorted(groups):
         runs = groups[mu]
-        b = [a["angle_of_repose_deg"] for a, _ in runs]
+        b, pk, wall = run_summary(runs)
         r = ref.get((model, mu))
         if r is None or len(b) < 2:
             continue
         ma, sa, na = float(r["scale_mean"]), float(r["scale_sd"]), int(r["n_scale"])
         mb, sb, nb, d, lo, hi, verdict = welch_vs_stored(ma, sa, na, b)
-        pk = statistics.mean(a["packing_fraction"] for a, _ in runs)
-        wall = statistics.mean(m["wall_time_s"] for _, m in runs)
         steps = runs[0][1]["steps"]
         print(f"{model},{mu},{ma:.2f},{sa:.2f},{na},{mb:.2f},{sb:.2f},{nb},{d:.2f},{lo:.2f},{hi:.2f},"
               f"{verdict},{pk:.3f},{wall:.0f},{steps},{' '.join(f'{x:.2f}' for x in sorted(b))}")

@@ -12,10 +12,9 @@ Usage: stiffness-ci.py ROOT [MODEL]
 """
 import csv
 import os
-import statistics
 import sys
 
-from welch_stats import finished_runs, seeds_to_decide, welch_vs_stored
+from welch_stats import finished_runs, run_summary, seeds_to_decide, welch_vs_stored
 
 here = os.path.dirname(os.path.abspath(__file__))
 root = sys.argv[1]
@@ -27,14 +26,12 @@ print("model,mu_r,E1e7_mean,E1e7_sd,n_1e7,E7e10_mean,E7e10_sd,n_7e10,diff,ci90_l
 groups = finished_runs([root], f"repose-slot-ci-E7e10-{model}")
 for mu in sorted(groups):
     runs = groups[mu]
-    b = [a["angle_of_repose_deg"] for a, _ in runs]
+    b, pk, wall = run_summary(runs)
     r = ref.get(mu)
     if r is None or len(b) < 2:
         continue
     ma, sa, na = float(r["ci_mean"]), float(r["ci_sd"]), int(r["n_ci"])
     mb, sb, nb, diff, lo, hi, verdict = welch_vs_stored(ma, sa, na, b)
-    pk = statistics.mean(a["packing_fraction"] for a, _ in runs)
-    wall = statistics.mean(m["wall_time_s"] for _, m in runs)
     m0 = runs[0][1]
     print(f"{model},{mu},{ma:.2f},{sa:.2f},{na},{mb:.2f},{sb:.2f},{nb},{diff:.2f},{lo:.2f},"
           f"{hi:.2f},{verdict},{'' if verdict != 'inconclusive' else (seeds_to_decide(diff, sa, sb) or '> 1000 (on the margin)')},{pk:.3f},{m0['time_step_s']:.3e},{m0['steps']},{wall:.0f},"

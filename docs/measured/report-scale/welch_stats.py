@@ -36,6 +36,15 @@ def seeds_to_decide(d, sa, sb, margin=2.0, limit=1000):
     return None
 
 
+def run_summary(runs):
+    """The angles of `finished_runs` entries, their mean packing fraction and mean wall
+    time of a run (s)."""
+    angles = [a["angle_of_repose_deg"] for a, _ in runs]
+    packing = statistics.mean(a["packing_fraction"] for a, _ in runs)
+    wall = statistics.mean(m["wall_time_s"] for _, m in runs)
+    return angles, packing, wall
+
+
 def finished_runs(roots, name):
     """Finished calibrate runs under ROOT/NAME/mu_r-X/seed-K for every root, by mu_r (as
     text): lists of (analysis metrics, run metrics). Runs still going are skipped."""
