@@ -33,7 +33,7 @@ pub struct VerifyArgs {
     /// `CASE=N` (repeatable) gives one case its own count, e.g.
     /// `--seeds segregation-slot-case2-ci=40`, which decides that case's angle rows;
     /// finished runs are reused, so raising a count runs only the new seeds.
-    #[arg(long, value_name = "N | CASE=N", default_value = "10")]
+    #[arg(long, value_name = "N | CASE=N", default_values_t = [DEFAULT_SEEDS.to_string()])]
     pub seeds: Vec<String>,
     /// Engines to compare (native is always the baseline).
     #[arg(
@@ -261,7 +261,10 @@ fn progress(len: u64) -> ProgressBar {
     b
 }
 
-/// `--seeds` values: a count for every case (`N`, at most once; default 10) and counts
+/// Native seeds per case when `--seeds` gives no bare count.
+const DEFAULT_SEEDS: usize = 10;
+
+/// `--seeds` values: a count for every case (`N`, at most once; [`DEFAULT_SEEDS`]) and counts
 /// for named cases (`CASE=N`), checked against the case labels.
 fn seed_plan(values: &[String], labels: &[String]) -> Result<(usize, Vec<(String, usize)>)> {
     let count = |v: &str, what: &str| -> Result<usize> {
@@ -301,7 +304,7 @@ fn seed_plan(values: &[String], labels: &[String]) -> Result<(usize, Vec<(String
             }
         }
     }
-    Ok((all.unwrap_or(10), per))
+    Ok((all.unwrap_or(DEFAULT_SEEDS), per))
 }
 
 pub fn run(a: VerifyArgs) -> Result<()> {
