@@ -77,3 +77,61 @@ fn one_and_two_threads_are_bit_identical() {
         b.metrics.particle_steps_per_s
     );
 }
+
+/// A step that runs the next step's kick–drift in its closing pass (`Sim::step_then`, as
+/// `run_steps`, `run_until` and the engine's loop do between outputs) must give the same
+/// bits as steps run one by one: the fused pass calls the same per-particle arithmetic.
+/// Checked on 2 threads (the fused pass's displacement maximum is reduced across chunks,
+/// and decides the rebuilds), through the pour's insertions and rebuilds.
+#[test]
+fn fused_steps_are_bit_identical_to_single_steps() {
+    use heapseg::dem::sim::Sim;
+    use heapseg::math::D3;
+    let scene = binary_pour(0.2, 0.26, 0.13).load();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut single = Sim::<D3>::new(&scene).unwrap();
+        let mut fused = Sim::<D3>::new(&scene).unwrap();
+        let mut until = Sim::<D3>::new(&scene).unwrap();
+        let n = 6000u64;
+        for _ in 0..n {
+            single.step().unwrap();
+        }
+        fused.run_steps(n).unwrap();
+        until.run_until(single.time()).unwrap();
+        assert!(single.len() > 500, "{} particles", single.len());
+        assert!(single.rebuilds() > 20, "{} rebuilds", single.rebuilds());
+        for other in [&fused, &until] {
+            assert_eq!(other.steps(), single.steps());
+            assert_eq!(other.rebuilds(), single.rebuilds());
+            let (a, b) = (single.frame(), other.frame());
+            assert_eq!(a.len(), b.len());
+            for (p, q) in a.particles.iter().zip(&b.particles) {
+                assert_eq!(p.id, q.id);
+                for k in 0..3 {
+                    assert_eq!(
+                        p.position[k].to_bits(),
+                        q.position[k].to_bits(),
+                        "x of {}",
+                        p.id
+                    );
+                    assert_eq!(
+                        p.velocity[k].to_bits(),
+                        q.velocity[k].to_bits(),
+                        "v of {}",
+                        p.id
+                    );
+                    assert_eq!(
+                        p.omega.unwrap()[k].to_bits(),
+                        q.omega.unwrap()[k].to_bits(),
+                        "ω of {}",
+                        p.id
+                    );
+                }
+            }
+        }
+    });
+}

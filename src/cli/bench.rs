@@ -242,15 +242,11 @@ fn measure<Dm: Dim>(
         let mut last = None;
         for _ in 0..reps.max(1) {
             let mut sim = Sim::<Dm>::new(scene)?;
-            for _ in 0..settle {
-                sim.step()?;
-            }
+            sim.run_steps(settle)?;
             let (p0, r0) = (sim.particle_steps(), sim.rebuilds());
             sim.timers = Default::default();
             let t0 = Instant::now();
-            for _ in 0..steps {
-                sim.step()?;
-            }
+            sim.run_steps(steps)?;
             wall += t0.elapsed().as_secs_f64();
             psteps += sim.particle_steps() - p0;
             rebuilds += sim.rebuilds() - r0;

@@ -336,6 +336,7 @@ fn fingerprint<D: Dim>(sim: &Sim<D>) -> [u8; 32] {
 
 /// The checkpoint of `sim` and `progress` as bytes.
 pub fn encode<D: Dim>(sim: &Sim<D>, progress: &Progress) -> Vec<u8> {
+    debug_assert!(sim.predrift.is_none(), "checkpoint of a state mid-step");
     let n = sim.p.len();
     let pairs = &sim.pairs;
     let mut e = Enc {

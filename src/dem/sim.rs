@@ -4,6 +4,15 @@
 //! cross chunks and the CDT torque — see [`crate::dem::neighbor`]), kick, checks — each
 //! stage timed (`pairs`: the chunk pass; `gather`: the cross-chunk/CDT pass).
 //!
+//! A step whose caller steps again without reading the particles (between outputs:
+//! [`Sim::step_then`], [`Sim::run_steps`], [`Sim::run_until`], the native engine's loop)
+//! runs the next step's kick–drift in that last pass, per chunk, after the closing kick:
+//! one sweep of the particle arrays and, on several threads, one join less per step
+//! (issue 13: on the 2500-particle `bench-pour` the separate pass took 19 µs of a
+//! 280 µs step on 1 thread and 23 µs of 200 on 2). Both paths call the same [`kick_drift`], so the bits
+//! are the same (`tests/dem_determinism.rs`). Every step that ends with the energy check
+//! runs unfused, so the check, and [`Sim::last_good`], see a whole step.
+//!
 //! # Instability checks
 //! A step stops the run with [`Error::Run`] naming the particle when
 //! - a position or velocity is not finite;
@@ -58,11 +67,14 @@ fn parts_or_empty<T>(on: bool, v: &mut [T], ends: Vec<usize>, n: usize) -> Vec<&
 /// Wall-clock time per stage.
 #[derive(Debug, Clone, Default)]
 pub struct Timers {
+    /// The kick–drift pass of the steps that run it on its own (the others run it in the
+    /// previous step's closing pass, timed in `gather`).
     pub integrate: Duration,
     pub feed: Duration,
     pub neighbor: Duration,
     pub pairs: Duration,
-    /// The cross-chunk sums, the CDT torques and the closing kick (one pass).
+    /// The cross-chunk sums, the CDT torques, the closing kick and, between outputs, the
+    /// next step's kick–drift (one pass).
     pub gather: Duration,
     pub checks: Duration,
 }
@@ -141,7 +153,39 @@ pub struct Sim<D: Dim> {
     pub(super) energy_in: f64,
     pub(super) last_good: Frame,
     pub(super) crit: CriticalSteps,
+    /// `Some(max |x − x_build|²)` between a step that ran the next step's kick–drift in its
+    /// closing pass ([`Sim::step_then`] with `next_follows`) and that next step: the
+    /// particles are then mid-step, and nothing may read them until it has run.
+    pub(super) predrift: Option<f64>,
     pub timers: Timers,
+}
+
+/// The first half of a step for one particle: half kick with the force and torque `f`,
+/// `t`, drift, and the predicted end-of-step velocities; returns |x − x_build|². The
+/// separate kick–drift pass and the fused closing pass both call it, so a step gives the
+/// same bits either way.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn kick_drift<D: Dim>(
+    x: &mut D::V,
+    v: &mut D::V,
+    vp: &mut D::V,
+    w: &mut D::A,
+    wp: &mut D::A,
+    (f, t): (D::V, D::A),
+    k: &Kind,
+    x_build: D::V,
+    dt: f64,
+) -> f64 {
+    let h = 0.5 * dt;
+    let a = f * k.inv_mass;
+    *v += a * h;
+    *x += *v * dt;
+    *vp = *v + a * h;
+    let al = t * k.inv_inertia;
+    *w += al * h;
+    *wp = *w + al * h;
+    (*x - x_build).norm_sq()
 }
 
 fn v3(a: [f64; 3]) -> V3 {
@@ -447,6 +491,7 @@ impl<D: Dim> Sim<D> {
             energy_in: 0.0,
             last_good: Frame::new(0.0),
             crit,
+            predrift: None,
             timers: Timers::default(),
         };
         sim.p.reserve_exact(scene.particles.len());
@@ -460,7 +505,7 @@ impl<D: Dim> Sim<D> {
             sim.p.push(np);
         }
         sim.rebuild();
-        sim.compute_forces(false)?;
+        sim.compute_forces(false, false)?;
         sim.last_good = sim.frame();
         Ok(sim)
     }
@@ -598,6 +643,7 @@ impl<D: Dim> Sim<D> {
 
     /// Kinetic energy (translational + rotational), J; summed in index order.
     pub fn kinetic_energy(&self) -> f64 {
+        debug_assert!(self.predrift.is_none(), "particles read mid-step");
         let p = &self.p;
         let mut e = 0.0;
         for i in 0..p.len() {
@@ -609,6 +655,7 @@ impl<D: Dim> Sim<D> {
 
     /// Kinetic + gravitational energy (reference: the domain's lowest corner), J.
     pub fn mechanical_energy(&self) -> f64 {
+        debug_assert!(self.predrift.is_none(), "particles read mid-step");
         let p = &self.p;
         let mut e = self.kinetic_energy();
         for i in 0..p.len() {
@@ -620,6 +667,7 @@ impl<D: Dim> Sim<D> {
 
     /// One particle by id, in scene coordinates.
     pub fn particle(&self, id: u64) -> Option<Particle> {
+        debug_assert!(self.predrift.is_none(), "particles read mid-step");
         let i = self.p.id.iter().position(|&x| x == id)?;
         Some(self.particle_at(i))
     }
@@ -638,6 +686,7 @@ impl<D: Dim> Sim<D> {
 
     /// The current state as a Frame (sorted by id).
     pub fn frame(&self) -> Frame {
+        debug_assert!(self.predrift.is_none(), "particles read mid-step");
         let mut f = Frame::new(self.time);
         f.particles = (0..self.p.len()).map(|i| self.particle_at(i)).collect();
         f.sort_by_id();
@@ -647,55 +696,42 @@ impl<D: Dim> Sim<D> {
     /// Advance until `t` (whole steps; stops at the first step reaching t).
     pub fn run_until(&mut self, t: f64) -> Result<()> {
         while self.time + 0.5 * self.dt < t {
-            self.step()?;
+            let next_follows = self.time_after_step() + 0.5 * self.dt < t;
+            self.step_then(next_follows)?;
+        }
+        Ok(())
+    }
+
+    /// `n` steps, each but the last running the next one's kick–drift in its closing pass
+    /// ([`Sim::step_then`]).
+    pub fn run_steps(&mut self, n: u64) -> Result<()> {
+        for k in 0..n {
+            self.step_then(k + 1 < n)?;
         }
         Ok(())
     }
 
     /// One time step.
     pub fn step(&mut self) -> Result<()> {
+        self.step_then(false)
+    }
+
+    /// The time after the coming step (the same expression [`Sim::step`] sets).
+    pub fn time_after_step(&self) -> f64 {
+        (self.steps + 1) as f64 * self.dt
+    }
+
+    /// One time step; with `next_follows` (the caller steps again before it reads any
+    /// particle state) its closing pass also runs the next step's kick–drift, so that a
+    /// step sweeps the particle arrays once less and, on several threads, joins once less
+    /// (same bits). Ignored on a step that ends with the energy check.
+    pub fn step_then(&mut self, next_follows: bool) -> Result<()> {
         let dt = self.dt;
         let t0 = Instant::now();
         // 1. Kick–drift, prediction; largest displacement since the build.
-        let max_disp2 = {
-            let Particles {
-                pos,
-                vel,
-                omega,
-                vpred,
-                wpred,
-                force,
-                torque,
-                species,
-                kinds,
-                pos_at_build,
-                ..
-            } = &mut self.p;
-            let (species, kinds) = (&*species, &*kinds);
-            let h = 0.5 * dt;
-            pos.par_iter_mut()
-                .zip(vel.par_iter_mut())
-                .zip(vpred.par_iter_mut())
-                .zip(omega.par_iter_mut())
-                .zip(wpred.par_iter_mut())
-                .enumerate()
-                .with_min_len(if rayon::current_num_threads() > 1 {
-                    MIN_LEN
-                } else {
-                    usize::MAX
-                })
-                .map(|(i, ((((x, v), vp), w), wp))| {
-                    let k = &kinds[species[i] as usize];
-                    let a = force[i] * k.inv_mass;
-                    *v += a * h;
-                    *x += *v * dt;
-                    *vp = *v + a * h;
-                    let al = torque[i] * k.inv_inertia;
-                    *w += al * h;
-                    *wp = *w + al * h;
-                    (*x - pos_at_build[i]).norm_sq()
-                })
-                .reduce(|| 0.0, f64::max)
+        let max_disp2 = match self.predrift.take() {
+            Some(d2) => d2,
+            None => self.kick_drift_pass(),
         };
         self.time = (self.steps + 1) as f64 * dt;
         let t1 = Instant::now();
@@ -715,8 +751,13 @@ impl<D: Dim> Sim<D> {
         self.insert_due()?;
         self.timers.feed += t2.elapsed();
 
-        // 4. Forces, and (in the same pass over each chunk) 5. the closing kick.
-        let bad = self.compute_forces(true)?;
+        // 4. Forces, and (in the same pass over each chunk) 5. the closing kick, and with
+        //    `next_follows` the next step's kick–drift.
+        let fuse = next_follows && !(self.steps + 1).is_multiple_of(CHECK_EVERY);
+        let (bad, d2) = self.compute_forces(true, fuse)?;
+        if fuse && bad == usize::MAX {
+            self.predrift = Some(d2);
+        }
         self.steps += 1;
         self.particle_steps += self.p.len() as u64;
         let t5 = Instant::now();
@@ -736,6 +777,51 @@ impl<D: Dim> Sim<D> {
         }
         self.timers.checks += t5.elapsed();
         Ok(())
+    }
+
+    /// The kick–drift pass of a step (see [`kick_drift`]); returns max |x − x_build|².
+    fn kick_drift_pass(&mut self) -> f64 {
+        let dt = self.dt;
+        let Particles {
+            pos,
+            vel,
+            omega,
+            vpred,
+            wpred,
+            force,
+            torque,
+            species,
+            kinds,
+            pos_at_build,
+            ..
+        } = &mut self.p;
+        let (species, kinds) = (&*species, &*kinds);
+        pos.par_iter_mut()
+            .zip(vel.par_iter_mut())
+            .zip(vpred.par_iter_mut())
+            .zip(omega.par_iter_mut())
+            .zip(wpred.par_iter_mut())
+            .enumerate()
+            .with_min_len(if rayon::current_num_threads() > 1 {
+                MIN_LEN
+            } else {
+                usize::MAX
+            })
+            .map(|(i, ((((x, v), vp), w), wp))| {
+                let k = &kinds[species[i] as usize];
+                kick_drift::<D>(
+                    x,
+                    v,
+                    vp,
+                    w,
+                    wp,
+                    (force[i], torque[i]),
+                    k,
+                    pos_at_build[i],
+                    dt,
+                )
+            })
+            .reduce(|| 0.0, f64::max)
     }
 
     fn species_name(&self, i: usize) -> &str {
@@ -1055,9 +1141,11 @@ impl<D: Dim> Sim<D> {
     /// gravity, the chunk's pairs in pair order, its wall contacts; then per particle the
     /// contributions of pairs from other chunks (in pair order), the CDT torque and, with
     /// `kick`, the closing half kick of the step (one pass per chunk for all three, so a
-    /// small pour's step has two synchronisations less). Returns the first particle whose
-    /// position or kicked velocity is not finite (`usize::MAX`: none).
-    fn compute_forces(&mut self, kick: bool) -> Result<usize> {
+    /// small pour's step has two synchronisations less), and with `drift` (after `kick`)
+    /// the next step's [`kick_drift`]. Returns the first particle whose position or
+    /// kicked velocity is not finite (`usize::MAX`: none) and, with `drift`,
+    /// max |x − x_build|² (else 0).
+    fn compute_forces(&mut self, kick: bool, drift: bool) -> Result<(usize, f64)> {
         let t0 = Instant::now();
         let dt = self.dt;
         let ns = self.ns;
@@ -1353,11 +1441,14 @@ impl<D: Dim> Sim<D> {
                 pos,
                 vel,
                 omega,
+                vpred,
+                wpred,
+                pos_at_build,
                 species,
                 kinds,
                 ..
             } = &mut self.p;
-            let (pos, species, kinds) = (&*pos, &*species, &*kinds);
+            let (species, kinds, pos_at_build) = (&*species, &*kinds, &*pos_at_build);
             let h = 0.5 * dt;
             let chunk = self.pairs.chunk.max(1);
             let nchunks = n.div_ceil(chunk);
@@ -1374,56 +1465,81 @@ impl<D: Dim> Sim<D> {
                 .zip(touched.par_chunks_mut(chunk))
                 .zip(cdt_parts.into_par_iter())
                 .zip(vel.par_chunks_mut(chunk).zip(omega.par_chunks_mut(chunk)))
+                .zip(
+                    pos.par_chunks_mut(chunk)
+                        .zip(vpred.par_chunks_mut(chunk).zip(wpred.par_chunks_mut(chunk))),
+                )
                 .enumerate()
-                .map(|(d, ((((fc, tc), uc), cc), (vc, wc)))| {
-                    let lo = d * chunk;
-                    for src in 0..nchunks {
-                        for c in &cross[src * nchunks + d] {
-                            let a = c.j as usize - lo;
-                            fc[a] -= c.f;
-                            tc[a] += c.tj;
-                            uc[a] = true;
-                            if any_cdt {
-                                cc[a] += c.cdt_j;
+                .map(
+                    |(d, (((((fc, tc), uc), cc), (vc, wc)), (xc, (vpc, wpc))))| {
+                        let lo = d * chunk;
+                        for src in 0..nchunks {
+                            for c in &cross[src * nchunks + d] {
+                                let a = c.j as usize - lo;
+                                fc[a] -= c.f;
+                                tc[a] += c.tj;
+                                uc[a] = true;
+                                if any_cdt {
+                                    cc[a] += c.cdt_j;
+                                }
                             }
                         }
-                    }
-                    if any_cdt {
-                        for (a, t) in tc.iter_mut().enumerate() {
-                            let cd = cc[a];
-                            if cd > 0.0 {
+                        if any_cdt {
+                            for (a, t) in tc.iter_mut().enumerate() {
+                                let cd = cc[a];
+                                if cd > 0.0 {
+                                    let i = lo + a;
+                                    *t += if cdt_explicit {
+                                        cdt_explicit_torque::<D>(cd, wc[a])
+                                    } else {
+                                        cdt_torque::<D>(
+                                            cd,
+                                            wc[a],
+                                            *t,
+                                            kinds[species[i] as usize].inertia,
+                                            dt,
+                                        )
+                                    };
+                                }
+                            }
+                        }
+                        let mut bad = usize::MAX;
+                        let mut d2 = 0.0f64;
+                        if kick {
+                            for (a, (v, w)) in vc.iter_mut().zip(wc.iter_mut()).enumerate() {
                                 let i = lo + a;
-                                *t += if cdt_explicit {
-                                    cdt_explicit_torque::<D>(cd, wc[a])
-                                } else {
-                                    cdt_torque::<D>(
-                                        cd,
-                                        wc[a],
-                                        *t,
-                                        kinds[species[i] as usize].inertia,
+                                let k = &kinds[species[i] as usize];
+                                *v += fc[a] * (k.inv_mass * h);
+                                *w += tc[a] * (k.inv_inertia * h);
+                                if drift {
+                                    let x = &mut xc[a];
+                                    let r2 = kick_drift::<D>(
+                                        x,
+                                        v,
+                                        &mut vpc[a],
+                                        w,
+                                        &mut wpc[a],
+                                        (fc[a], tc[a]),
+                                        k,
+                                        pos_at_build[i],
                                         dt,
-                                    )
-                                };
+                                    );
+                                    d2 = d2.max(r2);
+                                }
+                                if bad == usize::MAX
+                                    && !(v.is_finite() && w.is_finite() && xc[a].is_finite())
+                                {
+                                    bad = i;
+                                }
                             }
                         }
-                    }
-                    let mut bad = usize::MAX;
-                    if kick {
-                        for (a, (v, w)) in vc.iter_mut().zip(wc.iter_mut()).enumerate() {
-                            let i = lo + a;
-                            let k = &kinds[species[i] as usize];
-                            *v += fc[a] * (k.inv_mass * h);
-                            *w += tc[a] * (k.inv_inertia * h);
-                            if bad == usize::MAX
-                                && !(v.is_finite() && w.is_finite() && pos[i].is_finite())
-                            {
-                                bad = i;
-                            }
-                        }
-                    }
-                    bad
-                })
-                .reduce(|| usize::MAX, usize::min);
+                        (bad, d2)
+                    },
+                )
+                .reduce(
+                    || (usize::MAX, 0.0),
+                    |(ba, da), (bb, db)| (ba.min(bb), da.max(db)),
+                );
         }
         self.timers.gather += tm.elapsed();
         if worst.0 > MAX_OVERLAP {

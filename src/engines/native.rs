@@ -169,7 +169,21 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
     let mut interrupted = 0usize;
     let result: Result<()> = (|| {
         while sim.time() + half < duration {
-            sim.step()?;
+            // A step after which nothing below reads the particles (no frame, sample or
+            // checkpoint due, no signal, and not a 64th step, where the wall-clock
+            // checkpoint and the progress bar are looked at) runs the next step's
+            // kick–drift in its closing pass (`Sim::step_then`; the same bits).
+            let t = sim.time_after_step();
+            let quiet = t + half < duration
+                && !(sim.steps() + 1).is_multiple_of(64)
+                && !(interval > 0.0 && t + half >= prog.next_out)
+                && t + half < prog.next_sample
+                && !ck_next.is_some_and(|at| t + half >= at)
+                && super::signal_of(opts.stop.as_ref()) == 0;
+            sim.step_then(quiet)?;
+            if quiet {
+                continue;
+            }
             let t = sim.time();
             if interval > 0.0 && t + half >= prog.next_out {
                 write_frame(opts, &sim.frame(), prog.frame_index as usize, &mut prog.pvd)?;
@@ -206,7 +220,7 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
                 return Ok(());
             }
             if let Some(b) = &bar
-                && sim.steps().is_multiple_of(200)
+                && sim.steps().is_multiple_of(64)
             {
                 b.set_position(sim.steps());
                 b.set_message(format!("{t:.4} s"));
