@@ -323,6 +323,14 @@ impl<D: Dim> StillPlane<D> {
             _ => None,
         }
     }
+    /// Whether the centre `x` lies within `reach` of this plane: the test of
+    /// [`WallDef::contact_at`] for a plane at rest (the same operations, so the same
+    /// answer), without its call and match (the list builds test every particle against
+    /// every wall).
+    #[inline(always)]
+    fn within(&self, x: V3, reach: f64) -> bool {
+        (x - self.point).dot(&self.normal) < reach
+    }
     /// [`wall_contact`] for this plane (the same operations, so the same bits).
     #[inline(always)]
     fn contact(&self, x: V3, reach: f64) -> Option<(f64, D::V)> {
@@ -929,7 +937,10 @@ impl<D: Dim> Sim<D> {
             let x = v3(pos);
             let reach = r + self.skin;
             let walls_of: Vec<u32> = (0..self.walls.len())
-                .filter(|&w| self.walls[w].contact_at(x, t, reach).is_some())
+                .filter(|&w| match &self.still_planes[w] {
+                    Some(plane) => plane.within(x, reach),
+                    None => self.walls[w].contact_at(x, t, reach).is_some(),
+                })
                 .map(|w| w as u32)
                 .collect();
             self.pairs
@@ -1090,11 +1101,17 @@ impl<D: Dim> Sim<D> {
                 .map(|k| lo + k)
         };
         let (pos, radius) = (&self.p.pos, self.p.radii());
+        let still_planes = &self.still_planes;
         let (wall_full, wall_start) = neighbor::build_rows(self.p.len(), |i, out| {
             let x = v3(D::to3(pos[i], plane_y));
             let oi = old_of_new[i] as usize;
             for (w, wall) in walls.iter().enumerate() {
-                if wall.contact_at(x, t, radius.get(i) + reach_extra).is_some() {
+                let reach = radius.get(i) + reach_extra;
+                let near = match &still_planes[w] {
+                    Some(plane) => plane.within(x, reach),
+                    None => wall.contact_at(x, t, reach).is_some(),
+                };
+                if near {
                     out.push((
                         w as u32,
                         old_wall(oi, w as u32)
