@@ -157,7 +157,48 @@ pub struct Sim<D: Dim> {
     /// closing pass ([`Sim::step_then`] with `next_follows`) and that next step: the
     /// particles are then mid-step, and nothing may read them until it has run.
     pub(super) predrift: Option<f64>,
+    /// Pair batches (about 10 kB each) kept between force passes, one per rayon job that
+    /// ran at once: making one per job and step (default values, a copy to the heap, an
+    /// allocation) cost 2 % of a small pour's instructions. Scratch: no state.
+    batches: BatchPool<D>,
     pub timers: Timers,
+}
+
+/// Spare pair batches and their pending lists ([`Sim::batches`]).
+type BatchPool<D> = std::sync::Mutex<Vec<(Box<PairBatch<D>>, Vec<Pending>)>>;
+
+/// A pair batch taken from a [`BatchPool`] for one rayon job, put back when the job
+/// drops it. Batches are empty between chunks, so any spare one will do.
+struct Lease<'a, D: Dim> {
+    item: Option<(Box<PairBatch<D>>, Vec<Pending>)>,
+    pool: &'a BatchPool<D>,
+}
+
+impl<'a, D: Dim> Lease<'a, D> {
+    fn take(pool: &'a BatchPool<D>) -> Self {
+        Self {
+            item: pool.lock().ok().and_then(|mut v| v.pop()),
+            pool,
+        }
+    }
+    /// The batch and its pending list (a new pair when the pool had no spare).
+    fn get(&mut self) -> (&mut PairBatch<D>, &mut Vec<Pending>) {
+        let (b, p) = self.item.get_or_insert_with(|| {
+            (
+                Box::new(PairBatch::<D>::default()),
+                Vec::with_capacity(LANES),
+            )
+        });
+        (&mut **b, p)
+    }
+}
+
+impl<D: Dim> Drop for Lease<'_, D> {
+    fn drop(&mut self) {
+        if let (Some(item), Ok(mut v)) = (self.item.take(), self.pool.lock()) {
+            v.push(item);
+        }
+    }
 }
 
 /// The first half of a step for one particle: half kick with the force and torque `f`,
@@ -500,6 +541,7 @@ impl<D: Dim> Sim<D> {
             last_good: Frame::new(0.0),
             crit,
             predrift: None,
+            batches: Default::default(),
             timers: Timers::default(),
         };
         sim.p.reserve_exact(scene.particles.len());
@@ -1230,6 +1272,7 @@ impl<D: Dim> Sim<D> {
             );
             let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
             let (kinds, species) = (&*kinds, &*species);
+            let batches = &self.batches;
             let results: Vec<((f64, usize), (f64, usize))> = force
                 .par_chunks_mut(chunk)
                 .zip(torque.par_chunks_mut(chunk))
@@ -1248,17 +1291,12 @@ impl<D: Dim> Sim<D> {
                         .zip(roll_parts_w.into_par_iter()),
                 )
                 .enumerate()
-                // One batch per rayon job, reused chunk after chunk (it is empty after
-                // every chunk; lanes past its length are never read).
+                // One batch per rayon job, reused chunk after chunk and step after step
+                // (it is empty after every chunk; lanes past its length are never read).
                 .map_init(
-                    || {
-                        (
-                            Box::new(PairBatch::<D>::default()),
-                            Vec::<Pending>::with_capacity(LANES),
-                        )
-                    },
-                    |(batch, pending),
-                     (c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw)))| {
+                    || Lease::take(batches),
+                    |lease, (c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw)))| {
+                        let (batch, pending) = lease.get();
                         let lo = c * chunk;
                         let hi = lo + fc.len();
                         let p0 = first_start[lo] as usize;
@@ -1275,7 +1313,6 @@ impl<D: Dim> Sim<D> {
                         // Touching pairs are gathered into a batch and their laws run
                         // lane by lane (contact::batch); the forces are then summed in
                         // pair order, so the sums are those of a pair-by-pair loop.
-                        let (batch, pending) = (&mut **batch, pending);
                         let mut out = ChunkOut {
                             params,
                             sc: &mut *sc,
