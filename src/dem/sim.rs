@@ -384,6 +384,22 @@ impl<D: Dim> StillPlane<D> {
     }
 }
 
+/// Whether the centre `x` lies within `reach` of `wall` at time `t` (what the list builds
+/// and insertions ask of every wall): [`StillPlane::within`] for a plane at rest, else
+/// [`WallDef::contact_at`].
+fn wall_near<D: Dim>(
+    wall: &WallDef,
+    still: &Option<StillPlane<D>>,
+    x: V3,
+    t: f64,
+    reach: f64,
+) -> bool {
+    match still {
+        Some(plane) => plane.within(x, reach),
+        None => wall.contact_at(x, t, reach).is_some(),
+    }
+}
+
 fn wall_contact<D: Dim>(wall: &WallDef, x: V3, t: f64, reach: f64) -> Option<(f64, D::V)> {
     wall.contact_at(x, t, reach).and_then(|(d, n3)| {
         let nv = D::from3([n3.x, n3.y, n3.z]);
@@ -766,7 +782,7 @@ impl<D: Dim> Sim<D> {
         self.step_then(false)
     }
 
-    /// The time after the coming step (the same expression [`Sim::step`] sets).
+    /// The time after the coming step (what [`Sim::step`] sets).
     pub fn time_after_step(&self) -> f64 {
         (self.steps + 1) as f64 * self.dt
     }
@@ -776,14 +792,13 @@ impl<D: Dim> Sim<D> {
     /// step sweeps the particle arrays once less and, on several threads, joins once less
     /// (same bits). Ignored on a step that ends with the energy check.
     pub fn step_then(&mut self, next_follows: bool) -> Result<()> {
-        let dt = self.dt;
         let t0 = Instant::now();
         // 1. Kick–drift, prediction; largest displacement since the build.
         let max_disp2 = match self.predrift.take() {
             Some(d2) => d2,
             None => self.kick_drift_pass(),
         };
-        self.time = (self.steps + 1) as f64 * dt;
+        self.time = self.time_after_step();
         let t1 = Instant::now();
         self.timers.integrate += t1 - t0;
 
@@ -979,10 +994,7 @@ impl<D: Dim> Sim<D> {
             let x = v3(pos);
             let reach = r + self.skin;
             let walls_of: Vec<u32> = (0..self.walls.len())
-                .filter(|&w| match &self.still_planes[w] {
-                    Some(plane) => plane.within(x, reach),
-                    None => self.walls[w].contact_at(x, t, reach).is_some(),
-                })
+                .filter(|&w| wall_near(&self.walls[w], &self.still_planes[w], x, t, reach))
                 .map(|w| w as u32)
                 .collect();
             self.pairs
@@ -1148,12 +1160,7 @@ impl<D: Dim> Sim<D> {
             let x = v3(D::to3(pos[i], plane_y));
             let oi = old_of_new[i] as usize;
             for (w, wall) in walls.iter().enumerate() {
-                let reach = radius.get(i) + reach_extra;
-                let near = match &still_planes[w] {
-                    Some(plane) => plane.within(x, reach),
-                    None => wall.contact_at(x, t, reach).is_some(),
-                };
-                if near {
+                if wall_near(wall, &still_planes[w], x, t, radius.get(i) + reach_extra) {
                     out.push((
                         w as u32,
                         old_wall(oi, w as u32)

@@ -167,16 +167,19 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
     };
     let mut stop_reason = "duration".to_string();
     let mut interrupted = 0usize;
+    // Steps between looks at the wall-clock checkpoint and the progress bar.
+    const LOOK_EVERY: u64 = 64;
+    let out_due = |t: f64, next_out: f64| interval > 0.0 && t + half >= next_out;
     let result: Result<()> = (|| {
         while sim.time() + half < duration {
             // A step after which nothing below reads the particles (no frame, sample or
-            // checkpoint due, no signal, and not a 64th step, where the wall-clock
+            // checkpoint due, no signal, and not a LOOK_EVERY-th step, where the wall-clock
             // checkpoint and the progress bar are looked at) runs the next step's
             // kick–drift in its closing pass (`Sim::step_then`; the same bits).
             let t = sim.time_after_step();
             let quiet = t + half < duration
-                && !(sim.steps() + 1).is_multiple_of(64)
-                && !(interval > 0.0 && t + half >= prog.next_out)
+                && !(sim.steps() + 1).is_multiple_of(LOOK_EVERY)
+                && !out_due(t, prog.next_out)
                 && t + half < prog.next_sample
                 && !ck_next.is_some_and(|at| t + half >= at)
                 && super::signal_of(opts.stop.as_ref()) == 0;
@@ -185,7 +188,7 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
                 continue;
             }
             let t = sim.time();
-            if interval > 0.0 && t + half >= prog.next_out {
+            if out_due(t, prog.next_out) {
                 write_frame(opts, &sim.frame(), prog.frame_index as usize, &mut prog.pvd)?;
                 prog.frame_index += 1;
                 prog.last_written = t;
@@ -208,7 +211,7 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
                     ck_next = Some(next_k(t, k) * k);
                 }
             } else if let Some(w) = opts.checkpoint_wall
-                && sim.steps().is_multiple_of(64)
+                && sim.steps().is_multiple_of(LOOK_EVERY)
                 && ck_wall_from.elapsed() >= w
             {
                 save(&sim, &prog)?;
@@ -220,7 +223,7 @@ fn run_dim<D: Dim>(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<Ru
                 return Ok(());
             }
             if let Some(b) = &bar
-                && sim.steps().is_multiple_of(64)
+                && sim.steps().is_multiple_of(LOOK_EVERY)
             {
                 b.set_position(sim.steps());
                 b.set_message(format!("{t:.4} s"));
