@@ -159,7 +159,9 @@ pub struct Sim<D: Dim> {
     pub(super) predrift: Option<f64>,
     /// Pair batches (about 10 kB each) kept between force passes, one per rayon job that
     /// ran at once: making one per job and step (default values, a copy to the heap, an
-    /// allocation) cost 2 % of a small pour's instructions. Scratch: no state.
+    /// allocation) cost 2 % of a small pour's instructions. Scratch, except that a lane
+    /// keeps the coefficients of its last pair-table entry (`PairBatch::push_keyed`):
+    /// valid because `params` never changes in a `Sim`'s life.
     batches: BatchPool<D>,
     pub timers: Timers,
 }
@@ -1368,7 +1370,8 @@ impl<D: Dim> Sim<D> {
                                 } else {
                                     let cp = (row + sj) as u32;
                                     let fresh = s.h == neighbor::FREE;
-                                    batch.push(
+                                    batch.push_keyed(
+                                        cp,
                                         &params[cp as usize],
                                         &PairIn {
                                             d,

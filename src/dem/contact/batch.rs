@@ -72,6 +72,9 @@ pub struct Coef {
     pub mu: f64,
 }
 
+/// The key of a lane whose coefficients were written by [`PairBatch::push`].
+const NO_KEY: u32 = u32::MAX;
+
 /// One contact's input, vectors as components (the first `dim` are used).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LawIn {
@@ -222,6 +225,9 @@ pub struct PairBatch<D: Dim> {
     load_elastic: [bool; LANES],
     /// The pair's rolling model, as [`mode_code`] (read only by a batch of mixed models).
     mode: [u8; LANES],
+    /// The key of the coefficients a lane holds ([`PairBatch::push_keyed`]; [`NO_KEY`]
+    /// after [`PairBatch::push`]).
+    key: [u32; LANES],
     // out
     n: [[f64; LANES]; 3],
     w_rel: [[f64; LANES]; 3],
@@ -267,6 +273,7 @@ impl<D: Dim> Default for PairBatch<D> {
             arm_rstar: [false; LANES],
             load_elastic: [false; LANES],
             mode: [0; LANES],
+            key: [NO_KEY; LANES],
             n: [z; 3],
             w_rel: [z; 3],
             overlap: z,
@@ -326,6 +333,22 @@ impl<D: Dim> PairBatch<D> {
     /// Append a pair of contact parameters `p` (the batch must not be full).
     #[inline(always)]
     pub fn push(&mut self, p: &ContactParams, x: &PairIn<D>) {
+        self.push_at(NO_KEY, p, x);
+    }
+
+    /// [`PairBatch::push`] of a pair whose parameters `p` are identified by `key`: the
+    /// caller promises that a key always comes with the same `p` (the force pass keys by
+    /// the pair-table entry). A lane that already holds `key`'s coefficients from an
+    /// earlier batch is not written again — in a scene of one species every lane keeps
+    /// them from the first batch on. Same values, so the same bits.
+    #[inline(always)]
+    pub fn push_keyed(&mut self, key: u32, p: &ContactParams, x: &PairIn<D>) {
+        debug_assert_ne!(key, NO_KEY);
+        self.push_at(key, p, x);
+    }
+
+    #[inline(always)]
+    fn push_at(&mut self, key: u32, p: &ContactParams, x: &PairIn<D>) {
         let k = self.len;
         put(&mut self.d, k, D::to_comps(&x.d));
         self.dist2[k] = x.dist2;
@@ -339,17 +362,20 @@ impl<D: Dim> PairBatch<D> {
         put(&mut self.wpj, k, D::ang_to_comps(&x.wpj));
         put(&mut self.disp, k, D::to_comps(&x.disp));
         self.fresh[k] = x.fresh;
-        self.kn[k] = p.coef.kn;
-        self.gn[k] = p.coef.gn;
-        self.kt[k] = p.coef.kt;
-        self.gt[k] = p.coef.gt;
-        self.mu[k] = p.coef.mu;
-        self.mu_r[k] = p.roll.mu_r;
-        self.r_star[k] = p.roll.r_star;
-        self.i_star[k] = p.roll.i_star;
-        self.arm_rstar[k] = p.roll.arm_rstar;
-        self.load_elastic[k] = p.roll.load_elastic;
-        self.mode[k] = mode_code(p.rolling);
+        if key == NO_KEY || self.key[k] != key {
+            self.key[k] = key;
+            self.kn[k] = p.coef.kn;
+            self.gn[k] = p.coef.gn;
+            self.kt[k] = p.coef.kt;
+            self.gt[k] = p.coef.gt;
+            self.mu[k] = p.coef.mu;
+            self.mu_r[k] = p.roll.mu_r;
+            self.r_star[k] = p.roll.r_star;
+            self.i_star[k] = p.roll.i_star;
+            self.arm_rstar[k] = p.roll.arm_rstar;
+            self.load_elastic[k] = p.roll.load_elastic;
+            self.mode[k] = mode_code(p.rolling);
+        }
         self.len = k + 1;
     }
 
