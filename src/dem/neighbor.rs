@@ -554,13 +554,17 @@ pub fn build_pairs<D: Dim>(
     for c in 1..cell_start.len() {
         cell_start[c] += cell_start[c - 1];
     }
+    // The radii once, in particle order: the candidate loop below reads them beside the
+    // positions instead of through each particle's species (about 170 candidates a
+    // particle in a settled Table 1 mixture).
+    let rad: Vec<f64> = (0..n).map(|i| radius.get(i)).collect();
     let (slots, first_start) = build_rows(n, |i, out| {
         let ci = coords[i];
         let mut range = [[0usize; 2]; 3];
         for k in 0..D::DIM {
             range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
         }
-        let (pi, ri) = (pos[i], radius.get(i));
+        let (pi, ri) = (pos[i], rad[i]);
         // Rows of cells along the fastest axis are contiguous in the sorted order.
         let [fa, ma, sa] = grid.order;
         for cs in range[sa][0]..=range[sa][1] {
@@ -571,10 +575,10 @@ pub fn build_pairs<D: Dim>(
                 let row = grid.linear(c);
                 let a = cell_start[row + range[fa][0]] as usize;
                 let b = cell_start[row + range[fa][1] + 1] as usize;
-                let lo = a.max(i + 1);
-                for (k, pj) in pos[lo..b.max(i + 1)].iter().enumerate() {
+                let (lo, hi) = (a.max(i + 1), b.max(i + 1));
+                for (k, (pj, &rj)) in pos[lo..hi].iter().zip(&rad[lo..hi]).enumerate() {
                     let j = lo + k;
-                    let cut = ri + radius.get(j) + skin;
+                    let cut = ri + rj + skin;
                     if (pi - *pj).norm_sq() < cut * cut {
                         out.push((j as u32, keep(i, j)));
                     }
@@ -658,4 +662,98 @@ pub fn split_parts<T>(mut s: &mut [T], ends: impl Iterator<Item = usize>) -> Vec
         at = e;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::particles::Kind;
+    use crate::math::{D2, D3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// `n` particles of the given radii (kinds drawn at random) in a box `side` long and
+    /// high and 0.3 `side` deep: dense enough that most particles have partners.
+    fn cloud<D: Dim>(n: usize, radii: &[f64], side: f64, seed: u64) -> (Vec<D::V>, Vec<u32>) {
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        let species = (0..n)
+            .map(|_| r.random_range(0..radii.len()) as u32)
+            .collect();
+        let pos = (0..n)
+            .map(|_| {
+                D::from3([
+                    r.random_range(0.0..side),
+                    r.random_range(0.0..side * 0.3),
+                    r.random_range(0.0..side),
+                ])
+            })
+            .collect();
+        (pos, species)
+    }
+
+    /// Pairs (i, j) in order.
+    type Pairs = Vec<(usize, u32)>;
+
+    /// The built list as (i, j) in list order, and every pair within R_i + R_j + skin by
+    /// brute force, i < j in order.
+    fn lists<D: Dim>(radii: &[f64], side: f64, seed: u64) -> (Pairs, Pairs) {
+        let (pos, species) = cloud::<D>(3000, radii, side, seed);
+        let kinds: Vec<Kind> = radii.iter().map(|&a| Kind::new::<D>(a, 1.0)).collect();
+        let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let skin = 0.2 * r_min;
+        let grid = Grid::new::<D>(&pos, 2.0 * r_max + skin);
+        // sorted by cell, as the engine keeps them
+        let perm = sort_by_cell::<D>(&grid, &pos);
+        let pos: Vec<D::V> = perm.iter().map(|&k| pos[k as usize]).collect();
+        let species: Vec<u32> = perm.iter().map(|&k| species[k as usize]).collect();
+        let radius = Radii {
+            species: &species,
+            kinds: &kinds,
+        };
+        let list = build_pairs::<D>(
+            grid,
+            &pos,
+            radius,
+            skin,
+            |_, _| ContactState::default(),
+            None,
+        );
+        let mut got = Vec::new();
+        for i in 0..pos.len() {
+            let row = list.first_start[i] as usize..list.first_start[i + 1] as usize;
+            got.extend(list.slots[row].iter().map(|s| (i, s.j)));
+        }
+        let mut want = Vec::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let cut = radius.get(i) + radius.get(j) + skin;
+                if (pos[i] - pos[j]).norm_sq() < cut * cut {
+                    want.push((i, j as u32));
+                }
+            }
+        }
+        (got, want)
+    }
+
+    #[test]
+    fn the_list_holds_every_pair_within_reach_in_order() {
+        // one size, Table 1's d_c/d_f = 3, and three sizes; 3D and planar
+        for radii in [
+            vec![1e-3],
+            vec![1e-3, 1e-3 / 3.0],
+            vec![1e-3, 0.2e-3, 0.5e-3],
+        ] {
+            let (got, want) = lists::<D3>(&radii, 0.03, 7);
+            assert!(want.len() > 3000, "{radii:?}: only {} pairs", want.len());
+            assert_eq!(got, want, "3D, radii {radii:?}");
+            let (got, want) = lists::<D2>(&radii, 0.09, 8);
+            assert!(
+                want.len() > 1000,
+                "{radii:?}: only {} planar pairs",
+                want.len()
+            );
+            assert_eq!(got, want, "planar, radii {radii:?}");
+        }
+    }
 }
