@@ -489,7 +489,10 @@ impl Grid {
     pub fn cell_coords<D: Dim>(&self, p: &D::V) -> [usize; 3] {
         let mut c = [0usize; 3];
         for (k, ck) in c.iter_mut().enumerate().take(D::DIM) {
-            let x = ((D::comp(p, k) - self.origin[k]) / self.size).floor();
+            // ⌊x⌋ for x ≥ 0 by the cast, which truncates; anything below 0 (and NaN) goes to
+            // cell 0 by the max, as ⌊x⌋ would. Without the call to `floor` (a library call
+            // on baseline x86-64, three a particle in every sort and build).
+            let x = (D::comp(p, k) - self.origin[k]) / self.size;
             *ck = (x.max(0.0) as usize).min(self.dims[k] - 1);
         }
         c
