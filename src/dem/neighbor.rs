@@ -568,16 +568,16 @@ pub fn build_pairs<D: Dim>(
             range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
         }
         let (pi, ri) = (pos[i], rad[i]);
-        // Rows of cells along the fastest axis are contiguous in the sorted order.
+        // Rows of cells along the fastest axis are contiguous in the sorted order; a row
+        // starts at `Grid::linear` of its cell with c[fa] = 0.
         let [fa, ma, sa] = grid.order;
+        let (dfa, dma) = (grid.dims[fa], grid.dims[ma]);
+        let (f0, f1) = (range[fa][0], range[fa][1] + 1);
         for cs in range[sa][0]..=range[sa][1] {
             for cm in range[ma][0]..=range[ma][1] {
-                let mut c = [0usize; 3];
-                c[ma] = cm;
-                c[sa] = cs;
-                let row = grid.linear(c);
-                let a = cell_start[row + range[fa][0]] as usize;
-                let b = cell_start[row + range[fa][1] + 1] as usize;
+                let row = (cs * dma + cm) * dfa;
+                let a = cell_start[row + f0] as usize;
+                let b = cell_start[row + f1] as usize;
                 let (lo, hi) = (a.max(i + 1), b.max(i + 1));
                 for (k, (pj, &rj)) in pos[lo..hi].iter().zip(&rad[lo..hi]).enumerate() {
                     let j = lo + k;
