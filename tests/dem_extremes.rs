@@ -228,3 +228,85 @@ fn step_above_critical_is_refused_and_a_forced_one_is_caught() {
         Ok(_) => panic!("8 × critical ran through"),
     }
 }
+
+/// A coarse sphere resting on a fine one on the floor, so soft (E = 5 kPa) that the
+/// static Hertz overlap under the coarse sphere's weight is about 45 % of the fine radius:
+/// the run must stop at the overlap limit and blame the stiffness, not the time step (at
+/// 0.05 of the critical step the overlap grows by about 0.5 % of the radius a step). The
+/// same pile at 8 × the critical step is blamed on the step.
+#[test]
+fn a_squeezed_soft_contact_is_blamed_on_the_stiffness_not_the_step() {
+    let (dc, df) = (0.002, 0.002 / 3.0);
+    let squeeze = |step: &str| {
+        SceneToml::new("squeeze", 3, [0.0; 3], [0.02, 0.02, 0.02])
+            .material("soft", 2500.0, 5e3, 0.25)
+            .pair("soft", "soft", 0.5, 0.5, "")
+            .species("c", dc, "soft")
+            .species("f", df, "soft")
+            .open_box([0.0; 3], [0.02, 0.02, 0.02], "soft")
+            .raw(&format!(
+                "[[particles]]\nspecies = \"f\"\nposition = [0.01, 0.01, {:e}]\n",
+                0.5 * df
+            ))
+            .raw(&format!(
+                "[[particles]]\nspecies = \"c\"\nposition = [0.01, 0.01, {:e}]\n",
+                df + 0.5 * dc
+            ))
+            .raw(&format!("[run]\n{step}\nduration = 2.0\n"))
+            .load()
+    };
+    let stop = |scene: &Scene| -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let mut o = RunOptions::new(dir.path());
+        o.vtk = false;
+        match heapseg::engines::native::run(scene, &o) {
+            Err(Error::Run(m)) => {
+                assert!(dir.path().join("last_good.csv").exists(), "{m}");
+                m
+            }
+            Err(e) => panic!("wrong error {e}"),
+            Ok(_) => panic!("the squeezed pile ran through"),
+        }
+    };
+    let m = stop(&squeeze("time_step_fraction = 0.05"));
+    println!("slow squeeze: {m}");
+    assert!(m.contains("overlap"), "{m}");
+    assert!(m.contains("the time step resolves it"), "{m}");
+    assert!(m.contains("\"soft\" E = 5e3 Pa"), "{m}");
+    assert!(m.contains("a shorter time step would not"), "{m}");
+    assert!(!m.contains("reduce the time step"), "{m}");
+
+    // A stiff coarse sphere on a floor of E = 300 Pa: about 39 % of its radius under its
+    // own weight, a wall contact this time.
+    let floor = SceneToml::new("soft-floor", 3, [0.0; 3], [0.02, 0.02, 0.02])
+        .material("stiff", 2500.0, 1e7, 0.25)
+        .material("jelly", 2500.0, 300.0, 0.25)
+        .pair("stiff", "stiff", 0.5, 0.5, "")
+        .pair("stiff", "jelly", 0.5, 0.5, "")
+        .species("c", dc, "stiff")
+        .plane("floor", [0.0; 3], [0.0, 0.0, 1.0], "jelly")
+        .raw(&format!(
+            "[[particles]]\nspecies = \"c\"\nposition = [0.01, 0.01, {:e}]\n",
+            0.5 * dc
+        ))
+        .raw("[run]\ntime_step_fraction = 0.05\nduration = 2.0\n")
+        .load();
+    let m = stop(&floor);
+    println!("soft floor: {m}");
+    assert!(m.contains("overlaps wall \"floor\""), "{m}");
+    assert!(m.contains("the time step resolves it"), "{m}");
+    assert!(m.contains("\"jelly\" E = 3e2 Pa"), "{m}");
+    assert!(!m.contains("reduce the time step"), "{m}");
+
+    let probe = squeeze("time_step = 1e-7");
+    let crit = heapseg::model::plan::critical_steps(&probe)
+        .unwrap()
+        .critical();
+    let m = stop(&squeeze(&format!(
+        "time_step = {:e}\nforce_time_step = true",
+        8.0 * crit
+    )));
+    println!("8 × critical: {m}");
+    assert!(m.contains("above the critical one"), "{m}");
+    assert!(!m.contains("resolves it"), "{m}");
+}

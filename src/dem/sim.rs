@@ -45,6 +45,10 @@ use std::time::{Duration, Instant};
 
 /// Overlap limit as a fraction of the smaller radius.
 pub const MAX_OVERLAP: f64 = 0.3;
+
+/// An overlap past [`MAX_OVERLAP`] that the current approach speed would take more than
+/// this many steps to build is blamed on the load, not on the time step.
+const SQUEEZE_STEPS: f64 = 20.0;
 /// Steps between energy checks.
 pub const CHECK_EVERY: u64 = 64;
 /// On more than one thread the drift runs in pieces of at least this many particles, the
@@ -891,6 +895,67 @@ impl<D: Dim> Sim<D> {
             .reduce(|| 0.0, f64::max)
     }
 
+    /// The material of particle `i`'s species.
+    fn material_of(&self, i: usize) -> &str {
+        &self.scene.species[self.kind_species[self.p.species[i] as usize] as usize].material
+    }
+
+    /// Why a contact passed the overlap limit: a time step above the critical one (forced);
+    /// otherwise from how fast its bodies approach now (`approach`, m/s, positive when
+    /// closing; `r` the smaller radius): an overlap built in a few steps comes from a time
+    /// step too long for the approach; one built over many steps is resolved by the step
+    /// and is the Hertz overlap of that stiffness under that load or impact (at report
+    /// scale with E = 1e7 Pa: a fine particle squeezed between a coarse one and a wall
+    /// deep in the heap), which a shorter step does not change. A non-finite speed is
+    /// blamed on the step.
+    fn overlap_cause(
+        &self,
+        overlap: f64,
+        (subject, approach): (&str, f64),
+        r: f64,
+        materials: &[&str],
+    ) -> String {
+        let per_step = approach.max(0.0) * self.dt / r;
+        let speed = format!(
+            "{subject} at {:.3e} m/s, {:.2} % of the radius a step",
+            approach,
+            100.0 * per_step
+        );
+        if self.dt > self.crit.critical() {
+            return format!(
+                "the time step {:e} s is above the critical one, {:e} s (forced): reduce it",
+                self.dt,
+                self.crit.critical()
+            );
+        }
+        if !per_step.is_finite() || per_step * SQUEEZE_STEPS >= overlap {
+            return format!(
+                "{speed}: reduce the time step {:e} s (critical {:e} s)",
+                self.dt,
+                self.crit.critical()
+            );
+        }
+        let mut moduli: Vec<String> = Vec::new();
+        for m in materials {
+            let e = self
+                .scene
+                .materials
+                .iter()
+                .find(|x| x.name == *m)
+                .map_or(f64::NAN, |x| x.youngs());
+            let s = format!("\"{m}\" E = {e:e} Pa");
+            if !moduli.contains(&s) {
+                moduli.push(s);
+            }
+        }
+        format!(
+            "{speed}, so the overlap built up over more than {SQUEEZE_STEPS:.0} steps and the time step resolves it: it is the overlap that contacts of this stiffness ({}) reach under this load or impact. A stiffer material (a larger youngs_modulus) keeps it smaller; a shorter time step would not (now {:e} s, critical {:e} s)",
+            moduli.join(", "),
+            self.dt,
+            self.crit.critical()
+        )
+    }
+
     fn species_name(&self, i: usize) -> &str {
         &self.scene.species[self.kind_species[self.p.species[i] as usize] as usize].name
     }
@@ -1610,8 +1675,14 @@ impl<D: Dim> Sim<D> {
             let k = worst.1;
             let i = self.pairs.first_start.partition_point(|&s| s as usize <= k) - 1;
             let j = self.pairs.slots[k].j as usize;
+            let p = &self.p;
+            let d = p.pos[i] - p.pos[j];
+            let n = d * (1.0 / d.norm_sq().sqrt());
+            let approach = -(p.vel[i] - p.vel[j]).dot(&n);
+            let r = p.radius(i).min(p.radius(j));
+            let materials = [self.material_of(i), self.material_of(j)];
             return Err(Error::Run(format!(
-                "unstable at t = {:.6e} s (step {}): particles {} (species \"{}\") and {} (species \"{}\") overlap by {:.1} % of the smaller radius (limit {:.0} %); reduce the time step {:e} s (critical {:e} s)",
+                "unstable at t = {:.6e} s (step {}): particles {} (species \"{}\") and {} (species \"{}\") overlap by {:.1} % of the smaller radius (limit {:.0} %); {}",
                 self.time,
                 self.steps + 1,
                 self.p.id[i],
@@ -1620,22 +1691,46 @@ impl<D: Dim> Sim<D> {
                 self.species_name(j),
                 100.0 * worst.0,
                 100.0 * MAX_OVERLAP,
-                self.dt,
-                self.crit.critical()
+                self.overlap_cause(worst.0, ("they approach", approach), r, &materials)
             )));
         }
         if worst_wall.0 > MAX_OVERLAP {
             let i = worst_wall.1;
+            let r = self.p.radius(i);
+            let x = v3(D::to3(self.p.pos[i], self.plane_y));
+            // the wall it overlaps most, and its normal towards the particle
+            let (w, n) = self
+                .walls
+                .iter()
+                .enumerate()
+                .filter_map(|(w, wall)| {
+                    wall_contact::<D>(wall, x, self.time, r).map(|(dist, n)| (w, dist, n))
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(w, _, n)| (Some(w), n))
+                .unwrap_or((None, D::V::zero()));
+            let vw = w.map_or(D::V::zero(), |w| {
+                let u = self.walls[w].velocity;
+                D::from3([u.x, u.y, u.z])
+            });
+            let approach = -(self.p.vel[i] - vw).dot(&n);
+            let mut materials = vec![self.material_of(i)];
+            if let Some(w) = w {
+                materials.push(self.scene.materials[self.walls[w].material].name.as_str());
+            }
             return Err(Error::Run(format!(
-                "unstable at t = {:.6e} s (step {}): particle {} (species \"{}\") overlaps a wall by {:.1} % of its radius (limit {:.0} %): it is passing through the wall; reduce the time step {:e} s (critical {:e} s)",
+                "unstable at t = {:.6e} s (step {}): particle {} (species \"{}\") overlaps {} by {:.1} % of its radius (limit {:.0} %); {}",
                 self.time,
                 self.steps + 1,
                 self.p.id[i],
                 self.species_name(i),
+                w.map_or("a wall".to_string(), |w| match self.scene.walls[w].name() {
+                    Some(name) => format!("wall \"{name}\""),
+                    None => format!("wall {}", w + 1),
+                }),
                 100.0 * worst_wall.0,
                 100.0 * MAX_OVERLAP,
-                self.dt,
-                self.crit.critical()
+                self.overlap_cause(worst_wall.0, ("it approaches", approach), r, &materials)
             )));
         }
         Ok(bad)
