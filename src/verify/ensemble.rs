@@ -319,7 +319,7 @@ pub fn run_seeds(
     if sig != 0 {
         let finished = done.iter().flatten().count();
         return Err(Error::Interrupted(format!(
-            "the {} ensemble was stopped by {}: {finished} of {} runs finished and kept under {}{}; run the same command again to continue",
+            "the {} ensemble was stopped by {}: {finished} of {} runs finished and kept under {}{}{}; run the same command again to continue",
             engine,
             crate::engines::signal_name(sig),
             seeds.len(),
@@ -329,6 +329,26 @@ pub fn run_seeds(
                 (Engine::Native, k) =>
                     format!(", {k} stopped with a checkpoint (they continue from it)"),
                 (_, k) => format!(", {k} terminated (they start again)"),
+            },
+            // a run that failed before the stop is named here, not only in the progress
+            // output (it would fail the same way again: the runs are deterministic)
+            if failed.is_empty() {
+                String::new()
+            } else {
+                let mut f: Vec<&FailedRun> = failed.iter().collect();
+                f.sort_by_key(|f| f.seed);
+                format!(
+                    ", {} failed ({})",
+                    f.len(),
+                    f.iter()
+                        .map(|f| format!(
+                            "seed {}: {}",
+                            f.seed,
+                            f.error.to_string().lines().next().unwrap_or_default()
+                        ))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                )
             }
         )));
     }
