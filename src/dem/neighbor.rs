@@ -501,7 +501,17 @@ impl Grid {
     #[inline]
     pub fn linear(&self, c: [usize; 3]) -> usize {
         let [a, b, s] = self.order;
-        (c[s] * self.dims[b] + c[b]) * self.dims[a] + c[a]
+        let [slow, mid] = self.strides();
+        c[s] * slow + c[b] * mid + c[a]
+    }
+
+    /// Cells per step along the slowest and the middle axis of the numbering (`order[2]`,
+    /// `order[1]`; the fastest is 1): the cell numbering of [`Grid::linear`], so that a
+    /// loop over rows can compute a row's first cell without it.
+    #[inline]
+    pub fn strides(&self) -> [usize; 2] {
+        let [a, b, _] = self.order;
+        [self.dims[b] * self.dims[a], self.dims[a]]
     }
 
     pub fn cells(&self) -> usize {
@@ -568,14 +578,13 @@ pub fn build_pairs<D: Dim>(
             range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
         }
         let (pi, ri) = (pos[i], rad[i]);
-        // Rows of cells along the fastest axis are contiguous in the sorted order; a row
-        // starts at `Grid::linear` of its cell with c[fa] = 0.
+        // Rows of cells along the fastest axis are contiguous in the sorted order.
         let [fa, ma, sa] = grid.order;
-        let (dfa, dma) = (grid.dims[fa], grid.dims[ma]);
+        let [slow, mid] = grid.strides();
         let (f0, f1) = (range[fa][0], range[fa][1] + 1);
         for cs in range[sa][0]..=range[sa][1] {
             for cm in range[ma][0]..=range[ma][1] {
-                let row = (cs * dma + cm) * dfa;
+                let row = cs * slow + cm * mid;
                 let a = cell_start[row + f0] as usize;
                 let b = cell_start[row + f1] as usize;
                 let (lo, hi) = (a.max(i + 1), b.max(i + 1));

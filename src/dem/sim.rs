@@ -915,12 +915,6 @@ impl<D: Dim> Sim<D> {
         r: f64,
         materials: &[&str],
     ) -> String {
-        let per_step = approach.max(0.0) * self.dt / r;
-        let speed = format!(
-            "{subject} at {:.3e} m/s, {:.2} % of the radius a step",
-            approach,
-            100.0 * per_step
-        );
         if self.dt > self.crit.critical() {
             return format!(
                 "the time step {:e} s is above the critical one, {:e} s (forced): reduce it",
@@ -928,6 +922,12 @@ impl<D: Dim> Sim<D> {
                 self.crit.critical()
             );
         }
+        let per_step = approach.max(0.0) * self.dt / r;
+        let speed = format!(
+            "{subject} at {:.3e} m/s, {:.2} % of the radius a step",
+            approach,
+            100.0 * per_step
+        );
         if !per_step.is_finite() || per_step * SQUEEZE_STEPS >= overlap {
             return format!(
                 "{speed}: reduce the time step {:e} s (critical {:e} s)",
@@ -1503,7 +1503,8 @@ impl<D: Dim> Sim<D> {
                                 let delta = r - d;
                                 let ov = delta / r;
                                 if ov > worst_w.0 {
-                                    worst_w = (ov, i);
+                                    // the wall slot, as `worst` holds the pair slot
+                                    worst_w = (ov, w0 + q - 1);
                                 }
                                 let li = d.max(0.0);
                                 let vw =
@@ -1695,39 +1696,31 @@ impl<D: Dim> Sim<D> {
             )));
         }
         if worst_wall.0 > MAX_OVERLAP {
-            let i = worst_wall.1;
+            let k = worst_wall.1;
+            let i = self.pairs.wall_start.partition_point(|&s| s as usize <= k) - 1;
+            let w = self.pairs.walls[k].w as usize;
             let r = self.p.radius(i);
             let x = v3(D::to3(self.p.pos[i], self.plane_y));
-            // the wall it overlaps most, and its normal towards the particle
-            let (w, n) = self
-                .walls
-                .iter()
-                .enumerate()
-                .filter_map(|(w, wall)| {
-                    wall_contact::<D>(wall, x, self.time, r).map(|(dist, n)| (w, dist, n))
-                })
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|(w, _, n)| (Some(w), n))
-                .unwrap_or((None, D::V::zero()));
-            let vw = w.map_or(D::V::zero(), |w| {
-                let u = self.walls[w].velocity;
-                D::from3([u.x, u.y, u.z])
-            });
+            // its normal towards the particle now (none once the particle is far past it)
+            let n =
+                wall_contact::<D>(&self.walls[w], x, self.time, r).map_or(D::V::zero(), |(_, n)| n);
+            let u = self.walls[w].velocity;
+            let vw = D::from3([u.x, u.y, u.z]);
             let approach = -(self.p.vel[i] - vw).dot(&n);
-            let mut materials = vec![self.material_of(i)];
-            if let Some(w) = w {
-                materials.push(self.scene.materials[self.walls[w].material].name.as_str());
-            }
+            let materials = [
+                self.material_of(i),
+                self.scene.materials[self.walls[w].material].name.as_str(),
+            ];
             return Err(Error::Run(format!(
                 "unstable at t = {:.6e} s (step {}): particle {} (species \"{}\") overlaps {} by {:.1} % of its radius (limit {:.0} %); {}",
                 self.time,
                 self.steps + 1,
                 self.p.id[i],
                 self.species_name(i),
-                w.map_or("a wall".to_string(), |w| match self.scene.walls[w].name() {
+                match self.scene.walls[w].name() {
                     Some(name) => format!("wall \"{name}\""),
                     None => format!("wall {}", w + 1),
-                }),
+                },
                 100.0 * worst_wall.0,
                 100.0 * MAX_OVERLAP,
                 self.overlap_cause(worst_wall.0, ("it approaches", approach), r, &materials)

@@ -315,6 +315,7 @@ pub fn run_seeds(
             }
         }
     });
+    failed.sort_by_key(|f| f.seed);
     let sig = crate::engines::stop_signal();
     if sig != 0 {
         let finished = done.iter().flatten().count();
@@ -335,12 +336,11 @@ pub fn run_seeds(
             if failed.is_empty() {
                 String::new()
             } else {
-                let mut f: Vec<&FailedRun> = failed.iter().collect();
-                f.sort_by_key(|f| f.seed);
                 format!(
                     ", {} failed ({})",
-                    f.len(),
-                    f.iter()
+                    failed.len(),
+                    failed
+                        .iter()
                         .map(|f| format!(
                             "seed {}: {}",
                             f.seed,
@@ -352,7 +352,6 @@ pub fn run_seeds(
             }
         )));
     }
-    failed.sort_by_key(|f| f.seed);
     Ok(EnsembleRuns {
         runs: done.into_iter().flatten().collect(),
         failed,
