@@ -489,13 +489,19 @@ impl Grid {
     pub fn cell_coords<D: Dim>(&self, p: &D::V) -> [usize; 3] {
         let mut c = [0usize; 3];
         for (k, ck) in c.iter_mut().enumerate().take(D::DIM) {
-            // ⌊x⌋ for x ≥ 0 by the cast, which truncates; anything below 0 (and NaN) goes to
-            // cell 0 by the max, as ⌊x⌋ would. Without the call to `floor` (a library call
-            // on baseline x86-64, three a particle in every sort and build).
-            let x = (D::comp(p, k) - self.origin[k]) / self.size;
-            *ck = (x.max(0.0) as usize).min(self.dims[k] - 1);
+            *ck = self.axis_cell(D::comp(p, k), k);
         }
         c
+    }
+
+    /// The cell coordinate along axis `k` of the coordinate `x`: non-decreasing in `x`.
+    #[inline]
+    pub fn axis_cell(&self, x: f64, k: usize) -> usize {
+        // ⌊x⌋ for x ≥ 0 by the cast, which truncates; anything below 0 (and NaN) goes to
+        // cell 0 by the max, as ⌊x⌋ would. Without the call to `floor` (a library call
+        // on baseline x86-64, three a particle in every sort and build).
+        let x = (x - self.origin[k]) / self.size;
+        (x.max(0.0) as usize).min(self.dims[k] - 1)
     }
 
     #[inline]
@@ -571,13 +577,26 @@ pub fn build_pairs<D: Dim>(
     // positions instead of through each particle's species (about 170 candidates a
     // particle in a settled Table 1 mixture).
     let rad: Vec<f64> = (0..n).map(|i| radius.get(i)).collect();
+    let r_max = rad.iter().copied().fold(0.0, f64::max);
     let (slots, first_start) = build_rows(n, |i, out| {
         let ci = coords[i];
+        let (pi, ri) = (pos[i], rad[i]);
+        // The cells within i's own reach, r_i + R_max + skin, on each axis: a partner j
+        // lies within r_i + r_j + skin, so its cell coordinate lies between those of
+        // x_i ± reach (the cell of a coordinate is non-decreasing in it). The cells are
+        // 2 R_max + skin wide, so this is at most the ±1 cells around i's; for a fine
+        // particle of a 3:1 mixture it is 2 (sometimes 3) cells an axis, not 3, and
+        // about half the candidates. The padding (1e-9 of a cell) covers the rounding of
+        // x_i ± reach; the list itself is decided by the distance test alone.
+        let reach = ri + r_max + skin + grid.size * 1e-9;
         let mut range = [[0usize; 2]; 3];
         for k in 0..D::DIM {
-            range[k] = [ci[k].saturating_sub(1), (ci[k] + 1).min(grid.dims[k] - 1)];
+            let x = D::comp(&pi, k);
+            range[k] = [
+                grid.axis_cell(x - reach, k).max(ci[k].saturating_sub(1)),
+                grid.axis_cell(x + reach, k).min(ci[k] + 1),
+            ];
         }
-        let (pi, ri) = (pos[i], rad[i]);
         // Rows of cells along the fastest axis are contiguous in the sorted order.
         let [fa, ma, sa] = grid.order;
         let [slow, mid] = grid.strides();
