@@ -497,11 +497,14 @@ impl Grid {
     /// The cell coordinate along axis `k` of the coordinate `x`: non-decreasing in `x`.
     #[inline]
     pub fn axis_cell(&self, x: f64, k: usize) -> usize {
-        // ⌊x⌋ for x ≥ 0 by the cast, which truncates; anything below 0 (and NaN) goes to
-        // cell 0 by the max, as ⌊x⌋ would. Without the call to `floor` (a library call
-        // on baseline x86-64, three a particle in every sort and build).
+        // ⌊x⌋ for x ≥ 0 by the cast, which truncates; anything below 0 goes to cell 0 by
+        // the clamp (the cast takes −1 < x < 0 to 0, NaN to 0 and beyond ±2^63 to the
+        // limits), as ⌊x⌋ would. Without the call to `floor` (a library call on baseline
+        // x86-64) and through i64, not usize: x86-64 converts to signed integers in one
+        // instruction, to unsigned ones in a branch of several (the max and the cast to
+        // usize cost about 2 % of a binary pour's instructions).
         let x = (x - self.origin[k]) / self.size;
-        (x.max(0.0) as usize).min(self.dims[k] - 1)
+        (x as i64).clamp(0, self.dims[k] as i64 - 1) as usize
     }
 
     #[inline]
