@@ -1,7 +1,6 @@
 //! Times the neighbour-list build on a frame (a settled heap; issue 13): `cargo run --release
 //! --example list_build -- FRAME.csv [BUILDS] [SKIN_FRACTION]`.
-use heapseg::dem::contact::history::ContactState;
-use heapseg::dem::neighbor::{Grid, build_pairs, sort_by_cell};
+use heapseg::dem::neighbor::{Grid, NONE, build_pairs, sort_by_cell};
 use heapseg::dem::particles::{Kind, Radii};
 use heapseg::math::D3;
 use nalgebra::Vector3;
@@ -51,7 +50,8 @@ fn main() {
                 kinds: &kinds,
             },
             skin,
-            |_, _| ContactState::default(),
+            |_, _| NONE,
+            |_, _, _| Vector3::zeros(),
             None,
         );
         pairs = list.slots.len();

@@ -98,17 +98,33 @@ impl<D: Dim> Pool<D> {
     }
 }
 
-/// The slots of (index, state) entries in rows `starts` (particle i's entries are
-/// `full[starts[i]..starts[i + 1]]`), made by `slot(index, h)`: each touching entry gets
-/// an entry `h` of its particle's chunk's pool, in list order, the others [`FREE`]. The
+/// [`Kept::src`] of an entry without a contact state to carry over.
+pub const NONE: u32 = u32::MAX;
+
+/// An entry of a list build: its index `x` (the partner j, or the wall) and where the
+/// old list keeps its contact state (`src`, meaningful only to the build that made it;
+/// [`NONE`]: no state, not touching). 8 bytes, so that a build moves 8 bytes an entry
+/// through its rows instead of the state's 40.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kept {
+    pub x: u32,
+    pub src: u32,
+}
+
+/// The slots of entries in rows `starts` (particle i's entries are
+/// `full[starts[i]..starts[i + 1]]`), made by `slot(entry, h)`: each entry with a state
+/// (`disp(i, entry)` is `Some`, and `touching(entry)` says so without computing it) gets an
+/// entry `h` of its particle's chunk's pool, in list order, the others [`FREE`]. The
 /// pools are first given room for exactly those entries, so that a list build leaves no
 /// doubling slack; they grow by 1/16 from there ([`push_lean`]).
-fn pooled<D: Dim, S: Send>(
+fn pooled<D: Dim, E: Sync, S: Send>(
     pools: &mut [Pool<D>],
     chunk: usize,
     starts: &[u32],
-    full: &[(u32, ContactState<D>)],
-    slot: impl Fn(u32, u32) -> S + Sync,
+    full: &[E],
+    touching: impl Fn(&E) -> bool + Sync,
+    disp: impl Fn(usize, &E) -> Option<D::V> + Sync,
+    slot: impl Fn(&E, u32) -> S + Sync,
 ) -> Vec<S> {
     let n = starts.len().saturating_sub(1);
     let row = |i: usize| &full[starts[i] as usize..starts[i + 1] as usize];
@@ -120,18 +136,17 @@ fn pooled<D: Dim, S: Send>(
             let rows = c * chunk..((c + 1) * chunk).min(n);
             let k: usize = rows
                 .clone()
-                .map(|i| row(i).iter().filter(|e| e.1.touching).count())
+                .map(|i| row(i).iter().filter(|e| touching(e)).count())
                 .sum();
             pool.disp.reserve_exact(k);
             let mut out = Vec::with_capacity(rows.clone().map(|i| row(i).len()).sum());
             for i in rows {
-                for &(x, st) in row(i) {
-                    let h = if st.touching {
-                        pool.alloc(st.disp)
-                    } else {
-                        FREE
+                for e in row(i) {
+                    let h = match disp(i, e) {
+                        Some(d) => pool.alloc(d),
+                        None => FREE,
                     };
-                    out.push(slot(x, h));
+                    out.push(slot(e, h));
                 }
             }
             out
@@ -318,9 +333,36 @@ impl<D: Dim> PairList<D> {
     /// ones get pool entries, in list order.
     pub fn set_walls(&mut self, full: Vec<(u32, ContactState<D>)>, wall_start: Vec<u32>) {
         let chunk = self.chunk.max(1);
-        self.walls = pooled(&mut self.pools, chunk, &wall_start, &full, |w, h| {
-            WallSlot { w, h }
-        });
+        self.walls = pooled(
+            &mut self.pools,
+            chunk,
+            &wall_start,
+            &full,
+            |e| e.1.touching,
+            |_, e| e.1.touching.then_some(e.1.disp),
+            |e, h| WallSlot { w: e.0, h },
+        );
+        self.wall_start = wall_start;
+    }
+
+    /// [`PairList::set_walls`] from [`Kept`] entries, `disp(i, entry)` giving the spring of
+    /// an entry with a `src`.
+    pub fn set_walls_kept(
+        &mut self,
+        full: Vec<Kept>,
+        wall_start: Vec<u32>,
+        disp: impl Fn(usize, &Kept) -> D::V + Sync,
+    ) {
+        let chunk = self.chunk.max(1);
+        self.walls = pooled(
+            &mut self.pools,
+            chunk,
+            &wall_start,
+            &full,
+            |e| e.src != NONE,
+            |i, e| (e.src != NONE).then(|| disp(i, e)),
+            |e, h| WallSlot { w: e.x, h },
+        );
         self.wall_start = wall_start;
     }
 
@@ -329,9 +371,32 @@ impl<D: Dim> PairList<D> {
     pub fn set_slots(&mut self, full: Vec<(u32, ContactState<D>)>) {
         let chunk = self.chunk.max(1);
         self.pools = (0..self.chunks()).map(|_| Pool::default()).collect();
-        self.slots = pooled(&mut self.pools, chunk, &self.first_start, &full, |j, h| {
-            PairSlot { j, h }
-        });
+        self.slots = pooled(
+            &mut self.pools,
+            chunk,
+            &self.first_start,
+            &full,
+            |e| e.1.touching,
+            |_, e| e.1.touching.then_some(e.1.disp),
+            |e, h| PairSlot { j: e.0, h },
+        );
+        self.index_cross();
+    }
+
+    /// [`PairList::set_slots`] from [`Kept`] entries, `disp(i, entry)` giving the spring
+    /// of an entry with a `src`.
+    fn set_slots_kept(&mut self, full: &[Kept], disp: impl Fn(usize, &Kept) -> D::V + Sync) {
+        let chunk = self.chunk.max(1);
+        self.pools = (0..self.chunks()).map(|_| Pool::default()).collect();
+        self.slots = pooled(
+            &mut self.pools,
+            chunk,
+            &self.first_start,
+            full,
+            |e| e.src != NONE,
+            |i, e| (e.src != NONE).then(|| disp(i, e)),
+            |e, h| PairSlot { j: e.x, h },
+        );
         self.index_cross();
     }
 
@@ -550,18 +615,20 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> Vec<u32> {
     perm
 }
 
-/// Build the pair list for particles already sorted by cell on `grid`. `keep` gives the
-/// state to carry over into a new pair (i, j), `keep_roll` (scenes with `epsd` pairs
-/// only) its rolling spring torque. Walls are added by the engine ([`PairList::walls`];
-/// with `keep_roll`, the engine fills `wall_roll` too); the cross-chunk index is built
-/// here.
+/// Build the pair list for particles already sorted by cell on `grid`. `keep(i, j)` says
+/// where the old list keeps the state to carry over into a new pair (i, j) ([`NONE`]:
+/// none), `disp(i, j, src)` is that state's spring and `keep_roll(i, j, src)` (scenes
+/// with `epsd` pairs only) its rolling spring torque. Walls are added by the engine
+/// ([`PairList::walls`]; with `keep_roll`, the engine fills `wall_roll` too); the
+/// cross-chunk index is built here.
 pub fn build_pairs<D: Dim>(
     grid: Grid,
     pos: &[D::V],
     radius: Radii,
     skin: f64,
-    keep: impl Fn(usize, usize) -> ContactState<D> + Sync,
-    keep_roll: Option<&dyn Fn(usize, usize) -> D::A>,
+    keep: impl Fn(usize, usize) -> u32 + Sync,
+    disp: impl Fn(usize, usize, u32) -> D::V + Sync,
+    keep_roll: Option<&dyn Fn(usize, usize, u32) -> D::A>,
 ) -> PairList<D> {
     let n = pos.len();
     let coords: Vec<[usize; 3]> = pos
@@ -614,7 +681,10 @@ pub fn build_pairs<D: Dim>(
                     let j = lo + k;
                     let cut = ri + rj + skin;
                     if (pi - *pj).norm_sq() < cut * cut {
-                        out.push((j as u32, keep(i, j)));
+                        out.push(Kept {
+                            x: j as u32,
+                            src: keep(i, j),
+                        });
                     }
                 }
             }
@@ -624,8 +694,8 @@ pub fn build_pairs<D: Dim>(
         Some(f) => {
             let mut r = Vec::with_capacity(slots.len());
             for i in 0..n {
-                for s in &slots[first_start[i] as usize..first_start[i + 1] as usize] {
-                    r.push(f(i, s.0 as usize));
+                for e in &slots[first_start[i] as usize..first_start[i + 1] as usize] {
+                    r.push(f(i, e.x as usize, e.src));
                 }
             }
             r
@@ -644,7 +714,7 @@ pub fn build_pairs<D: Dim>(
         }),
         ..Default::default()
     };
-    list.set_slots(slots);
+    list.set_slots_kept(&slots, |i, e| disp(i, e.x as usize, e.src));
     list
 }
 
@@ -750,7 +820,8 @@ mod tests {
             &pos,
             radius,
             skin,
-            |_, _| ContactState::default(),
+            |_, _| NONE,
+            |_, _, _| D::V::zero(),
             None,
         );
         let mut got = Vec::new();

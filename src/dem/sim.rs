@@ -27,7 +27,6 @@
 //! The engine keeps the last [`Frame`] that passed the checks ([`Sim::last_good`]).
 
 use super::contact::batch::{LANES, PairBatch, PairIn};
-use super::contact::history::ContactState;
 use super::contact::rolling::{RollingModel, cdt_explicit_torque, cdt_torque};
 use super::contact::{self, ContactKin, ContactParams};
 use super::neighbor::{self, CrossOut, Grid, PairList};
@@ -1186,15 +1185,33 @@ impl<D: Dim> Sim<D> {
                 .or_else(|| slot(oj, oi).map(|k| (oj, k, true)))
         };
         let old_of = |i: usize, j: usize| find(old_of_new[i] as usize, old_of_new[j] as usize);
+        // Where the state of new pair (i, j) is: its old slot k, with bit 31 set when the
+        // old list stored it as (j, i); NONE when the old pair was not touching (no
+        // state: its spring and its `epsd` torque are zero) or not listed.
+        const FLIP: u32 = 1 << 31;
         let keep_state = |i: usize, j: usize| match old_of(i, j) {
-            Some((a, k, false)) => old.state_at(a, k),
-            Some((a, k, true)) => old.state_at(a, k).flipped(),
-            None => ContactState::default(),
+            Some((_, k, flip)) if old.slots[k].h != neighbor::FREE => {
+                debug_assert!(k < FLIP as usize);
+                k as u32 | if flip { FLIP } else { 0 }
+            }
+            _ => neighbor::NONE,
         };
-        let keep_roll = |i: usize, j: usize| match old_of(i, j) {
-            Some((_, k, false)) if old.with_roll => old.roll[k],
-            Some((_, k, true)) if old.with_roll => -old.roll[k],
-            _ => D::A::zero(),
+        let old_row = |i: usize, j: usize, src: u32| {
+            let (k, flip) = ((src & !FLIP) as usize, src & FLIP != 0);
+            let a = old_of_new[if flip { j } else { i }] as usize;
+            (a, k, flip)
+        };
+        let disp = |i: usize, j: usize, src: u32| {
+            let (a, k, flip) = old_row(i, j, src);
+            let d = old.state_at(a, k).disp;
+            if flip { -d } else { d }
+        };
+        let keep_roll = |i: usize, j: usize, src: u32| {
+            if src == neighbor::NONE || !old.with_roll {
+                return D::A::zero();
+            }
+            let (_, k, flip) = old_row(i, j, src);
+            if flip { -old.roll[k] } else { old.roll[k] }
         };
         let mut list = neighbor::build_pairs::<D>(
             grid,
@@ -1202,8 +1219,9 @@ impl<D: Dim> Sim<D> {
             self.p.radii(),
             self.skin,
             keep_state,
+            disp,
             self.any_epsd
-                .then_some(&keep_roll as &dyn Fn(usize, usize) -> D::A),
+                .then_some(&keep_roll as &dyn Fn(usize, usize, u32) -> D::A),
         );
         // Wall lists: the walls each particle may reach before the next rebuild.
         let walls = &self.walls;
@@ -1228,16 +1246,18 @@ impl<D: Dim> Sim<D> {
             let oi = old_of_new[i] as usize;
             for (w, wall) in walls.iter().enumerate() {
                 if wall_near(wall, &still_planes[w], x, t, radius.get(i) + reach_extra) {
-                    out.push((
-                        w as u32,
-                        old_wall(oi, w as u32)
-                            .map(|k| old.wall_state_at(oi, k))
-                            .unwrap_or_default(),
-                    ));
+                    // The old entry k, when it holds a state (touching).
+                    let src = old_wall(oi, w as u32)
+                        .filter(|&k| old.walls[k].h != neighbor::FREE)
+                        .map_or(neighbor::NONE, |k| k as u32);
+                    out.push(neighbor::Kept { x: w as u32, src });
                 }
             }
         });
-        list.set_walls(wall_full, wall_start);
+        list.set_walls_kept(wall_full, wall_start, |i, e| {
+            old.wall_state_at(old_of_new[i] as usize, e.src as usize)
+                .disp
+        });
         if self.any_epsd {
             let mut r = Vec::with_capacity(list.walls.len());
             for (i, &oi) in old_of_new.iter().enumerate() {
