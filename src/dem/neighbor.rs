@@ -111,20 +111,30 @@ pub struct Kept {
     pub src: u32,
 }
 
+/// (index, state) entries as [`Kept`] ones whose `src` is the entry's own position.
+fn kept_of<D: Dim>(full: &[(u32, ContactState<D>)]) -> Vec<Kept> {
+    full.iter()
+        .enumerate()
+        .map(|(k, e)| Kept {
+            x: e.0,
+            src: if e.1.touching { k as u32 } else { NONE },
+        })
+        .collect()
+}
+
 /// The slots of entries in rows `starts` (particle i's entries are
-/// `full[starts[i]..starts[i + 1]]`), made by `slot(entry, h)`: each entry with a state
-/// (`disp(i, entry)` is `Some`, and `touching(entry)` says so without computing it) gets an
-/// entry `h` of its particle's chunk's pool, in list order, the others [`FREE`]. The
-/// pools are first given room for exactly those entries, so that a list build leaves no
-/// doubling slack; they grow by 1/16 from there ([`push_lean`]).
-fn pooled<D: Dim, E: Sync, S: Send>(
+/// `full[starts[i]..starts[i + 1]]`), made by `slot(x, h)`: each entry with a state
+/// (`src` not [`NONE`]; its spring `disp(i, entry)`) gets an entry `h` of its particle's
+/// chunk's pool, in list order, the others [`FREE`]. The pools are first given room for
+/// exactly those entries, so that a list build leaves no doubling slack; they grow by
+/// 1/16 from there ([`push_lean`]).
+fn pooled<D: Dim, S: Send>(
     pools: &mut [Pool<D>],
     chunk: usize,
     starts: &[u32],
-    full: &[E],
-    touching: impl Fn(&E) -> bool + Sync,
-    disp: impl Fn(usize, &E) -> Option<D::V> + Sync,
-    slot: impl Fn(&E, u32) -> S + Sync,
+    full: &[Kept],
+    disp: impl Fn(usize, &Kept) -> D::V + Sync,
+    slot: impl Fn(u32, u32) -> S + Sync,
 ) -> Vec<S> {
     let n = starts.len().saturating_sub(1);
     let row = |i: usize| &full[starts[i] as usize..starts[i + 1] as usize];
@@ -136,17 +146,18 @@ fn pooled<D: Dim, E: Sync, S: Send>(
             let rows = c * chunk..((c + 1) * chunk).min(n);
             let k: usize = rows
                 .clone()
-                .map(|i| row(i).iter().filter(|e| touching(e)).count())
+                .map(|i| row(i).iter().filter(|e| e.src != NONE).count())
                 .sum();
             pool.disp.reserve_exact(k);
             let mut out = Vec::with_capacity(rows.clone().map(|i| row(i).len()).sum());
             for i in rows {
                 for e in row(i) {
-                    let h = match disp(i, e) {
-                        Some(d) => pool.alloc(d),
-                        None => FREE,
+                    let h = if e.src == NONE {
+                        FREE
+                    } else {
+                        pool.alloc(disp(i, e))
                     };
-                    out.push(slot(e, h));
+                    out.push(slot(e.x, h));
                 }
             }
             out
@@ -332,17 +343,8 @@ impl<D: Dim> PairList<D> {
     /// `wall_start` (after [`PairList::set_slots`], which makes the pools): the touching
     /// ones get pool entries, in list order.
     pub fn set_walls(&mut self, full: Vec<(u32, ContactState<D>)>, wall_start: Vec<u32>) {
-        let chunk = self.chunk.max(1);
-        self.walls = pooled(
-            &mut self.pools,
-            chunk,
-            &wall_start,
-            &full,
-            |e| e.1.touching,
-            |_, e| e.1.touching.then_some(e.1.disp),
-            |e, h| WallSlot { w: e.0, h },
-        );
-        self.wall_start = wall_start;
+        let kept = kept_of(&full);
+        self.set_walls_kept(kept, wall_start, |_, e| full[e.src as usize].1.disp);
     }
 
     /// [`PairList::set_walls`] from [`Kept`] entries, `disp(i, entry)` giving the spring of
@@ -354,33 +356,17 @@ impl<D: Dim> PairList<D> {
         disp: impl Fn(usize, &Kept) -> D::V + Sync,
     ) {
         let chunk = self.chunk.max(1);
-        self.walls = pooled(
-            &mut self.pools,
-            chunk,
-            &wall_start,
-            &full,
-            |e| e.src != NONE,
-            |i, e| (e.src != NONE).then(|| disp(i, e)),
-            |e, h| WallSlot { w: e.x, h },
-        );
+        self.walls = pooled(&mut self.pools, chunk, &wall_start, &full, disp, |w, h| {
+            WallSlot { w, h }
+        });
         self.wall_start = wall_start;
     }
 
     /// Set `slots` from (j, state) entries in list order (rows `first_start`, chunks
     /// `chunk` already set): the touching ones get pool entries, in list order.
     pub fn set_slots(&mut self, full: Vec<(u32, ContactState<D>)>) {
-        let chunk = self.chunk.max(1);
-        self.pools = (0..self.chunks()).map(|_| Pool::default()).collect();
-        self.slots = pooled(
-            &mut self.pools,
-            chunk,
-            &self.first_start,
-            &full,
-            |e| e.1.touching,
-            |_, e| e.1.touching.then_some(e.1.disp),
-            |e, h| PairSlot { j: e.0, h },
-        );
-        self.index_cross();
+        let kept = kept_of(&full);
+        self.set_slots_kept(&kept, |_, e| full[e.src as usize].1.disp);
     }
 
     /// [`PairList::set_slots`] from [`Kept`] entries, `disp(i, entry)` giving the spring
@@ -393,9 +379,8 @@ impl<D: Dim> PairList<D> {
             chunk,
             &self.first_start,
             full,
-            |e| e.src != NONE,
-            |i, e| (e.src != NONE).then(|| disp(i, e)),
-            |e, h| PairSlot { j: e.x, h },
+            disp,
+            |j, h| PairSlot { j, h },
         );
         self.index_cross();
     }
