@@ -1203,8 +1203,8 @@ impl<D: Dim> Sim<D> {
         };
         let disp = |i: usize, j: usize, src: u32| {
             let (a, k, flip) = old_row(i, j, src);
-            let d = old.state_at(a, k).disp;
-            if flip { -d } else { d }
+            let s = old.state_at(a, k);
+            if flip { s.flipped() } else { s }.disp
         };
         let keep_roll = |i: usize, j: usize, src: u32| {
             if src == neighbor::NONE || !old.with_roll {
