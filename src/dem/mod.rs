@@ -19,6 +19,7 @@ pub mod integrate;
 pub mod neighbor;
 pub mod particles;
 pub mod sim;
+pub mod team;
 pub mod walls;
 
 pub use sim::Sim;

@@ -31,8 +31,8 @@
 
 use super::contact::history::ContactState;
 use super::particles::{Radii, push_lean};
+use super::team;
 use crate::math::{Dim, Vector};
-use rayon::prelude::*;
 
 /// One neighbour pair: its second particle `j` (the first, i, is the row:
 /// `first_start`) and where its contact state is, `h` (an entry of its chunk's
@@ -139,10 +139,12 @@ fn pooled<D: Dim, S: Send>(
     let n = starts.len().saturating_sub(1);
     let row = |i: usize| &full[starts[i] as usize..starts[i + 1] as usize];
     // One task per chunk (each owns its pool), concatenated in chunk order.
-    let parts: Vec<Vec<S>> = pools
-        .par_iter_mut()
-        .enumerate()
-        .map(|(c, pool)| {
+    let bounds = team::split(&vec![1; pools.len()], rayon::current_num_threads());
+    let parts: Vec<Vec<S>> = team::run(
+        pools.iter_mut().collect(),
+        &bounds,
+        || (),
+        |_, c, pool: &mut Pool<D>| {
             let rows = c * chunk..((c + 1) * chunk).min(n);
             let k: usize = rows
                 .clone()
@@ -161,8 +163,8 @@ fn pooled<D: Dim, S: Send>(
                 }
             }
             out
-        })
-        .collect();
+        },
+    );
     let mut out = Vec::with_capacity(full.len());
     for p in parts {
         out.extend(p);
@@ -309,6 +311,33 @@ impl<D: Dim> PairList<D> {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The chunks of each of `threads` threads in the force pass ([`team::split`]),
+    /// balancing an estimate of each chunk's cost from the instruction profile of the
+    /// pour (docs/measured/bench-pour/instruction-profile.md): ~40 instructions a list
+    /// entry, ~420 a touching pair or wall contact (gather, law, sum), ~60 a particle
+    /// (gravity, kick, drift), a wall entry tested ~20. `n` is the particle count (the
+    /// list covers every particle, appended ones included).
+    pub fn thread_bounds(&self, n: usize, threads: usize) -> Vec<usize> {
+        let chunk = self.chunk.max(1);
+        let nchunks = n.div_ceil(chunk);
+        if threads <= 1 || self.first_start.len() < n + 1 || self.wall_start.len() < n + 1 {
+            return vec![0, nchunks];
+        }
+        let costs: Vec<u64> = (0..nchunks)
+            .map(|c| {
+                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
+                let entries = u64::from(self.first_start[hi] - self.first_start[lo]);
+                let walls = u64::from(self.wall_start[hi] - self.wall_start[lo]);
+                let live = self
+                    .pools
+                    .get(c)
+                    .map_or(0, |p| p.disp.len().saturating_sub(p.free.len()) as u64);
+                40 * entries + 420 * live + 20 * walls + 60 * (hi - lo) as u64
+            })
+            .collect();
+        team::split(&costs, threads)
     }
 
     /// Number of chunks.
@@ -580,11 +609,7 @@ impl Grid {
 
 /// The permutation that sorts particles by cell (new index k ← old `perm[k]`), stable.
 pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> Vec<u32> {
-    let keys: Vec<usize> = pos
-        .par_iter()
-        .with_min_len(1024)
-        .map(|p| grid.linear(grid.cell_coords::<D>(p)))
-        .collect();
+    let keys: Vec<usize> = team::map(pos, 1024, |p| grid.linear(grid.cell_coords::<D>(p)));
     let mut count = vec![0u32; grid.cells() + 1];
     for &k in &keys {
         count[k + 1] += 1;
@@ -616,11 +641,7 @@ pub fn build_pairs<D: Dim>(
     keep_roll: Option<&dyn Fn(usize, usize, u32) -> D::A>,
 ) -> PairList<D> {
     let n = pos.len();
-    let coords: Vec<[usize; 3]> = pos
-        .par_iter()
-        .with_min_len(1024)
-        .map(|p| grid.cell_coords::<D>(p))
-        .collect();
+    let coords: Vec<[usize; 3]> = team::map(pos, 1024, |p| grid.cell_coords::<D>(p));
     let mut cell_start = vec![0u32; grid.cells() + 1];
     for c in &coords {
         cell_start[grid.linear(*c) + 1] += 1;
@@ -711,9 +732,13 @@ pub fn build_rows<T: Send>(
     fill: impl Fn(usize, &mut Vec<T>) + Sync,
 ) -> (Vec<T>, Vec<u32>) {
     const BLOCK: usize = 128;
-    let blocks: Vec<(Vec<T>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
+    let nb = n.div_ceil(BLOCK);
+    let bounds = team::split(&vec![1; nb], rayon::current_num_threads());
+    let blocks: Vec<(Vec<T>, Vec<u32>)> = team::run(
+        (0..nb).collect(),
+        &bounds,
+        || (),
+        |_, b, _: usize| {
             let lo = b * BLOCK;
             let hi = (lo + BLOCK).min(n);
             let mut out = Vec::new();
@@ -724,8 +749,8 @@ pub fn build_rows<T: Send>(
                 counts.push((out.len() - before) as u32);
             }
             (out, counts)
-        })
-        .collect();
+        },
+    );
     let total: usize = blocks.iter().map(|b| b.0.len()).sum();
     let mut rows = Vec::with_capacity(total);
     let mut start = Vec::with_capacity(n + 1);

@@ -209,7 +209,7 @@ impl<D: Dim> Particles<D> {
         } = self;
         // Two halves of about the same bytes, one per task (a list build is otherwise
         // serial here).
-        rayon::join(
+        super::team::join(
             || {
                 take(id, perm);
                 take(species, perm);

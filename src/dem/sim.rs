@@ -31,6 +31,7 @@ use super::contact::rolling::{RollingModel, cdt_explicit_torque, cdt_torque};
 use super::contact::{self, ContactKin, ContactParams};
 use super::neighbor::{self, CrossOut, Grid, PairList};
 use super::particles::{Kind, NewParticle, Particles};
+use super::team;
 use super::walls::{WallDef, WallGeom};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, Particle};
@@ -39,7 +40,6 @@ use crate::model::feed::{self, Insertion};
 use crate::model::hertz::effective_restitution;
 use crate::model::{CriticalSteps, Model};
 use crate::scene::{Scene, Tank};
-use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// Overlap limit as a fraction of the smaller radius.
@@ -50,11 +50,6 @@ pub const MAX_OVERLAP: f64 = 0.3;
 const SQUEEZE_STEPS: f64 = 20.0;
 /// Steps between energy checks.
 pub const CHECK_EVERY: u64 = 64;
-/// On more than one thread the drift runs in pieces of at least this many particles, the
-/// smallest chunk of the force pass ([`neighbor::chunk_size`]), whose pass also does the
-/// closing kick; on one thread in one piece (splitting costs there and buys nothing). Its
-/// only reduction is a maximum, which is exact in any order.
-const MIN_LEN: usize = 256;
 /// A feed particle whose place stays taken this long after its scheduled time is dropped, s.
 pub const RETRY_LIMIT: f64 = 0.5;
 
@@ -866,32 +861,42 @@ impl<D: Dim> Sim<D> {
             ..
         } = &mut self.p;
         let (species, kinds) = (&*species, &*kinds);
-        pos.par_iter_mut()
-            .zip(vel.par_iter_mut())
-            .zip(vpred.par_iter_mut())
-            .zip(omega.par_iter_mut())
-            .zip(wpred.par_iter_mut())
-            .enumerate()
-            .with_min_len(if rayon::current_num_threads() > 1 {
-                MIN_LEN
-            } else {
-                usize::MAX
-            })
-            .map(|(i, ((((x, v), vp), w), wp))| {
-                let k = &kinds[species[i] as usize];
-                kick_drift::<D>(
-                    x,
-                    v,
-                    vp,
-                    w,
-                    wp,
-                    (force[i], torque[i]),
-                    k,
-                    pos_at_build[i],
-                    dt,
-                )
-            })
-            .reduce(|| 0.0, f64::max)
+        // the chunks of the force pass, on the same threads (see `team`)
+        let n = pos.len();
+        let chunk = self.pairs.chunk.max(1);
+        let bounds = self.pairs.thread_bounds(n, rayon::current_num_threads());
+        let items: Vec<_> = pos
+            .chunks_mut(chunk)
+            .zip(vel.chunks_mut(chunk))
+            .zip(vpred.chunks_mut(chunk))
+            .zip(omega.chunks_mut(chunk).zip(wpred.chunks_mut(chunk)))
+            .collect();
+        team::run(
+            items,
+            &bounds,
+            || (),
+            |_, c, (((xc, vc), vpc), (wc, wpc))| {
+                let mut d2 = 0.0f64;
+                for (a, x) in xc.iter_mut().enumerate() {
+                    let i = c * chunk + a;
+                    let k = &kinds[species[i] as usize];
+                    d2 = d2.max(kick_drift::<D>(
+                        x,
+                        &mut vc[a],
+                        &mut vpc[a],
+                        &mut wc[a],
+                        &mut wpc[a],
+                        (force[i], torque[i]),
+                        k,
+                        pos_at_build[i],
+                        dt,
+                    ));
+                }
+                d2
+            },
+        )
+        .into_iter()
+        .fold(0.0, f64::max)
     }
 
     /// The material of particle `i`'s species.
@@ -1310,6 +1315,7 @@ impl<D: Dim> Sim<D> {
         let time = self.time;
         let plane_y = self.plane_y;
         let n = self.p.len();
+        let bounds = self.pairs.thread_bounds(n, rayon::current_num_threads());
         let (worst, worst_wall) = {
             let params = &self.params;
             let wall_params = &self.wall_params;
@@ -1367,203 +1373,195 @@ impl<D: Dim> Sim<D> {
             let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
             let (kinds, species) = (&*kinds, &*species);
             let batches = &self.batches;
-            let results: Vec<((f64, usize), (f64, usize))> = force
-                .par_chunks_mut(chunk)
-                .zip(torque.par_chunks_mut(chunk))
-                .zip(touched.par_chunks_mut(chunk))
-                .zip(slot_parts.into_par_iter())
-                .zip(wall_parts.into_par_iter())
-                .zip(
-                    cross
-                        .par_chunks_mut(nchunks.max(1))
-                        .zip(pools.par_iter_mut()),
-                )
-                .zip(cdt_parts.into_par_iter())
-                .zip(
-                    roll_parts_p
-                        .into_par_iter()
-                        .zip(roll_parts_w.into_par_iter()),
-                )
-                .enumerate()
-                // One batch per rayon job, reused chunk after chunk and step after step
-                // (it is empty after every chunk; lanes past its length are never read).
-                .map_init(
-                    || Lease::take(batches),
-                    |lease, (c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw)))| {
-                        let (batch, pending) = lease.get();
-                        let lo = c * chunk;
-                        let hi = lo + fc.len();
-                        let p0 = first_start[lo] as usize;
-                        let w0 = wall_start[lo] as usize;
-                        // The rolling spring of a scene without `epsd` (never read).
-                        let mut no_roll = D::A::zero();
-                        for (k, f) in fc.iter_mut().enumerate() {
-                            *f = gravity * kinds[species[lo + k] as usize].mass;
-                        }
-                        tc.fill(D::A::zero());
-                        uc.fill(false);
-                        cc.fill(0.0);
-                        xc.iter_mut().for_each(Vec::clear);
-                        // Touching pairs are gathered into a batch and their laws run
-                        // lane by lane (contact::batch); the forces are then summed in
-                        // pair order, so the sums are those of a pair-by-pair loop.
-                        let mut out = ChunkOut {
-                            params,
-                            sc: &mut *sc,
-                            pool: &mut *pool,
-                            rp: &mut *rp,
-                            fc: &mut *fc,
-                            tc: &mut *tc,
-                            uc: &mut *uc,
-                            cc: &mut *cc,
-                            xc: &mut *xc,
-                            worst: (0.0f64, usize::MAX),
-                            lo,
-                            hi,
-                            chunk,
-                            p0,
-                            any_cdt,
-                            dt,
-                        };
-                        // Row by row: the first particle's data are read once per row.
-                        let mut q = 0usize;
-                        for i in lo..hi {
-                            let qe = first_start[i + 1] as usize - p0;
-                            if q == qe {
-                                continue;
-                            }
-                            let xi = pos[i];
-                            let si = species[i] as usize;
-                            let ri = kinds[si].radius;
-                            let row = si * ns;
-                            while q < qe {
-                                let s = &mut out.sc[q];
-                                let j = s.j as usize;
-                                let d = xi - pos[j];
-                                let sj = species[j] as usize;
-                                let rj = kinds[sj].radius;
-                                let dist2 = d.norm_sq();
-                                let sum = ri + rj;
-                                if dist2 >= sum * sum {
-                                    if s.h != neighbor::FREE {
-                                        out.pool.release(s.h);
-                                        s.h = neighbor::FREE;
-                                        if with_roll {
-                                            out.rp[q] = D::A::zero();
-                                        }
-                                    }
-                                } else {
-                                    let cp = (row + sj) as u32;
-                                    let fresh = s.h == neighbor::FREE;
-                                    batch.push_keyed(
-                                        cp,
-                                        &params[cp as usize],
-                                        &PairIn {
-                                            d,
-                                            dist2,
-                                            ri,
-                                            rj,
-                                            dv: vel[i] - vel[j],
-                                            dvp: vpred[i] - vpred[j],
-                                            wi: omega[i],
-                                            wj: omega[j],
-                                            wpi: wpred[i],
-                                            wpj: wpred[j],
-                                            disp: if fresh {
-                                                D::V::zero()
-                                            } else {
-                                                out.pool.disp[s.h as usize]
-                                            },
-                                            fresh,
-                                        },
-                                    );
-                                    pending.push(Pending {
-                                        q: q as u32,
-                                        i: i as u32,
-                                        j: j as u32,
-                                        cp,
-                                        fresh,
-                                    });
-                                    if batch.is_full() {
-                                        out.flush(batch, pending, pair_model, need_mid);
-                                    }
-                                }
-                                q += 1;
-                            }
-                        }
-                        if batch.len > 0 {
-                            out.flush(batch, pending, pair_model, need_mid);
-                        }
-                        let worst = out.worst;
-                        let mut worst_w = (0.0f64, usize::MAX);
-                        let mut q = 0usize;
-                        for i in lo..hi {
-                            let end = wall_start[i + 1] as usize - w0;
-                            while q < end {
-                                let s = &mut wc[q];
-                                let w = s.w as usize;
-                                q += 1;
-                                let wall = &walls[w];
-                                let r = kinds[species[i] as usize].radius;
-                                let x3 = v3(D::to3(pos[i], plane_y));
-                                let hit = match &still_planes[w] {
-                                    Some(plane) => plane.contact(x3, r),
-                                    None => wall_contact::<D>(wall, x3, time, r),
-                                };
-                                let Some((d, nrm)) = hit else {
-                                    if s.h != neighbor::FREE {
-                                        pool.release(s.h);
-                                        s.h = neighbor::FREE;
-                                        if with_roll {
-                                            rw[q - 1] = D::A::zero();
-                                        }
-                                    }
-                                    continue;
-                                };
-                                let delta = r - d;
-                                let ov = delta / r;
-                                if ov > worst_w.0 {
-                                    // the wall slot, as `worst` holds the pair slot
-                                    worst_w = (ov, w0 + q - 1);
-                                }
-                                let li = d.max(0.0);
-                                let vw =
-                                    D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
-                                let cp = &wall_params[species[i] as usize * nw + w];
-                                let kin = ContactKin::<D> {
-                                    n: nrm,
-                                    delta,
-                                    li,
-                                    lj: 0.0,
-                                    v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
-                                    v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
-                                    w_rel_mid: omega[i],
-                                };
-                                let roll = if with_roll {
-                                    &mut rw[q - 1]
-                                } else {
-                                    &mut no_roll
-                                };
-                                let mut state = pool.state(s.h);
-                                let out = contact::evaluate(cp, &kin, &mut state, roll, dt);
-                                if s.h == neighbor::FREE {
-                                    s.h = pool.alloc(state.disp);
-                                } else {
-                                    pool.disp[s.h as usize] = state.disp;
-                                }
-                                let a = i - lo;
-                                fc[a] += out.f;
-                                tc[a] += out.ti;
-                                uc[a] = true;
-                                if any_cdt {
-                                    cc[a] += out.cdt_i;
-                                }
-                            }
-                        }
-                        (worst, worst_w)
-                    },
-                )
+            let items: Vec<_> = force
+                .chunks_mut(chunk)
+                .zip(torque.chunks_mut(chunk))
+                .zip(touched.chunks_mut(chunk))
+                .zip(slot_parts)
+                .zip(wall_parts)
+                .zip(cross.chunks_mut(nchunks.max(1)).zip(pools.iter_mut()))
+                .zip(cdt_parts)
+                .zip(roll_parts_p.into_iter().zip(roll_parts_w))
                 .collect();
+            // One batch per thread, reused chunk after chunk and step after step (it is
+            // empty after every chunk; lanes past its length are never read).
+            let results: Vec<((f64, usize), (f64, usize))> = team::run(
+                items,
+                &bounds,
+                || Lease::take(batches),
+                |lease, c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw))| {
+                    let (batch, pending) = lease.get();
+                    let lo = c * chunk;
+                    let hi = lo + fc.len();
+                    let p0 = first_start[lo] as usize;
+                    let w0 = wall_start[lo] as usize;
+                    // The rolling spring of a scene without `epsd` (never read).
+                    let mut no_roll = D::A::zero();
+                    for (k, f) in fc.iter_mut().enumerate() {
+                        *f = gravity * kinds[species[lo + k] as usize].mass;
+                    }
+                    tc.fill(D::A::zero());
+                    uc.fill(false);
+                    cc.fill(0.0);
+                    xc.iter_mut().for_each(Vec::clear);
+                    // Touching pairs are gathered into a batch and their laws run
+                    // lane by lane (contact::batch); the forces are then summed in
+                    // pair order, so the sums are those of a pair-by-pair loop.
+                    let mut out = ChunkOut {
+                        params,
+                        sc: &mut *sc,
+                        pool: &mut *pool,
+                        rp: &mut *rp,
+                        fc: &mut *fc,
+                        tc: &mut *tc,
+                        uc: &mut *uc,
+                        cc: &mut *cc,
+                        xc: &mut *xc,
+                        worst: (0.0f64, usize::MAX),
+                        lo,
+                        hi,
+                        chunk,
+                        p0,
+                        any_cdt,
+                        dt,
+                    };
+                    // Row by row: the first particle's data are read once per row.
+                    let mut q = 0usize;
+                    for i in lo..hi {
+                        let qe = first_start[i + 1] as usize - p0;
+                        if q == qe {
+                            continue;
+                        }
+                        let xi = pos[i];
+                        let si = species[i] as usize;
+                        let ri = kinds[si].radius;
+                        let row = si * ns;
+                        while q < qe {
+                            let s = &mut out.sc[q];
+                            let j = s.j as usize;
+                            let d = xi - pos[j];
+                            let sj = species[j] as usize;
+                            let rj = kinds[sj].radius;
+                            let dist2 = d.norm_sq();
+                            let sum = ri + rj;
+                            if dist2 >= sum * sum {
+                                if s.h != neighbor::FREE {
+                                    out.pool.release(s.h);
+                                    s.h = neighbor::FREE;
+                                    if with_roll {
+                                        out.rp[q] = D::A::zero();
+                                    }
+                                }
+                            } else {
+                                let cp = (row + sj) as u32;
+                                let fresh = s.h == neighbor::FREE;
+                                batch.push_keyed(
+                                    cp,
+                                    &params[cp as usize],
+                                    &PairIn {
+                                        d,
+                                        dist2,
+                                        ri,
+                                        rj,
+                                        dv: vel[i] - vel[j],
+                                        dvp: vpred[i] - vpred[j],
+                                        wi: omega[i],
+                                        wj: omega[j],
+                                        wpi: wpred[i],
+                                        wpj: wpred[j],
+                                        disp: if fresh {
+                                            D::V::zero()
+                                        } else {
+                                            out.pool.disp[s.h as usize]
+                                        },
+                                        fresh,
+                                    },
+                                );
+                                pending.push(Pending {
+                                    q: q as u32,
+                                    i: i as u32,
+                                    j: j as u32,
+                                    cp,
+                                    fresh,
+                                });
+                                if batch.is_full() {
+                                    out.flush(batch, pending, pair_model, need_mid);
+                                }
+                            }
+                            q += 1;
+                        }
+                    }
+                    if batch.len > 0 {
+                        out.flush(batch, pending, pair_model, need_mid);
+                    }
+                    let worst = out.worst;
+                    let mut worst_w = (0.0f64, usize::MAX);
+                    let mut q = 0usize;
+                    for i in lo..hi {
+                        let end = wall_start[i + 1] as usize - w0;
+                        while q < end {
+                            let s = &mut wc[q];
+                            let w = s.w as usize;
+                            q += 1;
+                            let wall = &walls[w];
+                            let r = kinds[species[i] as usize].radius;
+                            let x3 = v3(D::to3(pos[i], plane_y));
+                            let hit = match &still_planes[w] {
+                                Some(plane) => plane.contact(x3, r),
+                                None => wall_contact::<D>(wall, x3, time, r),
+                            };
+                            let Some((d, nrm)) = hit else {
+                                if s.h != neighbor::FREE {
+                                    pool.release(s.h);
+                                    s.h = neighbor::FREE;
+                                    if with_roll {
+                                        rw[q - 1] = D::A::zero();
+                                    }
+                                }
+                                continue;
+                            };
+                            let delta = r - d;
+                            let ov = delta / r;
+                            if ov > worst_w.0 {
+                                // the wall slot, as `worst` holds the pair slot
+                                worst_w = (ov, w0 + q - 1);
+                            }
+                            let li = d.max(0.0);
+                            let vw = D::from3([wall.velocity.x, wall.velocity.y, wall.velocity.z]);
+                            let cp = &wall_params[species[i] as usize * nw + w];
+                            let kin = ContactKin::<D> {
+                                n: nrm,
+                                delta,
+                                li,
+                                lj: 0.0,
+                                v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
+                                v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
+                                w_rel_mid: omega[i],
+                            };
+                            let roll = if with_roll {
+                                &mut rw[q - 1]
+                            } else {
+                                &mut no_roll
+                            };
+                            let mut state = pool.state(s.h);
+                            let out = contact::evaluate(cp, &kin, &mut state, roll, dt);
+                            if s.h == neighbor::FREE {
+                                s.h = pool.alloc(state.disp);
+                            } else {
+                                pool.disp[s.h as usize] = state.disp;
+                            }
+                            let a = i - lo;
+                            fc[a] += out.f;
+                            tc[a] += out.ti;
+                            uc[a] = true;
+                            if any_cdt {
+                                cc[a] += out.cdt_i;
+                            }
+                        }
+                    }
+                    (worst, worst_w)
+                },
+            );
             let pick = |a: (f64, usize), b: (f64, usize)| {
                 if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
                     a
@@ -1609,87 +1607,90 @@ impl<D: Dim> Sim<D> {
                 (1..=nchunks).map(|c| (c * chunk).min(n)).collect(),
                 nchunks,
             );
-            bad = force
-                .par_chunks_mut(chunk)
-                .zip(torque.par_chunks_mut(chunk))
-                .zip(touched.par_chunks_mut(chunk))
-                .zip(cdt_parts.into_par_iter())
-                .zip(vel.par_chunks_mut(chunk).zip(omega.par_chunks_mut(chunk)))
+            let items: Vec<_> = force
+                .chunks_mut(chunk)
+                .zip(torque.chunks_mut(chunk))
+                .zip(touched.chunks_mut(chunk))
+                .zip(cdt_parts)
+                .zip(vel.chunks_mut(chunk).zip(omega.chunks_mut(chunk)))
                 .zip(
-                    pos.par_chunks_mut(chunk)
-                        .zip(vpred.par_chunks_mut(chunk).zip(wpred.par_chunks_mut(chunk))),
+                    pos.chunks_mut(chunk)
+                        .zip(vpred.chunks_mut(chunk).zip(wpred.chunks_mut(chunk))),
                 )
-                .enumerate()
-                .map(
-                    |(d, (((((fc, tc), uc), cc), (vc, wc)), (xc, (vpc, wpc))))| {
-                        let lo = d * chunk;
-                        for src in 0..nchunks {
-                            for c in &cross[src * nchunks + d] {
-                                let a = c.j as usize - lo;
-                                fc[a] -= c.f;
-                                tc[a] += c.tj;
-                                uc[a] = true;
-                                if any_cdt {
-                                    cc[a] += c.cdt_j;
-                                }
+                .collect();
+            bad = team::run(
+                items,
+                &bounds,
+                || (),
+                |_, d, (((((fc, tc), uc), cc), (vc, wc)), (xc, (vpc, wpc)))| {
+                    let lo = d * chunk;
+                    for src in 0..nchunks {
+                        for c in &cross[src * nchunks + d] {
+                            let a = c.j as usize - lo;
+                            fc[a] -= c.f;
+                            tc[a] += c.tj;
+                            uc[a] = true;
+                            if any_cdt {
+                                cc[a] += c.cdt_j;
                             }
                         }
-                        if any_cdt {
-                            for (a, t) in tc.iter_mut().enumerate() {
-                                let cd = cc[a];
-                                if cd > 0.0 {
-                                    let i = lo + a;
-                                    *t += if cdt_explicit {
-                                        cdt_explicit_torque::<D>(cd, wc[a])
-                                    } else {
-                                        cdt_torque::<D>(
-                                            cd,
-                                            wc[a],
-                                            *t,
-                                            kinds[species[i] as usize].inertia,
-                                            dt,
-                                        )
-                                    };
-                                }
-                            }
-                        }
-                        let mut bad = usize::MAX;
-                        let mut d2 = 0.0f64;
-                        if kick {
-                            for (a, (v, w)) in vc.iter_mut().zip(wc.iter_mut()).enumerate() {
+                    }
+                    if any_cdt {
+                        for (a, t) in tc.iter_mut().enumerate() {
+                            let cd = cc[a];
+                            if cd > 0.0 {
                                 let i = lo + a;
-                                let k = &kinds[species[i] as usize];
-                                *v += fc[a] * (k.inv_mass * h);
-                                *w += tc[a] * (k.inv_inertia * h);
-                                if drift {
-                                    let x = &mut xc[a];
-                                    let r2 = kick_drift::<D>(
-                                        x,
-                                        v,
-                                        &mut vpc[a],
-                                        w,
-                                        &mut wpc[a],
-                                        (fc[a], tc[a]),
-                                        k,
-                                        pos_at_build[i],
+                                *t += if cdt_explicit {
+                                    cdt_explicit_torque::<D>(cd, wc[a])
+                                } else {
+                                    cdt_torque::<D>(
+                                        cd,
+                                        wc[a],
+                                        *t,
+                                        kinds[species[i] as usize].inertia,
                                         dt,
-                                    );
-                                    d2 = d2.max(r2);
-                                }
-                                if bad == usize::MAX
-                                    && !(v.is_finite() && w.is_finite() && xc[a].is_finite())
-                                {
-                                    bad = i;
-                                }
+                                    )
+                                };
                             }
                         }
-                        (bad, d2)
-                    },
-                )
-                .reduce(
-                    || (usize::MAX, 0.0),
-                    |(ba, da), (bb, db)| (ba.min(bb), da.max(db)),
-                );
+                    }
+                    let mut bad = usize::MAX;
+                    let mut d2 = 0.0f64;
+                    if kick {
+                        for (a, (v, w)) in vc.iter_mut().zip(wc.iter_mut()).enumerate() {
+                            let i = lo + a;
+                            let k = &kinds[species[i] as usize];
+                            *v += fc[a] * (k.inv_mass * h);
+                            *w += tc[a] * (k.inv_inertia * h);
+                            if drift {
+                                let x = &mut xc[a];
+                                let r2 = kick_drift::<D>(
+                                    x,
+                                    v,
+                                    &mut vpc[a],
+                                    w,
+                                    &mut wpc[a],
+                                    (fc[a], tc[a]),
+                                    k,
+                                    pos_at_build[i],
+                                    dt,
+                                );
+                                d2 = d2.max(r2);
+                            }
+                            if bad == usize::MAX
+                                && !(v.is_finite() && w.is_finite() && xc[a].is_finite())
+                            {
+                                bad = i;
+                            }
+                        }
+                    }
+                    (bad, d2)
+                },
+            )
+            .into_iter()
+            .fold((usize::MAX, 0.0f64), |(ba, da), (bb, db)| {
+                (ba.min(bb), da.max(db))
+            });
         }
         self.timers.gather += tm.elapsed();
         if worst.0 > MAX_OVERLAP {
