@@ -1,7 +1,8 @@
 //! The native DEM engine: Hertz–Mindlin contacts with EDEM damping, three rolling
 //! resistance models, walls, a seeded binary feed with a rising tank — in 3D and planar
-//! from one generic implementation ([`crate::math::Dim`]), parallel with rayon and
-//! bit-identical for any thread count.
+//! from one generic implementation ([`crate::math::Dim`]), parallel on a pinned team of
+//! threads ([`team`]; as many as the rayon pool it runs in) and bit-identical for any
+//! thread count.
 //!
 //! Physics (report Section 2.1): [`contact`] (Eqs. 13–38, with the decisions on the
 //! garbled Eq. 31 and the CDT limiter documented in its submodules), [`walls`],

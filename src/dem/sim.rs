@@ -155,8 +155,8 @@ pub struct Sim<D: Dim> {
     /// closing pass ([`Sim::step_then`] with `next_follows`) and that next step: the
     /// particles are then mid-step, and nothing may read them until it has run.
     pub(super) predrift: Option<f64>,
-    /// Pair batches (about 10 kB each) kept between force passes, one per rayon job that
-    /// ran at once: making one per job and step (default values, a copy to the heap, an
+    /// Pair batches (about 10 kB each) kept between force passes, one per thread of the
+    /// team ([`team::run`]): making one per job and step (default values, a copy to the heap, an
     /// allocation) cost 2 % of a small pour's instructions. Scratch, except that a lane
     /// keeps the coefficients of its last pair-table entry (`PairBatch::push_keyed`):
     /// valid because `params` never changes in a `Sim`'s life.
@@ -167,8 +167,8 @@ pub struct Sim<D: Dim> {
 /// Spare pair batches and their pending lists ([`Sim::batches`]).
 type BatchPool<D> = std::sync::Mutex<Vec<(Box<PairBatch<D>>, Vec<Pending>)>>;
 
-/// A pair batch taken from a [`BatchPool`] for one rayon job, put back when the job
-/// drops it. Batches are empty between chunks, so any spare one will do.
+/// A pair batch taken from a [`BatchPool`] for one thread's group of chunks, put back
+/// when the group is done. Batches are empty between chunks, so any spare one will do.
 struct Lease<'a, D: Dim> {
     item: Option<(Box<PairBatch<D>>, Vec<Pending>)>,
     pool: &'a BatchPool<D>,

@@ -1,25 +1,30 @@
-//! Chunks pinned to threads: both passes of a step's force computation hand chunk c to
-//! the same thread, step after step, and the threads meet at a spinning rendezvous
-//! instead of rayon's sleep and wake-up (issue 13).
+//! Chunks pinned to threads: every parallel pass of a step (the pair and gather passes
+//! of the force computation, the separate kick–drift pass, the list build's cell keys,
+//! rows, pools and permutation) hands its pieces to a team whose threads meet at a
+//! spinning rendezvous, and chunk c of the force passes goes to the same thread in every
+//! pass, step after step (issue 13).
 //!
-//! Measured on the 2500-particle `bench-pour` (`heapseg run bench-pour --threads 2`, a
-//! probe of per-thread times not kept in the code; docs/measured/bench-pour/team.md):
-//! - With rayon's work stealing each job goes to whichever thread is free, so about half
-//!   of every pass ran on the core that had not touched its data in the pass before. The
-//!   gather pass (cross-chunk sums, CDT, kick and drift) took longer on two threads than
-//!   on one (0.8 s pour: 2.92 s against 0.81 s; the threads' work summed to 2.0 s), the
-//!   pair pass 1.6× less.
-//! - With the chunks of both passes pinned (`rayon::broadcast`, thread k runs group k)
-//!   the threads' work was 1.05× the one-thread work in the pair pass and 1.2× in the
-//!   gather pass, but each call still cost about 10 µs of waiting (the second thread
-//!   woken, the two joined), two calls a step.
+//! Why (the 2500-particle `bench-pour` on 2 threads, a probe of per-thread times that is
+//! not in the code; docs/measured/bench-pour/team.md):
+//! - Rayon's work stealing gives each job to whichever thread is free, so about half of
+//!   every pass ran on the core that had not touched its data in the pass before. On
+//!   0.8 s of the pour the gather pass (cross-chunk sums, CDT, closing kick, next drift)
+//!   took 2.92 s on two threads against 0.81 s on one.
+//! - With the chunks of both force passes pinned through `rayon::broadcast` (thread k
+//!   runs group k) the threads' pair work was 1.05× the one-thread work and the gather
+//!   0.79 s, but each call cost about 10 µs of waking the second thread and joining, two
+//!   calls a step.
+//! - A helper that spins instead started its group 1.5 µs after the call.
 //!
-//! So a [`run`] with several threads goes to a team: the calling thread runs group 0 and
-//! helper threads, started once per process and thread count, run groups 1.. . A helper
-//! spins for [`SPIN`] after its last job (about the gap between the two passes of a step
-//! and from one step to the next), then parks, so a helper never holds a core through a
-//! list build or between runs. When the team is busy (two simulations of one process at
-//! once, as in the tests) a call falls back to `rayon::broadcast`, pinned the same way.
+//! So [`run`] with several threads goes to a team: the calling thread runs group 0 and
+//! helper threads, started once per process and thread count, run groups 1.. . After a
+//! job a helper spins (a few hundred rounds, then yielding the core to any thread that
+//! wants it) for [`SPIN`], about the gap between two passes, then parks; so it does not
+//! hold a core between runs or while the engine writes output. With more threads than
+//! cores the spinning costs time but not results. When the team is busy (two simulations
+//! of one process at once, as in the tests) a call falls back to `rayon::broadcast`,
+//! pinned the same way. ABBA against rayon's passes on the full pour, 2 threads: median
+//! 1.19 (8 pairs, faster in all); 1 thread 1.02.
 //!
 //! The results do not depend on the assignment: a chunk is computed by one thread, alone,
 //! whatever its group, and every result is returned in chunk order. So the bits are those
