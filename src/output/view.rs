@@ -39,6 +39,10 @@ pub struct ParaView {
     pub xvfb: Option<PathBuf>,
 }
 
+/// Runs of pvbatch under `xvfb-run` in all when its window cannot be opened
+/// ([`ParaView::run_script`]).
+pub const XVFB_TRIES: usize = 3;
+
 impl ParaView {
     /// ParaView's `pvbatch` (`HEAPSEG_PVBATCH` overrides the name), with `xvfb-run` when
     /// there is no display; `None` when it cannot run here.
@@ -65,29 +69,46 @@ impl ParaView {
     /// the same one, and when the first finishes its server goes away under the second
     /// (pvbatch then aborts creating its window; seen with two renders in parallel
     /// tests).
+    ///
+    /// Under `xvfb-run` a run whose pvbatch could not open its window (the X server it
+    /// was given was not there: `CreateAWindow` in ParaView's abort trace) is started
+    /// again, up to [`XVFB_TRIES`] times in all. Seen once in a full test suite on a
+    /// loaded 2-core machine, on the second of two renders in a row: `-a` picks the
+    /// display whose lock file the previous server has just removed, while its socket
+    /// may still be going away. Any other failure is reported at once.
     pub fn run_script(&self, script: &Path, args: &[&std::ffi::OsStr]) -> Result<String> {
         static XVFB: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _one_at_a_time = self
             .xvfb
             .as_ref()
             .map(|_| XVFB.lock().unwrap_or_else(|e| e.into_inner()));
-        let mut cmd = match &self.xvfb {
-            Some(x) => {
-                let mut c = Command::new(x);
-                c.arg("-a").arg(&self.pvbatch);
-                c
+        let tries = if self.xvfb.is_some() { XVFB_TRIES } else { 1 };
+        let mut attempt = 0;
+        let (out, text) = loop {
+            attempt += 1;
+            let mut cmd = match &self.xvfb {
+                Some(x) => {
+                    let mut c = Command::new(x);
+                    c.arg("-a").arg(&self.pvbatch);
+                    c
+                }
+                None => Command::new(&self.pvbatch),
+            };
+            cmd.arg(script).args(args);
+            let out = cmd
+                .output()
+                .map_err(|e| Error::Run(format!("cannot start {}: {e}", self.pvbatch.display())))?;
+            let text = format!(
+                "{}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let no_window = !out.status.success() && text.contains("CreateAWindow");
+            if !no_window || attempt >= tries {
+                break (out, text);
             }
-            None => Command::new(&self.pvbatch),
+            std::thread::sleep(std::time::Duration::from_millis(200 * attempt as u64));
         };
-        cmd.arg(script).args(args);
-        let out = cmd
-            .output()
-            .map_err(|e| Error::Run(format!("cannot start {}: {e}", self.pvbatch.display())))?;
-        let text = format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
         if !out.status.success() {
             let tail: Vec<&str> = text.lines().rev().take(15).collect();
             return Err(Error::Run(format!(
@@ -231,4 +252,73 @@ pub fn render_svg(frame: &Frame, species: &[String], svg: &Path, title: &str) ->
         },
         &series,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    /// A stand-in for pvbatch that fails `fails` times with `message`, then prints "ok";
+    /// and a stand-in for `xvfb-run -a CMD...` that runs CMD. Returns the ParaView and
+    /// the script whose `.count` file counts the runs.
+    fn fake(dir: &Path, fails: u32, message: &str) -> (ParaView, PathBuf) {
+        let write = |name: &str, body: String| {
+            let p = dir.join(name);
+            std::fs::write(&p, body).unwrap();
+            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+            p
+        };
+        let pvbatch = write(
+            "pvbatch",
+            format!(
+                "#!/bin/sh\nc=$(cat \"$1.count\" 2>/dev/null || echo 0)\nc=$((c+1))\necho $c > \"$1.count\"\nif [ $c -le {fails} ]; then echo '{message}' >&2; exit 134; fi\necho ok\n"
+            ),
+        );
+        let xvfb = write("xvfb-run", "#!/bin/sh\nshift\nexec \"$@\"\n".into());
+        let script = dir.join("s.py");
+        std::fs::write(&script, "").unwrap();
+        (
+            ParaView {
+                pvbatch,
+                xvfb: Some(xvfb),
+            },
+            script,
+        )
+    }
+
+    fn runs(script: &Path) -> u32 {
+        let c = std::fs::read_to_string(script.with_extension("py.count")).unwrap();
+        c.trim().parse().unwrap()
+    }
+
+    #[test]
+    fn a_window_that_cannot_open_under_xvfb_is_tried_again() {
+        let abort = "5 0x7f vtkXOpenGLRenderWindow::CreateAWindow() + 847";
+        let d = tempfile::tempdir().unwrap();
+        let (pv, script) = fake(d.path(), 1, abort);
+        assert!(pv.run_script(&script, &[]).unwrap().contains("ok"));
+        assert_eq!(runs(&script), 2);
+
+        // never opens: reported after XVFB_TRIES runs, with ParaView's output
+        let d = tempfile::tempdir().unwrap();
+        let (pv, script) = fake(d.path(), 99, abort);
+        let e = pv.run_script(&script, &[]).unwrap_err().to_string();
+        assert!(e.contains("CreateAWindow"), "{e}");
+        assert_eq!(runs(&script), XVFB_TRIES as u32);
+
+        // any other failure: at once
+        let d = tempfile::tempdir().unwrap();
+        let (pv, script) = fake(d.path(), 1, "Traceback: NameError");
+        let e = pv.run_script(&script, &[]).unwrap_err().to_string();
+        assert!(e.contains("NameError"), "{e}");
+        assert_eq!(runs(&script), 1);
+
+        // without xvfb-run (a display): one run
+        let d = tempfile::tempdir().unwrap();
+        let (mut pv, script) = fake(d.path(), 1, abort);
+        pv.xvfb = None;
+        assert!(pv.run_script(&script, &[]).is_err());
+        assert_eq!(runs(&script), 1);
+    }
 }
