@@ -32,7 +32,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 use std::thread::{self, Thread};
 use std::time::{Duration, Instant};
 
@@ -187,8 +187,10 @@ fn helper(sh: &Shared, k: usize) {
 /// The process's team for a thread count (started on first use, never stopped: its
 /// helpers park when idle).
 fn team(threads: usize) -> Option<&'static Mutex<Team>> {
-    static TEAMS: OnceLock<Mutex<Vec<(usize, &'static Mutex<Team>)>>> = OnceLock::new();
-    let mut teams = lock(TEAMS.get_or_init(|| Mutex::new(Vec::new())));
+    /// The teams started so far, by thread count.
+    type Teams = Vec<(usize, &'static Mutex<Team>)>;
+    static TEAMS: Mutex<Teams> = Mutex::new(Vec::new());
+    let mut teams = lock(&TEAMS);
     if let Some(&(_, t)) = teams.iter().find(|(n, _)| *n == threads) {
         return Some(t);
     }
