@@ -73,9 +73,9 @@ impl ParaView {
     /// Under `xvfb-run` a run whose pvbatch could not open its window (the X server it
     /// was given was not there: `CreateAWindow` in ParaView's abort trace) is started
     /// again, up to [`XVFB_TRIES`] times in all. Seen once in a full test suite on a
-    /// loaded 2-core machine, on the second of two renders in a row: `-a` picks the
-    /// display whose lock file the previous server has just removed, while its socket
-    /// may still be going away. Any other failure is reported at once.
+    /// loaded 2-core machine, on the second of two renders in a row; probably `-a`
+    /// picked the display whose lock file the previous server had just removed while
+    /// its socket was still going away. Any other failure is reported at once.
     pub fn run_script(&self, script: &Path, args: &[&std::ffi::OsStr]) -> Result<String> {
         static XVFB: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _one_at_a_time = self
