@@ -732,13 +732,8 @@ pub fn build_rows<T: Send>(
     fill: impl Fn(usize, &mut Vec<T>) + Sync,
 ) -> (Vec<T>, Vec<u32>) {
     const BLOCK: usize = 128;
-    let nb = n.div_ceil(BLOCK);
-    let bounds = team::split(&vec![1; nb], rayon::current_num_threads());
-    let blocks: Vec<(Vec<T>, Vec<u32>)> = team::run(
-        (0..nb).collect(),
-        &bounds,
-        || (),
-        |_, b, _: usize| {
+    let blocks: Vec<(Vec<T>, Vec<u32>)> =
+        team::run_shared((0..n.div_ceil(BLOCK)).collect(), |b, _: usize| {
             let lo = b * BLOCK;
             let hi = (lo + BLOCK).min(n);
             let mut out = Vec::new();
@@ -749,8 +744,7 @@ pub fn build_rows<T: Send>(
                 counts.push((out.len() - before) as u32);
             }
             (out, counts)
-        },
-    );
+        });
     let total: usize = blocks.iter().map(|b| b.0.len()).sum();
     let mut rows = Vec::with_capacity(total);
     let mut start = Vec::with_capacity(n + 1);

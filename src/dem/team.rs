@@ -238,17 +238,72 @@ where
         let r: Vec<R> = mine.into_iter().map(|(c, x)| f(&mut s, c, x)).collect();
         *lock(&outs[g]) = r;
     };
-    match team(threads).map(|t| t.try_lock()) {
-        Some(Ok(t)) => t.run(&group),
-        _ => {
-            rayon::broadcast(|ctx| group(ctx.index()));
-        }
-    }
+    dispatch(threads, &group);
     let mut out = Vec::with_capacity(n);
     for o in outs {
         out.extend(o.into_inner().unwrap_or_else(|e| e.into_inner()));
     }
     out
+}
+
+/// `f(g)` on thread g of the team of `threads` (the caller is thread 0), or through
+/// `rayon::broadcast` when the team is busy.
+fn dispatch(threads: usize, f: &(dyn Fn(usize) + Sync)) {
+    match team(threads).map(|t| t.try_lock()) {
+        Some(Ok(t)) => t.run(f),
+        _ => {
+            rayon::broadcast(|ctx| f(ctx.index()));
+        }
+    }
+}
+
+/// Run `f(index, item)` on every item, the team's threads taking the next item as they
+/// come free; the results in item order, so they do not depend on who ran what. For
+/// pieces whose costs vary and whose data no thread keeps: the list build's row blocks,
+/// which on a 3:1 mixture differ in cost (with equal counts per thread the build on
+/// `segregation-slot-case3-ci` was 8 % slower than with rayon's stealing; handed out
+/// one by one, 6–9 % faster than equal counts in 7 of 8 ABBA pairs,
+/// docs/measured/bench-pour/team.md).
+pub fn run_shared<T, R>(items: Vec<T>, f: impl Fn(usize, T) -> R + Sync) -> Vec<R>
+where
+    T: Send,
+    R: Send,
+{
+    let threads = rayon::current_num_threads();
+    let n = items.len();
+    if threads <= 1 || n <= 1 {
+        return items
+            .into_iter()
+            .enumerate()
+            .map(|(c, x)| f(c, x))
+            .collect();
+    }
+    let slots: Vec<Mutex<Option<T>>> = items.into_iter().map(|x| Mutex::new(Some(x))).collect();
+    let next = AtomicUsize::new(0);
+    let outs: Vec<Mutex<Vec<(usize, R)>>> = (0..threads).map(|_| Mutex::new(Vec::new())).collect();
+    let work = |g: usize| {
+        let mut mine = Vec::new();
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            if k >= n {
+                break;
+            }
+            if let Some(x) = lock(&slots[k]).take() {
+                mine.push((k, f(k, x)));
+            }
+        }
+        *lock(&outs[g]) = mine;
+    };
+    dispatch(threads, &work);
+    let mut all: Vec<Option<R>> = (0..n).map(|_| None).collect();
+    for o in outs {
+        for (k, r) in o.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            all[k] = Some(r);
+        }
+    }
+    all.into_iter()
+        .map(|r| r.expect("every item was run (a panic would have stopped the caller)"))
+        .collect()
 }
 
 /// `v.iter().map(f)` on the team: one piece per thread, of at least `min_piece` items
@@ -351,6 +406,32 @@ mod tests {
                 }
                 if call % 50 == 49 {
                     thread::sleep(Duration::from_millis(2));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn shared_items_come_back_in_order() {
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for _ in 0..50 {
+                let got = pool.install(|| {
+                    run_shared((0..37).collect(), |k, x: u64| {
+                        // uneven costs, so that the threads interleave
+                        let mut h = x;
+                        for _ in 0..(x % 7) * 500 {
+                            h = h.wrapping_mul(6364136223846793005).wrapping_add(1);
+                        }
+                        (k, x, h)
+                    })
+                });
+                assert_eq!(got.len(), 37);
+                for (k, g) in got.iter().enumerate() {
+                    assert_eq!((g.0, g.1), (k, k as u64));
                 }
             }
         }
