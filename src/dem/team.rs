@@ -2,7 +2,8 @@
 //! of the force computation, the separate kick–drift pass, the list build's cell keys,
 //! rows, pools and permutation) hands its pieces to a team whose threads meet at a
 //! spinning rendezvous, and chunk c of the force passes goes to the same thread in every
-//! pass, step after step (issue 13).
+//! pass, step after step (issue 13). The list build's rows, whose blocks differ in cost
+//! and whose data no thread keeps, are handed out one by one instead ([`run_shared`]).
 //!
 //! Why (the 2500-particle `bench-pour` on 2 threads, a probe of per-thread times that is
 //! not in the code; docs/measured/bench-pour/team.md):
@@ -357,6 +358,13 @@ pub fn join(a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
 mod tests {
     use super::*;
 
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    }
+
     #[test]
     fn split_balances_and_covers() {
         assert_eq!(split(&[1, 1, 1, 1], 2), vec![0, 2, 4]);
@@ -374,10 +382,7 @@ mod tests {
     #[test]
     fn results_come_in_item_order_on_any_pool() {
         for threads in [1, 2, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = pool(threads);
             for call in 0..200 {
                 let got = pool.install(|| {
                     let b = split(&[1; 7], rayon::current_num_threads());
@@ -414,10 +419,7 @@ mod tests {
     #[test]
     fn shared_items_come_back_in_order() {
         for threads in [1, 2, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = pool(threads);
             for _ in 0..50 {
                 let got = pool.install(|| {
                     run_shared((0..37).collect(), |k, x: u64| {
@@ -439,10 +441,7 @@ mod tests {
 
     #[test]
     fn a_panic_in_a_group_reaches_the_caller() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
+        let pool = pool(2);
         for bad in [0usize, 3] {
             let r = catch_unwind(AssertUnwindSafe(|| {
                 pool.install(|| {
