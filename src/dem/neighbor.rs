@@ -318,7 +318,9 @@ impl<D: Dim> PairList<D> {
     /// pour (docs/measured/bench-pour/instruction-profile.md): ~40 instructions a list
     /// entry, ~420 a touching pair or wall contact (gather, law, sum), ~60 a particle
     /// (gravity, kick, drift), a wall entry tested ~20. `n` is the particle count (the
-    /// list covers every particle, appended ones included).
+    /// list covers every particle, appended ones included). Before the list covers `n`
+    /// particles (no build yet) it gives one group, which [`team::run`] runs on the
+    /// calling thread.
     pub fn thread_bounds(&self, n: usize, threads: usize) -> Vec<usize> {
         let chunk = self.chunk.max(1);
         let nchunks = n.div_ceil(chunk);

@@ -165,7 +165,8 @@ fn helper(sh: &Shared, k: usize) {
                 continue;
             }
             if idle.elapsed() < SPIN {
-                // give the core to a thread that wants it (a list build's rayon worker)
+                // give the core to any thread that wants it (more threads than cores,
+                // another process)
                 thread::yield_now();
                 continue;
             }
