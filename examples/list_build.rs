@@ -26,7 +26,7 @@ fn main() {
                 radii.len() - 1
             }
         };
-        species.push(s as u32);
+        species.push(s as u16);
         pos.push(Vector3::new(c[3], c[4], c[5]));
     }
     let kinds: Vec<Kind> = radii.iter().map(|&r| Kind::new::<D3>(r, 1.0)).collect();
@@ -37,7 +37,7 @@ fn main() {
     let grid = Grid::new::<D3>(&pos, 2.0 * r_max + skin);
     let perm = sort_by_cell::<D3>(&grid, &pos);
     let pos: Vec<_> = perm.iter().map(|&k| pos[k as usize]).collect();
-    let species: Vec<u32> = perm.iter().map(|&k| species[k as usize]).collect();
+    let species: Vec<u16> = perm.iter().map(|&k| species[k as usize]).collect();
     let t = std::time::Instant::now();
     let mut pairs = 0;
     for _ in 0..builds {

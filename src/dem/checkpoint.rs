@@ -368,7 +368,7 @@ pub fn encode<D: Dim>(sim: &Sim<D>, progress: &Progress) -> Vec<u8> {
     // Particles, array by array.
     let p = &sim.p;
     e.var(n as u64);
-    p.id.iter().for_each(|&x| e.var(x));
+    p.id.iter().for_each(|&x| e.var(u64::from(x)));
     p.species.iter().for_each(|&x| e.var(u64::from(x)));
     p.pos.iter().for_each(|&x| e.v::<D>(x));
     p.vel.iter().for_each(|&x| e.v::<D>(x));
@@ -644,7 +644,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
     if n > u32::MAX as usize {
         return Err(format!("{n} particles: more than an index holds"));
     }
-    let ids: Vec<u64> = (0..n)
+    let ids: Vec<u32> = (0..n)
         .map(|_| {
             let id = d.var()?;
             if id >= sim.next_id {
@@ -653,17 +653,17 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
                     sim.next_id
                 ));
             }
-            Ok(id)
+            u32::try_from(id).map_err(|_| format!("particle id {id}: above u32::MAX"))
         })
         .collect::<R<_>>()?;
     let ns = sim.ns;
-    let species: Vec<u32> = (0..n)
+    let species: Vec<u16> = (0..n)
         .map(|_| {
             let s = d.var()?;
             if s >= ns as u64 {
                 return Err(format!("species {s} out of range (< {ns})"));
             }
-            Ok(s as u32)
+            Ok(s as u16)
         })
         .collect::<R<_>>()?;
     let vs = |d: &mut Dec| -> R<Vec<D::V>> { (0..n).map(|_| d.v::<D>()).collect() };

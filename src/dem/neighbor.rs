@@ -784,10 +784,10 @@ mod tests {
 
     /// `n` particles of the given radii (kinds drawn at random) in a box `side` long and
     /// high and 0.3 `side` deep: dense enough that most particles have partners.
-    fn cloud<D: Dim>(n: usize, radii: &[f64], side: f64, seed: u64) -> (Vec<D::V>, Vec<u32>) {
+    fn cloud<D: Dim>(n: usize, radii: &[f64], side: f64, seed: u64) -> (Vec<D::V>, Vec<u16>) {
         let mut r = ChaCha8Rng::seed_from_u64(seed);
         let species = (0..n)
-            .map(|_| r.random_range(0..radii.len()) as u32)
+            .map(|_| r.random_range(0..radii.len()) as u16)
             .collect();
         let pos = (0..n)
             .map(|_| {
@@ -816,7 +816,7 @@ mod tests {
         // sorted by cell, as the engine keeps them
         let perm = sort_by_cell::<D>(&grid, &pos);
         let pos: Vec<D::V> = perm.iter().map(|&k| pos[k as usize]).collect();
-        let species: Vec<u32> = perm.iter().map(|&k| species[k as usize]).collect();
+        let species: Vec<u16> = perm.iter().map(|&k| species[k as usize]).collect();
         let radius = Radii {
             species: &species,
             kinds: &kinds,

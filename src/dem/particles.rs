@@ -50,7 +50,7 @@ impl Kind {
 /// The radii of all particles, read through their kinds.
 #[derive(Debug, Clone, Copy)]
 pub struct Radii<'a> {
-    pub species: &'a [u32],
+    pub species: &'a [u16],
     pub kinds: &'a [Kind],
 }
 
@@ -65,8 +65,11 @@ impl Radii<'_> {
 /// rebuild (sorted by cell for locality); `id` is the stable identity.
 #[derive(Debug, Clone, Default)]
 pub struct Particles<D: Dim> {
-    pub id: Vec<u64>,
-    pub species: Vec<u32>,
+    /// The engine numbers its particles from 0 ([`crate::dem::Sim`] refuses a scene past
+    /// `u32::MAX`; frames carry them as u64).
+    pub id: Vec<u32>,
+    /// The kind's index (a scene has at most `u16::MAX` kinds).
+    pub species: Vec<u16>,
     /// Per species (index: `species[i]`).
     pub kinds: Vec<Kind>,
     pub pos: Vec<D::V>,
@@ -92,8 +95,8 @@ pub struct Particles<D: Dim> {
 /// A new particle.
 #[derive(Debug, Clone, Copy)]
 pub struct NewParticle<D: Dim> {
-    pub id: u64,
-    pub species: u32,
+    pub id: u32,
+    pub species: u16,
     pub radius: f64,
     pub mass: f64,
     pub pos: D::V,
@@ -187,7 +190,9 @@ impl<D: Dim> Particles<D> {
         }
     }
 
-    /// Reorder: new index k holds old particle `perm[k]` (and drops the others).
+    /// Reorder: new index k holds old particle `perm[k]` (and drops the others). Only a
+    /// list build calls it, and the build then sets `pos_at_build` to the positions, so
+    /// that array is only resized here, not reordered.
     pub fn permute(&mut self, perm: &[u32]) {
         fn take<T: Copy + Send>(v: &mut Vec<T>, perm: &[u32]) {
             let out: Vec<T> = perm.iter().map(|&k| v[k as usize]).collect();
@@ -223,9 +228,10 @@ impl<D: Dim> Particles<D> {
                 take(wpred, perm);
                 take(force, perm);
                 take(torque, perm);
-                take(pos_at_build, perm);
             },
         );
+        pos_at_build.truncate(perm.len());
+        pos_at_build.shrink_to_fit();
         if self.with_cdt {
             // scratch: recomputed by every force pass
             self.cdt.resize(perm.len(), 0.0);
@@ -237,8 +243,8 @@ impl<D: Dim> Particles<D> {
         use std::mem::size_of;
         let v = size_of::<D::V>();
         let a = size_of::<D::A>();
-        self.id.capacity() * 8
-            + self.species.capacity() * 4
+        self.id.capacity() * 4
+            + self.species.capacity() * 2
             + self.kinds.capacity() * size_of::<Kind>()
             + (self.pos.capacity()
                 + self.vel.capacity()

@@ -429,6 +429,12 @@ impl<D: Dim> Sim<D> {
         let (dt, crit) = (model.plan.dt, model.plan.critical.clone());
         let classes = scene.size_classes();
         let ns = classes.len();
+        if ns > usize::from(u16::MAX) {
+            return Err(Error::Input(format!(
+                "{ns} particle kinds (species and their size classes): the engine holds at most {}",
+                u16::MAX
+            )));
+        }
         let kind_species: Vec<u32> = classes.iter().map(|c| c.species as u32).collect();
         let mut kind_base = vec![0usize; scene.species.len()];
         for (k, c) in classes.iter().enumerate().rev() {
@@ -584,11 +590,17 @@ impl<D: Dim> Sim<D> {
         omega: [f64; 3],
     ) -> Result<NewParticle<D>> {
         let (radius, mass) = self.species_props(s)?;
-        let id = self.next_id;
+        let id = u32::try_from(self.next_id).map_err(|_| {
+            Error::Input(format!(
+                "particle {}: the engine numbers at most {} particles in one run",
+                self.next_id,
+                u64::from(u32::MAX) + 1
+            ))
+        })?;
         self.next_id += 1;
         Ok(NewParticle {
             id,
-            species: s as u32,
+            species: s as u16,
             radius,
             mass,
             pos: D::from3(pos),
@@ -734,14 +746,14 @@ impl<D: Dim> Sim<D> {
     /// One particle by id, in scene coordinates.
     pub fn particle(&self, id: u64) -> Option<Particle> {
         debug_assert!(self.predrift.is_none(), "particles read mid-step");
-        let i = self.p.id.iter().position(|&x| x == id)?;
+        let i = self.p.id.iter().position(|&x| u64::from(x) == id)?;
         Some(self.particle_at(i))
     }
 
     fn particle_at(&self, i: usize) -> Particle {
         let p = &self.p;
         Particle {
-            id: p.id[i],
+            id: u64::from(p.id[i]),
             species: self.kind_species[p.species[i] as usize],
             radius: p.radius(i),
             position: D::to3(p.pos[i], self.plane_y),
