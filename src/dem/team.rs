@@ -21,31 +21,16 @@
 //! helper threads, started once per process and thread count, run groups 1.. . After a
 //! job a helper spins (a few hundred rounds, then yielding the core to any thread that
 //! wants it) for [`SPIN`], about the gap between two passes, then parks; so it does not
-//! hold a core between runs or while the engine writes output. When the team is busy
-//! (two simulations of one process at once, as in the tests) a call falls back to
-//! `rayon::broadcast`, pinned the same way. ABBA against rayon's passes on the full pour,
-//! 2 threads: median 1.19 (8 pairs, faster in all); 1 thread 1.02.
-//!
-//! **A busy machine.** The pinning is a preference, not a rule. With another process on
-//! the second core, a helper may start its group milliseconds late or be preempted in
-//! it, and a caller that waited for it made two threads 3× slower than one (0.5 s of
-//! `bench-pour`, 2 threads, the other core running a 2-thread simulation: 9.1–10.3 s
-//! against 3.2–3.9 s on one thread and 3.2–3.5 s with rayon's stealing). So:
-//! - a thread that has finished its own group and has waited [`GRACE`] takes the chunks
-//!   of any group whose owner has not begun it, from its end, one at a time (an owner
-//!   that has begun keeps its chunks, so that on a quiet machine, where every helper
-//!   begins within a few microseconds, nothing moves); the caller waits only for the
-//!   helpers that have entered the job, and a helper that wakes after the job has ended
-//!   finds no job;
-//! - an owner preempted inside its group still holds the pass, so the team times its
-//!   calls shared and alone on the caller, now and then, and runs the calls in between
-//!   the faster way ([`Team::run`]).
+//! hold a core between runs or while the engine writes output. With more threads than
+//! cores the spinning costs time but not results. When the team is busy (two simulations
+//! of one process at once, as in the tests) a call falls back to `rayon::broadcast`,
+//! pinned the same way. ABBA against rayon's passes on the full pour, 2 threads: median
+//! 1.19 (8 pairs, faster in all); 1 thread 1.02.
 //!
 //! The results do not depend on the assignment: a chunk is computed by one thread, alone,
 //! whatever its group, and every result is returned in chunk order. So the bits are those
 //! of any thread count (`tests/dem_determinism.rs`).
 
-use std::collections::VecDeque;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -54,9 +39,6 @@ use std::time::{Duration, Instant};
 
 /// How long an idle helper spins before it parks.
 pub const SPIN: Duration = Duration::from_micros(50);
-/// How long a thread that has finished its own group waits before it takes chunks of
-/// the others' (see the module docs).
-pub const GRACE: Duration = Duration::from_micros(30);
 
 /// Contiguous groups of `costs.len()` items for `groups` threads: group g holds items
 /// `bounds[g]..bounds[g + 1]`, each boundary placed where the running cost comes closest
@@ -88,14 +70,11 @@ type Job = &'static (dyn Fn(usize) + Sync);
 
 /// What the caller and its helpers share.
 struct Shared {
-    /// Bumped once per job; a helper looks for the job when it sees a new value.
+    /// Bumped once per job; a helper runs the job when it sees a new value.
     epoch: AtomicU64,
-    /// The current job and its epoch, until the caller has finished it: a helper enters
-    /// it (`active` + 1) under this lock, so none enters after the caller has cleared it.
-    job: Mutex<Option<(u64, Job)>>,
-    /// Helpers inside a job.
-    active: AtomicUsize,
-
+    job: Mutex<Option<Job>>,
+    /// Helpers that have finished the current job.
+    done: AtomicUsize,
     /// A helper's job panicked.
     panicked: AtomicBool,
     /// Helper k is parked (or about to park) and needs an unpark.
@@ -106,87 +85,7 @@ struct Shared {
 struct Team {
     shared: Arc<Shared>,
     helpers: Vec<Thread>,
-    /// Whether calls are shared or run alone on the caller, and when to measure again
-    /// (see [`Team::run`]).
-    pace: Pace,
 }
-
-/// The phases of [`Pace`]: measure [`WINDOW`] calls shared, then as many alone, then
-/// run [`RUN_CALLS`] calls the faster way.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    ProbeShared,
-    ProbeAlone,
-    Shared,
-    Alone,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Pace {
-    phase: Phase,
-    /// Calls left in this phase.
-    left: u32,
-    /// Time of the calls of this probe so far, and of the shared probe.
-    acc: Duration,
-    shared: Duration,
-}
-
-impl Pace {
-    fn new() -> Self {
-        Self {
-            phase: Phase::ProbeShared,
-            left: WINDOW,
-            acc: Duration::ZERO,
-            shared: Duration::ZERO,
-        }
-    }
-
-    /// Whether the next call runs alone.
-    fn alone(&self) -> bool {
-        matches!(self.phase, Phase::ProbeAlone | Phase::Alone)
-    }
-
-    /// A call ended after `took`.
-    fn record(&mut self, took: Duration) {
-        self.acc += took;
-        self.left = self.left.saturating_sub(1);
-        if self.left > 0 {
-            return;
-        }
-        let (phase, left) = match self.phase {
-            Phase::ProbeShared => {
-                self.shared = self.acc;
-                (Phase::ProbeAlone, WINDOW)
-            }
-            Phase::ProbeAlone if self.acc < self.shared => (Phase::Alone, RUN_CALLS),
-            Phase::ProbeAlone => (Phase::Shared, RUN_CALLS),
-            Phase::Shared | Phase::Alone => (Phase::ProbeShared, WINDOW),
-        };
-        self.phase = phase;
-        self.left = left;
-        self.acc = Duration::ZERO;
-    }
-}
-
-/// Calls of the process's teams so far: shared, run alone ([`Team::solo`]), and chunks
-/// a thread took from another's group (`metrics.json`: `team`).
-static CALLS_SHARED: AtomicU64 = AtomicU64::new(0);
-static CALLS_SOLO: AtomicU64 = AtomicU64::new(0);
-static TAKEN: AtomicU64 = AtomicU64::new(0);
-
-/// The counts above: (shared calls, calls run alone, chunks taken from another group).
-pub fn counts() -> (u64, u64, u64) {
-    (
-        CALLS_SHARED.load(Ordering::Relaxed),
-        CALLS_SOLO.load(Ordering::Relaxed),
-        TAKEN.load(Ordering::Relaxed),
-    )
-}
-
-/// Calls of each probe of [`Pace`] (about 70 steps of a pour).
-const WINDOW: u32 = 256;
-/// Calls between two probes.
-const RUN_CALLS: u32 = 16384;
 
 impl Team {
     fn start(threads: usize) -> std::io::Result<Self> {
@@ -194,8 +93,7 @@ impl Team {
         let shared = Arc::new(Shared {
             epoch: AtomicU64::new(0),
             job: Mutex::new(None),
-            active: AtomicUsize::new(0),
-
+            done: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
             sleeping: (0..n).map(|_| AtomicBool::new(false)).collect(),
         });
@@ -207,69 +105,35 @@ impl Team {
                 .spawn(move || helper(&sh, k))?;
             helpers.push(h.thread().clone());
         }
-        Ok(Self {
-            shared,
-            helpers,
-            pace: Pace::new(),
-        })
+        Ok(Self { shared, helpers })
     }
 
-    /// Run `f(0)` here and `f(k)` on helper k − 1 if it comes in time: `f(0)` returns
-    /// once no work of the job is left to take (see [`run`]); then the job is closed and
-    /// this returns once every helper that entered it has left.
-    ///
-    /// Shared calls are timed, and so are the calls run alone ([`Team::solo`],
-    /// [`Team::alone_took`]). A helper that starts late or is preempted inside a chunk
-    /// (another process on its core) holds the pass for up to a scheduler slice,
-    /// milliseconds against the pass's tens of microseconds; and some passes are too
-    /// small to share (the first particles of a pour). So the team measures: [`WINDOW`]
-    /// calls shared, then as many alone on the caller (as on one thread: the same bits),
-    /// and runs the next [`RUN_CALLS`] calls the way that took less time ([`Pace`]);
-    /// then it measures again.
-    fn run(&mut self, f: &(dyn Fn(usize) + Sync)) {
-        CALLS_SHARED.fetch_add(1, Ordering::Relaxed);
-        let t0 = Instant::now();
-        self.run_job(f);
-        self.pace.record(t0.elapsed());
-    }
-
-    /// Whether this call runs alone (see [`Team::run`]); if so, the caller reports its
-    /// time with [`Team::alone_took`].
-    fn solo(&self) -> bool {
-        self.pace.alone()
-    }
-
-    fn alone_took(&mut self, took: Duration) {
-        CALLS_SOLO.fetch_add(1, Ordering::Relaxed);
-        self.pace.record(took);
-    }
-
-    fn run_job(&self, f: &(dyn Fn(usize) + Sync)) {
+    /// Run `f(0)` here and `f(k)` on helper k − 1, and return once all have finished.
+    fn run(&self, f: &(dyn Fn(usize) + Sync)) {
         let sh = &*self.shared;
-        // SAFETY: a helper uses the reference only between entering the job (under the
-        // `job` lock, while the slot holds it) and its `active` decrement. The slot is
-        // cleared before this function waits for `active` to reach zero, and it does
-        // not return (nor unwind) before, so no helper holds the reference afterwards.
+        // SAFETY: the reference is only used by helpers between the epoch bump below and
+        // their `done` increment, and this function does not return (nor unwind) before
+        // every helper has incremented `done` for this epoch; the slot is cleared then.
         let job: Job = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Job>(f) };
-        let epoch = sh.epoch.load(Ordering::SeqCst) + 1;
-        *lock(&sh.job) = Some((epoch, job));
-        sh.epoch.store(epoch, Ordering::SeqCst);
+        *lock(&sh.job) = Some(job);
+        sh.done.store(0, Ordering::SeqCst);
+        sh.epoch.fetch_add(1, Ordering::SeqCst);
         for (k, t) in self.helpers.iter().enumerate() {
             if sh.sleeping[k].load(Ordering::SeqCst) {
                 t.unpark();
             }
         }
         let mine = catch_unwind(AssertUnwindSafe(|| f(0)));
-        *lock(&sh.job) = None;
+        let n = self.helpers.len();
         let start = Instant::now();
-        while sh.active.load(Ordering::Acquire) > 0 {
+        while sh.done.load(Ordering::Acquire) < n {
             if start.elapsed() < SPIN {
                 std::hint::spin_loop();
             } else {
                 thread::yield_now();
             }
         }
-
+        *lock(&sh.job) = None;
         if let Err(p) = mine {
             resume_unwind(p);
         }
@@ -312,22 +176,13 @@ fn helper(sh: &Shared, k: usize) {
             }
             sh.sleeping[k].store(false, Ordering::SeqCst);
         }
-        let job = {
-            let g = lock(&sh.job);
-            let j = *g;
-            if j.is_some() {
-                sh.active.fetch_add(1, Ordering::SeqCst);
-            }
-            j
-        };
-        // (none: the caller finished the job before this helper came)
-        if let Some((e, f)) = job {
-            seen = seen.max(e);
-            if catch_unwind(AssertUnwindSafe(|| f(k + 1))).is_err() {
-                sh.panicked.store(true, Ordering::SeqCst);
-            }
-            sh.active.fetch_sub(1, Ordering::Release);
+        let job = *lock(&sh.job);
+        if let Some(f) = job
+            && catch_unwind(AssertUnwindSafe(|| f(k + 1))).is_err()
+        {
+            sh.panicked.store(true, Ordering::SeqCst);
         }
+        sh.done.fetch_add(1, Ordering::Release);
     }
 }
 
@@ -348,10 +203,8 @@ fn team(threads: usize) -> Option<&'static Mutex<Team>> {
 
 /// Run `f(state, index, item)` on every item, group g of `bounds` (see [`split`]) on
 /// thread g of a team of `rayon::current_num_threads()` (group 0 on the calling thread),
-/// its items in order with one `init()` state per thread; the results in item order. A
-/// thread that has finished its group and waited [`GRACE`] takes the items left in the
-/// others' groups, last first (a busy machine: see the module docs). On one thread, in
-/// order on the calling thread.
+/// its items in order with one `init()` state; the results in item order. On one thread,
+/// in order on the calling thread.
 pub fn run<T, S, R>(
     items: Vec<T>,
     bounds: &[usize],
@@ -363,124 +216,43 @@ where
     R: Send,
 {
     let threads = rayon::current_num_threads();
-    let serial = |items: Vec<T>| {
+    if threads <= 1 || bounds.len() != threads + 1 || items.len() <= 1 {
         let mut s = init();
-        items
+        return items
             .into_iter()
             .enumerate()
             .map(|(c, x)| f(&mut s, c, x))
-            .collect()
-    };
-    if threads <= 1 || bounds.len() != threads + 1 || items.len() <= 1 {
-        return serial(items);
-    }
-    if let Some(t) = solo(threads) {
-        let t0 = Instant::now();
-        let out = serial(items);
-        alone_took(t, t0.elapsed());
-        return out;
+            .collect();
     }
     let n = items.len();
     let mut it = items.into_iter().enumerate();
-    let groups: Vec<Mutex<VecDeque<(usize, T)>>> = bounds
+    let groups: Vec<Mutex<Vec<(usize, T)>>> = bounds
         .windows(2)
         .map(|w| Mutex::new(it.by_ref().take(w[1] - w[0]).collect()))
         .collect();
-    // items not yet taken by any thread; groups whose owner has begun them
-    let left = AtomicUsize::new(n);
-    let begun: Vec<AtomicBool> = (0..threads).map(|_| AtomicBool::new(false)).collect();
-    let outs: Vec<Mutex<Vec<(usize, R)>>> = (0..threads).map(|_| Mutex::new(Vec::new())).collect();
+    let outs: Vec<Mutex<Vec<R>>> = (0..threads).map(|_| Mutex::new(Vec::new())).collect();
     let group = |g: usize| {
-        let take = |h: usize, back: bool| {
-            let mut q = lock(&groups[h]);
-            let x = if back { q.pop_back() } else { q.pop_front() };
-            if x.is_some() {
-                left.fetch_sub(1, Ordering::AcqRel);
-            }
-            x
-        };
-        let mut s: Option<S> = None;
-        let mut mine = Vec::new();
-        begun[g].store(true, Ordering::Release);
-        // A panic leaves this group's items to nobody (the others do not take from a
-        // group that has begun): drop them so that the others stop waiting for them.
-        struct Drain<'a, T>(&'a Mutex<VecDeque<(usize, T)>>, &'a AtomicUsize);
-        impl<T> Drop for Drain<'_, T> {
-            fn drop(&mut self) {
-                if thread::panicking() {
-                    let mut q = lock(self.0);
-                    self.1.fetch_sub(q.len(), Ordering::AcqRel);
-                    q.clear();
-                }
-            }
+        let mine = std::mem::take(&mut *lock(&groups[g]));
+        if mine.is_empty() {
+            return;
         }
-        let _drain = Drain(&groups[g], &left);
-        while let Some((c, x)) = take(g, false) {
-            mine.push((c, f(s.get_or_insert_with(&init), c, x)));
-        }
-        // the groups of owners that have not come, after a grace (an owner that has
-        // begun keeps its chunks: taking the last ones from a busy owner would move its
-        // data to this core for the next pass)
-        let idle = Instant::now();
-        let mut worked = Duration::ZERO;
-        'steal: while left.load(Ordering::Acquire) > 0 {
-            let waited = idle.elapsed().saturating_sub(worked);
-            if waited < GRACE {
-                std::hint::spin_loop();
-                continue;
-            }
-            for h in (0..groups.len()).filter(|&h| h != g) {
-                if begun[h].load(Ordering::Acquire) {
-                    continue;
-                }
-                if let Some((c, x)) = take(h, true) {
-                    TAKEN.fetch_add(1, Ordering::Relaxed);
-                    let t = Instant::now();
-                    mine.push((c, f(s.get_or_insert_with(&init), c, x)));
-                    worked += t.elapsed();
-                    continue 'steal;
-                }
-            }
-            if waited > SPIN {
-                thread::yield_now();
-            }
-        }
-        if !mine.is_empty() {
-            lock(&outs[g]).extend(mine);
-        }
+        let mut s = init();
+        let r: Vec<R> = mine.into_iter().map(|(c, x)| f(&mut s, c, x)).collect();
+        *lock(&outs[g]) = r;
     };
     dispatch(threads, &group);
-    let mut all: Vec<Option<R>> = (0..n).map(|_| None).collect();
+    let mut out = Vec::with_capacity(n);
     for o in outs {
-        for (c, r) in o.into_inner().unwrap_or_else(|e| e.into_inner()) {
-            all[c] = Some(r);
-        }
+        out.extend(o.into_inner().unwrap_or_else(|e| e.into_inner()));
     }
-    all.into_iter()
-        .map(|r| r.expect("every item was run (a panic would have stopped the caller)"))
-        .collect()
-}
-
-/// The team of `threads` when it runs this call alone on the caller (see
-/// [`Team::run`]; a busy team is not asked); report the call's time to [`alone_took`].
-fn solo(threads: usize) -> Option<&'static Mutex<Team>> {
-    let t = team(threads)?;
-    let alone = t.try_lock().ok()?.solo();
-    alone.then_some(t)
-}
-
-/// The time of a call that [`solo`] sent to the caller alone.
-fn alone_took(t: &Mutex<Team>, took: Duration) {
-    if let Ok(mut t) = t.try_lock() {
-        t.alone_took(took);
-    }
+    out
 }
 
 /// `f(g)` on thread g of the team of `threads` (the caller is thread 0), or through
 /// `rayon::broadcast` when the team is busy.
 fn dispatch(threads: usize, f: &(dyn Fn(usize) + Sync)) {
     match team(threads).map(|t| t.try_lock()) {
-        Some(Ok(mut t)) => t.run(f),
+        Some(Ok(t)) => t.run(f),
         _ => {
             rayon::broadcast(|ctx| f(ctx.index()));
         }
@@ -501,21 +273,12 @@ where
 {
     let threads = rayon::current_num_threads();
     let n = items.len();
-    let serial = |items: Vec<T>| {
-        items
+    if threads <= 1 || n <= 1 {
+        return items
             .into_iter()
             .enumerate()
             .map(|(c, x)| f(c, x))
-            .collect()
-    };
-    if threads <= 1 || n <= 1 {
-        return serial(items);
-    }
-    if let Some(t) = solo(threads) {
-        let t0 = Instant::now();
-        let out = serial(items);
-        alone_took(t, t0.elapsed());
-        return out;
+            .collect();
     }
     let slots: Vec<Mutex<Option<T>>> = items.into_iter().map(|x| Mutex::new(Some(x))).collect();
     let next = AtomicUsize::new(0);
@@ -565,8 +328,7 @@ pub fn map<T: Sync, R: Send>(v: &[T], min_piece: usize, f: impl Fn(&T) -> R + Sy
     out
 }
 
-/// `a()` on the calling thread and `b()` on a helper (on the caller too when the helper
-/// comes late; both here, in order, on one thread).
+/// `a()` on the calling thread and `b()` on a helper (both here, in order, on one thread).
 pub fn join(a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     let threads = rayon::current_num_threads();
     if threads <= 1 {
@@ -615,9 +377,9 @@ mod tests {
         assert!(b.windows(2).all(|w| w[0] <= w[1]));
     }
 
-    /// Every item once, results in item order, a thread's items in order with one state,
-    /// on pools of 1–3 threads and many calls (the helpers park and wake between some of
-    /// them, so some calls find a helper late and its items taken by another thread).
+    /// Every item once, results in item order, each group's items on one thread with one
+    /// state, on pools of 1–3 threads and many calls (the helpers park and wake between
+    /// some of them).
     #[test]
     fn results_come_in_item_order_on_any_pool() {
         for threads in [1, 2, 3] {
@@ -640,66 +402,19 @@ mod tests {
                     order,
                     (0..7).map(|c| (c, c as i32 * 10)).collect::<Vec<_>>()
                 );
-                // a state stays on the thread that made it and counts its items
-                assert!(got.iter().all(|g| g.3 == g.4));
-                let mut per_thread: Vec<(thread::ThreadId, Vec<usize>)> = Vec::new();
-                for g in &got {
-                    match per_thread.iter_mut().find(|(t, _)| *t == g.4) {
-                        Some((_, v)) => v.push(g.2),
-                        None => per_thread.push((g.4, vec![g.2])),
+                let b = split(&[1; 7], threads);
+                for w in b.windows(2) {
+                    // a group's items share one state, in order, on the thread that made it
+                    for (k, g) in got[w[0]..w[1]].iter().enumerate() {
+                        assert_eq!(g.2, k + 1);
+                        assert_eq!(g.3, g.4);
                     }
-                }
-                for (_, mut v) in per_thread {
-                    v.sort_unstable();
-                    assert_eq!(v, (1..=v.len()).collect::<Vec<_>>());
                 }
                 if call % 50 == 49 {
                     thread::sleep(Duration::from_millis(2));
                 }
             }
         }
-    }
-
-    /// A helper held up inside its group (as by another process on its core) makes the
-    /// caller wait; after the team's probes it runs the calls alone on the caller, in
-    /// item order, and the results are the same. (Four threads: no other test uses
-    /// that team.)
-    #[test]
-    fn a_held_up_helper_sends_the_calls_to_the_caller() {
-        let pool = pool(4);
-        let call = |slow: bool| {
-            pool.install(|| {
-                let caller = thread::current().id();
-                run(
-                    (0..4).collect(),
-                    &[0, 1, 2, 3, 4],
-                    || (),
-                    |_, c, x: i32| {
-                        // held up on a helper only (a caller that takes the item while
-                        // the helper is late waits as long for nothing)
-                        if slow && c == 1 && thread::current().id() != caller {
-                            thread::sleep(Duration::from_millis(1));
-                        }
-                        (x, thread::current().id())
-                    },
-                )
-            })
-        };
-        // a shared probe, then an alone probe, which is faster
-        for _ in 0..2 * WINDOW {
-            let got = call(true);
-            assert_eq!(
-                got.iter().map(|g| g.0).collect::<Vec<_>>(),
-                vec![0, 1, 2, 3]
-            );
-        }
-        let got = call(false);
-        assert_eq!(
-            got.iter().map(|g| g.0).collect::<Vec<_>>(),
-            vec![0, 1, 2, 3]
-        );
-        let first = got[0].1;
-        assert!(got.iter().all(|g| g.1 == first), "{got:?}");
     }
 
     #[test]
