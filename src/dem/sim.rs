@@ -1813,6 +1813,15 @@ impl<D: Dim> Sim<D> {
             ),
         );
         m.insert("stage_times".into(), self.timers.as_json());
+        let (shared, solo, taken) = team::counts();
+        m.insert(
+            "team".into(),
+            serde_json::json!({
+                "calls_shared": shared,
+                "calls_alone": solo,
+                "chunks_taken": taken,
+            }),
+        );
         let mut pairs = serde_json::Map::new();
         for (a, sa) in self.scene.species.iter().enumerate() {
             for (b, sb) in self.scene.species.iter().enumerate().skip(a) {
