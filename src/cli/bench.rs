@@ -374,7 +374,76 @@ struct PourRun {
     bytes_parts: Option<serde_json::Value>,
     stages: Option<serde_json::Value>,
     rebuilds: Option<u64>,
+    /// Cores kept busy by other processes during the run, and the host's steal fraction.
+    others: Option<(f64, f64)>,
 }
+
+/// What the machine did during a run besides this process (Linux: `/proc/stat` and
+/// `/proc/self/stat`, both in clock ticks): busy and stolen ticks of all CPUs, all ticks,
+/// and this process's own CPU ticks, its waited-for children (the external codes)
+/// included. The shared VMs heapseg is benchmarked on run other jobs and lose time to
+/// their host (steal), so a speed figure states both.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct CpuTicks {
+    busy: u64,
+    steal: u64,
+    total: u64,
+    own: u64,
+}
+
+/// The first (`cpu`) line of `/proc/stat` and the fields of `/proc/self/stat`.
+fn parse_cpu_ticks(stat: &str, self_stat: &str) -> Option<CpuTicks> {
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let v: Vec<u64> = line
+        .split_whitespace()
+        .skip(1)
+        .map(|x| x.parse().ok())
+        .collect::<Option<_>>()?;
+    // user nice system idle iowait irq softirq steal (guest time is inside user)
+    if v.len() < 8 {
+        return None;
+    }
+    let (idle, iowait, steal) = (v[3], v[4], v[7]);
+    let total: u64 = v[..8].iter().sum();
+    let busy = total - idle - iowait - steal;
+    // after the command name in parentheses (which may hold spaces): fields 3.. ; utime,
+    // stime, cutime, cstime are fields 14–17
+    let rest = &self_stat[self_stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |k: usize| f.get(k - 3)?.parse::<i64>().ok();
+    let own = tick(14)? + tick(15)? + tick(16)? + tick(17)?;
+    Some(CpuTicks {
+        busy,
+        steal,
+        total,
+        own: own.max(0) as u64,
+    })
+}
+
+fn cpu_ticks() -> Option<CpuTicks> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let me = std::fs::read_to_string("/proc/self/stat").ok()?;
+    parse_cpu_ticks(&stat, &me)
+}
+
+/// Between two samples on `cpus` CPUs: the cores that other processes kept busy on
+/// average, and the fraction of all CPU time the host stole.
+fn other_load(a: CpuTicks, b: CpuTicks, cpus: usize) -> Option<(f64, f64)> {
+    let total = b.total.checked_sub(a.total)?;
+    if total == 0 {
+        return None;
+    }
+    let busy = b.busy.saturating_sub(a.busy);
+    let own = b.own.saturating_sub(a.own);
+    let others = busy.saturating_sub(own) as f64 / total as f64 * cpus as f64;
+    let steal = b.steal.saturating_sub(a.steal) as f64 / total as f64;
+    Some((others, steal))
+}
+
+/// Above these (other processes' cores, steal fraction) `bench pour` says the machine was
+/// busy.
+const BUSY_CORES: f64 = 0.25;
+const BUSY_STEAL: f64 = 0.05;
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -420,15 +489,15 @@ fn pour(a: PourBenchArgs) -> Result<()> {
     let ov = crate::scene::parse_overrides(&a.set)?;
     let base = crate::scene::load_any(&a.scene, &ov)?;
     let tmp = tempfile::tempdir().map_err(|e| Error::io(std::env::temp_dir(), e))?;
+    let cpus = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     println!(
-        "bench pour: scene {} ({} logical CPUs); µs per particle-step, lower is faster",
+        "bench pour: scene {} ({cpus} logical CPUs); µs per particle-step, lower is faster; others: cores kept busy by other processes during the run, steal: CPU time the host took",
         base.name,
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
     );
     println!(
-        "rep  engine    threads  skin   particles  particle-steps  wall_s   µs/p-step  bytes/p  rebuilds  stages (s)"
+        "rep  engine    threads  skin   particles  particle-steps  wall_s   µs/p-step  bytes/p  rebuilds  others  steal  stages (s)"
     );
     let mut runs: Vec<PourRun> = Vec::new();
     for rep in 0..a.reps {
@@ -452,7 +521,11 @@ fn pour(a: PourBenchArgs) -> Result<()> {
                     opts.vtk = false;
                     opts.threads = Some(t);
                     opts.ranks = Some(1);
+                    let before = cpu_ticks();
                     let r = engine.run(&scene, &opts)?;
+                    let others = before
+                        .zip(cpu_ticks())
+                        .and_then(|(b0, b1)| other_load(b0, b1, cpus));
                     let m = &r.metrics;
                     let ps = m.particle_steps_per_s * m.wall_time_s;
                     let run = PourRun {
@@ -471,10 +544,15 @@ fn pour(a: PourBenchArgs) -> Result<()> {
                         bytes_parts: m.extra.get("bytes_per_particle_parts").cloned(),
                         stages: m.extra.get("stage_times").cloned(),
                         rebuilds: m.extra.get("rebuilds").and_then(|v| v.as_u64()),
+                        others,
                     };
                     let stages = run.stages.as_ref().map(stages_text).unwrap_or_default();
+                    let (others_text, steal_text) = match run.others {
+                        Some((o, st)) => (format!("{o:.2}"), format!("{:.1}%", 100.0 * st)),
+                        None => ("-".into(), "-".into()),
+                    };
                     println!(
-                        "{:>3}  {:<8}  {:>7}  {:<5}  {:>9}  {:>14.4e}  {:>7.2}  {:>9.4}  {:>7}  {:>8}  {}",
+                        "{:>3}  {:<8}  {:>7}  {:<5}  {:>9}  {:>14.4e}  {:>7.2}  {:>9.4}  {:>7}  {:>8}  {:>6}  {:>5}  {}",
                         rep,
                         engine.name(),
                         t,
@@ -489,6 +567,8 @@ fn pour(a: PourBenchArgs) -> Result<()> {
                         run.rebuilds
                             .map(|b| b.to_string())
                             .unwrap_or_else(|| "-".into()),
+                        others_text,
+                        steal_text,
                         stages
                     );
                     runs.push(run);
@@ -568,14 +648,29 @@ fn pour(a: PourBenchArgs) -> Result<()> {
             a.reps
         );
     }
+    let others: Vec<f64> = runs.iter().filter_map(|r| Some(r.others?.0)).collect();
+    let steal: Vec<f64> = runs.iter().filter_map(|r| Some(r.others?.1)).collect();
+    if !others.is_empty() {
+        let hi = others.iter().copied().fold(0.0, f64::max);
+        let st = steal.iter().copied().fold(0.0, f64::max);
+        println!(
+            "the machine besides this bench: other processes up to {hi:.2} cores, host steal up to {:.1} % of CPU time",
+            100.0 * st
+        );
+        if hi > BUSY_CORES || st > BUSY_STEAL {
+            println!(
+                "note: the machine was busy during some runs; the ratios within a repetition still compare (its runs ran one after the other), the absolute µs per particle-step and the thread speed-up do not"
+            );
+        }
+    }
     if let Some(dir) = &a.out {
         crate::output::ensure_dir(dir)?;
         let mut text = String::from(
-            "rep,engine,threads,skin,particles,particle_steps,wall_s,us_per_particle_step,bytes_per_particle,rebuilds\n",
+            "rep,engine,threads,skin,particles,particle_steps,wall_s,us_per_particle_step,bytes_per_particle,rebuilds,other_cores,steal_fraction\n",
         );
         for r in &runs {
             text.push_str(&format!(
-                "{},{},{},{},{},{:.6e},{:.4},{:.6},{},{}\n",
+                "{},{},{},{},{},{:.6e},{:.4},{:.6},{},{},{},{}\n",
                 r.rep,
                 r.engine.name(),
                 r.threads,
@@ -587,11 +682,52 @@ fn pour(a: PourBenchArgs) -> Result<()> {
                 r.bytes_per_particle
                     .map(|b| format!("{b:.1}"))
                     .unwrap_or_default(),
-                r.rebuilds.map(|b| b.to_string()).unwrap_or_default()
+                r.rebuilds.map(|b| b.to_string()).unwrap_or_default(),
+                r.others.map(|o| format!("{:.3}", o.0)).unwrap_or_default(),
+                r.others.map(|o| format!("{:.4}", o.1)).unwrap_or_default()
             ));
         }
         crate::atomic::write_atomic(dir.join("bench-pour.csv"), text.as_bytes())?;
         println!("wrote {}", dir.join("bench-pour.csv").display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const STAT0: &str = "cpu  1000 10 500 8000 100 5 5 40 0 0\ncpu0 500 5 250 4000 50 2 3 20 0 0\n";
+    const STAT1: &str = "cpu  1600 10 600 8200 100 5 5 80 0 0\ncpu0 800 5 300 4100 50 2 3 40 0 0\n";
+    // pid (comm with spaces) state ppid ... utime stime cutime cstime at fields 14-17
+    const SELF0: &str = "42 (heap seg) R 1 42 42 0 -1 4194304 100 0 0 0 200 50 30 20 20 0 3 0 1000";
+    const SELF1: &str =
+        "42 (heap seg) R 1 42 42 0 -1 4194304 100 0 0 0 500 100 30 20 20 0 3 0 1000";
+
+    /// The ticks are read past a command name with spaces and parentheses, and the load
+    /// of others is the busy time less this process's, in cores over the interval.
+    #[test]
+    fn other_processes_load_and_steal_come_from_proc() {
+        let a = parse_cpu_ticks(STAT0, SELF0).unwrap();
+        assert_eq!(a.total, 1000 + 10 + 500 + 8000 + 100 + 5 + 5 + 40);
+        assert_eq!(a.busy, 1000 + 10 + 500 + 5 + 5);
+        assert_eq!((a.steal, a.own), (40, 200 + 50 + 30 + 20));
+        let b = parse_cpu_ticks(STAT1, SELF1).unwrap();
+        // 940 ticks in all on 2 CPUs (470 ticks of wall each); busy 700, own 350
+        let (others, steal) = other_load(a, b, 2).unwrap();
+        assert!((others - 350.0 / 940.0 * 2.0).abs() < 1e-12, "{others}");
+        assert!((steal - 40.0 / 940.0).abs() < 1e-12, "{steal}");
+        // nothing elapsed, or garbage: no figure rather than a wrong one
+        assert_eq!(other_load(a, a, 2), None);
+        assert_eq!(parse_cpu_ticks("intr 5\n", SELF0), None);
+        assert_eq!(parse_cpu_ticks(STAT0, "42 (x) R 1"), None);
+    }
+
+    /// On Linux the live reading works and this process's own time counts as its own.
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn the_live_reading_parses() {
+        let a = cpu_ticks().expect("/proc/stat and /proc/self/stat");
+        assert!(a.total > 0 && a.busy <= a.total);
+    }
 }
