@@ -93,3 +93,38 @@ fn bench_dem_prints_a_row_per_bed_and_refuses_bad_sizes() {
         .code(2)
         .stderr(predicate::str::contains("--sizes"));
 }
+
+/// `bench pour` states what else ran beside each run (on Linux: the cores other
+/// processes kept busy and the host's steal share), in the table and in the CSV, so that
+/// a speed figure carries its load.
+#[test]
+#[cfg(target_os = "linux")]
+fn bench_pour_states_the_machine_load_of_each_run() {
+    let dir = tempfile::tempdir().unwrap();
+    Command::cargo_bin("heapseg")
+        .unwrap()
+        .args(["bench", "pour", "--engines", "native", "--threads", "1"])
+        .args(["--reps", "1", "--duration", "0.01", "--out"])
+        .arg(dir.path())
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("others  steal"))
+        .stdout(
+            predicate::str::is_match(
+                r"native\s+1\s+\S+\s+\d+\s+\S+\s+\S+\s+\S+\s+\d+\s+\d+\s+\d+\.\d\d\s+\d+\.\d%",
+            )
+            .unwrap(),
+        )
+        .stdout(predicate::str::contains(
+            "the machine besides this bench: other processes up to",
+        ));
+    let csv = std::fs::read_to_string(dir.path().join("bench-pour.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&head[head.len() - 2..], ["other_cores", "steal_fraction"]);
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let others: f64 = row[head.len() - 2].parse().unwrap();
+    let steal: f64 = row[head.len() - 1].parse().unwrap();
+    assert!(others >= 0.0 && others.is_finite(), "{others}");
+    assert!((0.0..=1.0).contains(&steal), "{steal}");
+}
