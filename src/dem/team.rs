@@ -395,10 +395,7 @@ where
         return serial(items);
     }
     if let Some(t) = solo(threads) {
-        let t0 = Instant::now();
-        let out = serial(items);
-        alone_took(t, t0.elapsed());
-        return out;
+        return timed_alone(t, || serial(items));
     }
     let n = items.len();
     let mut it = items.into_iter().enumerate();
@@ -482,18 +479,21 @@ where
 }
 
 /// The team of `threads` when it runs this call alone on the caller (see
-/// [`Team::run`]; a busy team is not asked); report the call's time to [`alone_took`].
+/// [`Team::run`]; a busy team is not asked); time it with [`timed_alone`].
 fn solo(threads: usize) -> Option<&'static Mutex<Team>> {
     let t = team(threads)?;
     let alone = t.try_lock().ok()?.solo();
     alone.then_some(t)
 }
 
-/// The time of a call that [`solo`] sent to the caller alone.
-fn alone_took(t: &Mutex<Team>, took: Duration) {
+/// `run()` on the caller, a call that [`solo`] sent there, timed for the team's pace.
+fn timed_alone<R>(t: &Mutex<Team>, run: impl FnOnce() -> R) -> R {
+    let t0 = Instant::now();
+    let out = run();
     if let Ok(mut t) = t.try_lock() {
-        t.alone_took(took);
+        t.alone_took(t0.elapsed());
     }
+    out
 }
 
 /// `f(g)` on thread g of the team of `threads` (the caller is thread 0), or through
@@ -532,10 +532,7 @@ where
         return serial(items);
     }
     if let Some(t) = solo(threads) {
-        let t0 = Instant::now();
-        let out = serial(items);
-        alone_took(t, t0.elapsed());
-        return out;
+        return timed_alone(t, || serial(items));
     }
     let slots: Vec<Mutex<Option<T>>> = items.into_iter().map(|x| Mutex::new(Some(x))).collect();
     let next = AtomicUsize::new(0);
