@@ -36,7 +36,10 @@
 //!   that has begun keeps its chunks, so that on a quiet machine, where every helper
 //!   begins within a few microseconds, nothing moves); the caller waits only for the
 //!   helpers that have entered the job, and a helper that wakes after the job has ended
-//!   finds no job;
+//!   finds no job. A helper enters only a job of an epoch newer than the last it has
+//!   seen: the caller fills the slot before it publishes the epoch, so a late helper may
+//!   already have run the job whose epoch it reads next (taking that for a new job ran
+//!   it twice, and lost `run_shared` results: the fault of 2303474);
 //! - an owner preempted inside its group still holds the pass, so the team times its
 //!   calls shared and alone on the caller, now and then, in alternate blocks, and runs
 //!   the calls in between alone when that was clearly faster ([`Team::run`]).
