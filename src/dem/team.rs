@@ -98,7 +98,6 @@ struct Shared {
     job: Mutex<Option<(u64, Job)>>,
     /// Helpers inside a job.
     active: AtomicUsize,
-
     /// A helper's job panicked.
     panicked: AtomicBool,
     /// Helper k is parked (or about to park) and needs an unpark.
@@ -212,7 +211,6 @@ impl Team {
             epoch: AtomicU64::new(0),
             job: Mutex::new(None),
             active: AtomicUsize::new(0),
-
             panicked: AtomicBool::new(false),
             sleeping: (0..n).map(|_| AtomicBool::new(false)).collect(),
         });
@@ -288,7 +286,6 @@ impl Team {
                 thread::yield_now();
             }
         }
-
         if let Err(p) = mine {
             resume_unwind(p);
         }
@@ -470,15 +467,7 @@ where
         }
     };
     dispatch(threads, &group);
-    let mut all: Vec<Option<R>> = (0..n).map(|_| None).collect();
-    for o in outs {
-        for (c, r) in o.into_inner().unwrap_or_else(|e| e.into_inner()) {
-            all[c] = Some(r);
-        }
-    }
-    all.into_iter()
-        .map(|r| r.expect("every item was run (a panic would have stopped the caller)"))
-        .collect()
+    in_item_order(outs, n)
 }
 
 /// The team of `threads` when it runs this call alone on the caller (see
@@ -555,6 +544,11 @@ where
         lock(&outs[g]).extend(mine);
     };
     dispatch(threads, &work);
+    in_item_order(outs, n)
+}
+
+/// The results of `n` items, each thread's as (item index, result), in item order.
+fn in_item_order<R>(outs: Vec<Mutex<Vec<(usize, R)>>>, n: usize) -> Vec<R> {
     let mut all: Vec<Option<R>> = (0..n).map(|_| None).collect();
     for o in outs {
         for (k, r) in o.into_inner().unwrap_or_else(|e| e.into_inner()) {
@@ -745,7 +739,7 @@ mod tests {
     #[test]
     fn a_helper_runs_a_job_once_when_the_epoch_comes_late() {
         DELAY_ON.store(true, Ordering::SeqCst);
-        let worst = thread::Builder::new()
+        let (worst, late) = thread::Builder::new()
             .name("heapseg-delayed-caller".into())
             .spawn(|| {
                 let mut worst = 0usize;
@@ -771,10 +765,10 @@ mod tests {
             .join()
             .unwrap();
         DELAY_ON.store(false, Ordering::SeqCst);
-        assert_eq!(worst.0, 1, "a group ran more than once in one job");
+        assert_eq!(worst, 1, "a group ran more than once in one job");
         // the scenario happened: some helpers came too late for a job
         assert!(
-            worst.1 > 0,
+            late > 0,
             "no helper came late; the test did not open the window"
         );
     }
