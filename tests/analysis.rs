@@ -9,6 +9,10 @@
 //!   and 0 below, and the segregation index of Eqs. 94–95 computed by hand; a uniform
 //!   random mixture gives M_j ≈ M_i; packing fraction of a lattice bed matches its
 //!   construction.
+//! - Bulk packing fraction (the heap's `packing_fraction`): simple cubic lattices of
+//!   known solid fraction, (π/6)(D/a)³ in 3D and (π/4)(D/a)² in a plane, measured within
+//!   1 % at two spacings, whatever loose particles lie on the surface; a heap too low
+//!   for the bulk region gives none.
 
 use heapseg::analysis::heap::{HeapAxes, HeapSettings, analyze_with};
 use heapseg::analysis::segregation::segregation_index;
@@ -283,9 +287,12 @@ fn packing_fraction_of_a_lattice_bed() {
     };
     let m = analyze_with(&f, &set, None).unwrap();
     let lattice = (std::f64::consts::PI * D.powi(3) / 6.0 * 5.0) / (D * 0.010 * 0.87 * D);
-    println!("packing {:.4} vs lattice {lattice:.4}", m.packing_fraction);
+    println!(
+        "surface boxes {:.4} vs lattice {lattice:.4}",
+        m.surface_packing_fraction
+    );
     // The 6 mm box starts at the surface, whose top layer is partly empty: within 15 %.
-    assert!((m.packing_fraction - lattice).abs() / lattice < 0.15);
+    assert!((m.surface_packing_fraction - lattice).abs() / lattice < 0.15);
     assert!(m.segregation_index.is_none());
 }
 
@@ -304,4 +311,109 @@ fn empty_frame_and_tiny_heaps_are_errors_not_panics() {
     });
     let e = analyze_with(&f, &set, None).unwrap_err().to_string();
     assert!(e.contains("too small"), "{e}");
+}
+
+/// A simple cubic lattice of spacing `a` (spheres of diameter D; planar: discs in the
+/// plane y = 5 mm) under the line z = (l − x) tan θ, x from 0 to l + 20 mm, the first
+/// layer on the floor z = 0, across the 10 mm slot in whole cells, centred (3D), plus `loose`
+/// spheres scattered on the surface.
+fn cubic_heap(a: f64, planar: bool, loose: usize) -> Frame {
+    let (t, l) = (30f64.to_radians().tan(), 0.2);
+    let surface = |x: f64| ((l - x) * t).max(0.0) + 0.004;
+    let mut f = Frame::new(1.0);
+    let mut id = 0;
+    let ys: Vec<f64> = if planar {
+        vec![0.005]
+    } else {
+        let n = (0.010 / a).floor() as usize;
+        let pad = 0.5 * (0.010 - n as f64 * a);
+        (0..n).map(|k| pad + (k as f64 + 0.5) * a).collect()
+    };
+    let mut push = |x: f64, y: f64, z: f64| {
+        f.particles.push(Particle {
+            id,
+            species: 0,
+            radius: 0.5 * D,
+            position: [x, y, z],
+            velocity: [0.0; 3],
+            omega: None,
+        });
+        id += 1;
+    };
+    let mut z = 0.5 * D;
+    while z < surface(0.0) {
+        let mut x = 0.5 * a;
+        while x < l + 0.02 {
+            if z + 0.5 * D <= surface(x) {
+                for &y in &ys {
+                    push(x, y, z);
+                }
+            }
+            x += a;
+        }
+        z += a;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..loose {
+        let x = rng.random_range(0.0..l);
+        push(x, ys[0], surface(x) + 0.5 * D + rng.random_range(0.0..D));
+    }
+    f
+}
+
+#[test]
+fn bulk_packing_of_cubic_lattices_in_3d_and_in_a_plane() {
+    for planar in [false, true] {
+        for a in [D, 1.15 * D] {
+            let set = HeapSettings {
+                fine: None,
+                planar,
+                ..settings(0.0)
+            };
+            // in 3D the slice is 10 mm wide and holds whole cells of n·a ≤ 10 mm
+            let cells = (0.010 / a).floor() * a / 0.010;
+            let want = if planar {
+                std::f64::consts::PI / 4.0 * (D / a).powi(2)
+            } else {
+                std::f64::consts::PI / 6.0 * (D / a).powi(3) * cells
+            };
+            let clean = analyze_with(&cubic_heap(a, planar, 0), &set, None).unwrap();
+            let got = clean.packing_fraction.unwrap();
+            println!(
+                "planar {planar}, a = {:.2} D: bulk {got:.4} vs lattice {want:.4}; surface boxes {:.4}",
+                a / D,
+                clean.surface_packing_fraction
+            );
+            assert!((got - want).abs() / want < 0.01, "{got} vs {want}");
+            // Loose grains on the surface change the boxes, not the bulk.
+            let rough = analyze_with(&cubic_heap(a, planar, 60), &set, None).unwrap();
+            let bulk = rough.packing_fraction.unwrap();
+            assert!((bulk - want).abs() / want < 0.01, "{bulk} vs {want}");
+            assert!(
+                (rough.surface_packing_fraction - clean.surface_packing_fraction).abs() > 1e-3,
+                "the boxes did not see the loose grains"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_heap_too_low_for_the_bulk_region_has_no_packing_fraction() {
+    // About three diameters high: the angle is measured, but the bulk region (one
+    // diameter above the floor to one below the surface) is nowhere two diameters tall.
+    let t = 5f64.to_radians().tan();
+    let f = heap(
+        0.0,
+        0.06,
+        |x| ((0.05 - x) * t).max(0.0) + 0.002,
+        |_, _, _| false,
+        1,
+    );
+    let set = HeapSettings {
+        fine: None,
+        ..settings(0.0)
+    };
+    let m = analyze_with(&f, &set, None).unwrap();
+    assert!(m.angle_of_repose_deg.is_finite());
+    assert_eq!(m.packing_fraction, None, "{:?}", m.packing_fraction);
 }

@@ -411,7 +411,10 @@ fn angle_noise_tables() {
     let (mut var_sum, mut se2_sum) = (0.0, 0.0);
     for chunk in all.iter().zip(&today).collect::<Vec<_>>().chunks(5) {
         let a: Vec<f64> = chunk.iter().map(|(_, m)| m.angle_of_repose_deg).collect();
-        let p: Vec<f64> = chunk.iter().map(|(_, m)| m.packing_fraction).collect();
+        let p: Vec<f64> = chunk
+            .iter()
+            .map(|(_, m)| m.surface_packing_fraction)
+            .collect();
         let se2 = chunk
             .iter()
             .map(|(_, m)| m.angle_stderr_deg.powi(2))

@@ -86,11 +86,12 @@ fn stored_references_reanalysed_with_their_verdicts_against_native() {
                     let h = &r.heap;
                     writeln!(
                         text,
-                        "  seed {}: angle {:.2}°, I_s {}, packing {:.3}, {} particles, profile [{}]",
+                        "  seed {}: angle {:.2}°, I_s {}, packing {} (surface boxes {:.3}), {} particles, profile [{}]",
                         r.seed,
                         h.angle_of_repose_deg,
                         opt(h.segregation_index, 3),
-                        h.packing_fraction,
+                        opt(h.packing_fraction, 3),
+                        h.surface_packing_fraction,
                         h.particles,
                         h.fine_fraction_profile
                             .iter()

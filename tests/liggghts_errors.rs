@@ -203,3 +203,37 @@ fn sigterm_terminates_the_external_code_and_exits_130() {
         .unwrap();
     assert!(!alive.success(), "the fake LIGGGHTS (pid {pid}) still runs");
 }
+
+/// Every LIGGGHTS run gets an Open MPI session directory of its own
+/// (`OMPI_MCA_orte_tmpdir_base`), which exists while it runs and is gone after it, so
+/// two runs at once never share `/tmp/ompi.<host>.<uid>` (the race that killed a run of
+/// `verify --jobs 2`; see `engines::liggghts::run`). The stand-in records the variable
+/// and whether the directory is there, then fails (no dump), which is enough: the
+/// directory is made before the program starts and removed on every way out.
+#[test]
+fn each_run_has_its_own_mpi_session_directory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seen = tmp.path().join("seen");
+    let fake = script(
+        tmp.path(),
+        "liggghts",
+        &format!(
+            "d=\"$OMPI_MCA_orte_tmpdir_base\"\n[ -n \"$d\" ] && [ -d \"$d\" ] && echo \"$d\" >> {}\nexit 1",
+            seen.display()
+        ),
+    );
+    for k in 0..2 {
+        heapseg_run(&fake, &tmp.path().join(format!("out{k}"))).failure();
+    }
+    let dirs: Vec<String> = std::fs::read_to_string(&seen)
+        .expect("the stand-in saw no session directory")
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(dirs.len(), 2, "{dirs:?}");
+    assert_ne!(dirs[0], dirs[1], "two runs shared a session directory");
+    for d in &dirs {
+        assert!(d.contains("hs-ompi-"), "{d}");
+        assert!(!Path::new(d).exists(), "{d} was left behind");
+    }
+}

@@ -97,7 +97,10 @@ pub fn summarize(runs: &[SeedRun]) -> EnsembleSummary {
             (!v.is_empty()).then(|| MeanCi::of(&v, None))
         })
         .collect();
-    let packing: Vec<f64> = runs.iter().map(|r| r.heap.packing_fraction).collect();
+    let packing: Vec<f64> = runs
+        .iter()
+        .filter_map(|r| r.heap.packing_fraction)
+        .collect();
     EnsembleSummary {
         angle_deg: MeanCi::of(&angles, se),
         segregation_index: (!seg.is_empty()).then(|| MeanCi::of(&seg, None)),

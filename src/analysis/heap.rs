@@ -51,6 +51,32 @@
 //! The packing fraction of a box is the solid volume of its particles over
 //! the box volume Δs · width · depth / cos θ (in a planar scene: the discs' area over
 //! Δs · depth / cos θ).
+//!
+//! # Packing fraction of the heap (bulk)
+//! The heap's `packing_fraction` is the solid fraction of its interior, not of the
+//! boxes. On each flank the region runs along the heap line from 10 % to 90 % of the way
+//! from top to toe, from one largest diameter above the floor up to one largest
+//! diameter below the fitted surface line (measured perpendicular to it), across the
+//! slice |w| ≤ width/2 (planar: the plane). Each particle counts with the share of its
+//! volume inside the region: per boundary the exact share of a sphere (disc) cut by a
+//! plane (line), multiplied over the boundaries. That is exact for a particle cut by one
+//! boundary; the few at a corner are approximated. The region's volume is exact (a
+//! linear surface above a flat bottom). Two flanks: their solid over their volume,
+//! summed. A flank whose region is nowhere two largest diameters tall has none, and a
+//! region of less than [`MIN_BULK_VOLUMES`] largest-particle volumes in all gives no
+//! packing fraction (`None`: a heap under about four diameters high).
+//!
+//! Decided here (issue 17): the report defines no packing fraction. The mean over the
+//! boxes (kept as `surface_packing_fraction`, and per box in the profile) measures the
+//! top `depth` below a surface traced through the highest particle of each bin, so it
+//! is mostly the loose surface and the voids under its bumps: 0.31–0.39 on the built-in
+//! cases, where no glass bead heap is that loose. Its seed-to-seed sd is 0.023–0.047 on
+//! the stored LIGGGHTS and YADE frames, so a 0.02 margin needs tens to hundreds of seeds.
+//! The bulk region holds 340–950 coarse-particle volumes and gives 0.54–0.60 with an sd
+//! of 0.002–0.007 on the same frames (docs/measured/bulk-packing). The one-diameter
+//! margins keep out the wall layer on the floor and the rough surface layer; the
+//! volume shares keep the count of particles crossing the region's edges from adding
+//! noise.
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;
@@ -60,6 +86,10 @@ use serde::Serialize;
 /// Fewest particles in a sampling box for its fine fraction to enter the profile and the
 /// segregation index (see the module docs).
 pub const MIN_BOX_PARTICLES: usize = 10;
+
+/// Smallest bulk region, in volumes (planar: areas) of the largest particle, that gives a
+/// packing fraction (see the module docs).
+pub const MIN_BULK_VOLUMES: f64 = 10.0;
 
 /// Heap-line coordinates.
 #[derive(Debug, Clone, Copy)]
@@ -432,8 +462,11 @@ pub struct HeapMetrics {
     pub mixing_ratio: Option<f64>,
     /// M_j per box, heap top first (None: empty box).
     pub fine_fraction_profile: Vec<Option<f64>>,
-    /// Solid fraction of all boxes together.
-    pub packing_fraction: f64,
+    /// Solid fraction of the heap's interior (the bulk region of the module docs; None:
+    /// the heap is too small for one).
+    pub packing_fraction: Option<f64>,
+    /// Mean solid fraction of the surface boxes (the top `depth` of the flank).
+    pub surface_packing_fraction: f64,
     pub boxes: Vec<SampleBox>,
     pub box_width_m: f64,
     pub box_depth_m: f64,
@@ -509,6 +542,81 @@ pub fn sample_boxes(
         .collect()
 }
 
+/// The share of a sphere (planar: a disc) of radius `r` on the inner side of a plane
+/// (line) whose centre lies `inside` beyond it (negative: outside).
+fn share_inside(inside: f64, r: f64, planar: bool) -> f64 {
+    if inside >= r {
+        return 1.0;
+    }
+    if inside <= -r {
+        return 0.0;
+    }
+    let t = r + inside; // height of the part inside, 0..2r
+    if planar {
+        let u = (r - t) / r;
+        (u.acos() - u * (1.0 - u * u).sqrt()) / std::f64::consts::PI
+    } else {
+        t * t * (3.0 * r - t) / (4.0 * r * r * r)
+    }
+}
+
+/// The solid and the volume (planar: areas) of one flank's bulk region (module docs);
+/// (0, 0) when the region is nowhere two largest diameters tall.
+pub fn bulk_solid(
+    frame: &Frame,
+    set: &HeapSettings,
+    axes: &HeapAxes,
+    surface: &Surface,
+    flank: &Flank,
+) -> (f64, f64) {
+    let len = flank.toe - flank.top;
+    let (s0, s1) = (flank.top + 0.1 * len, flank.top + 0.9 * len);
+    let bottom = surface.floor + set.bin;
+    let norm = (1.0 + flank.slope * flank.slope).sqrt();
+    // the surface line lowered by one diameter perpendicular to it: h = c + slope s
+    let c = flank.intercept - set.bin * norm;
+    let half = 0.5 * set.width;
+    let height = |s: f64| c + flank.slope * s - bottom;
+    if height(s0).max(height(s1)) < 2.0 * set.bin {
+        return (0.0, 0.0);
+    }
+    let mut solid = 0.0;
+    for p in &frame.particles {
+        let (s, h, w) = axes.coords(p.position);
+        let r = p.radius;
+        let mut f = share_inside(s - s0, r, set.planar)
+            * share_inside(s1 - s, r, set.planar)
+            * share_inside(h - bottom, r, set.planar);
+        if f == 0.0 {
+            continue;
+        }
+        f *= share_inside((c + flank.slope * s - h) / norm, r, set.planar);
+        if !set.planar {
+            f *= share_inside(half - w, r, false) * share_inside(half + w, r, false);
+        }
+        if f > 0.0 {
+            solid += f * if set.planar {
+                std::f64::consts::PI * r * r
+            } else {
+                4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+            };
+        }
+    }
+    // ∫ max(0, c + slope s − bottom) ds over [s0, s1]
+    let (a, b) = (height(s0), height(s1));
+    let area = if a >= 0.0 && b >= 0.0 {
+        0.5 * (a + b) * (s1 - s0)
+    } else if a <= 0.0 && b <= 0.0 {
+        0.0
+    } else {
+        // one end below the bottom: the triangle above it
+        let (pos, neg) = if a > 0.0 { (a, b) } else { (b, a) };
+        0.5 * pos * (s1 - s0) * pos / (pos - neg)
+    };
+    let volume = if set.planar { area } else { area * set.width };
+    (solid, volume)
+}
+
 /// The full heap analysis of one frame.
 pub fn analyze(frame: &Frame, scene: &Scene) -> Result<HeapMetrics> {
     let set = HeapSettings::from_scene(scene)?;
@@ -554,6 +662,7 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
     })?;
     let main = fit_flank(&main_surface, set, 1)?;
     boxes.push(sample_boxes(frame, set, &axes, &main_surface, &main));
+    let mut bulk = bulk_solid(frame, set, &axes, &main_surface, &main);
     flanks.push(main);
     if behind * 5 >= in_slice && set.top.is_none() {
         let m = axes.mirrored();
@@ -561,6 +670,8 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
             && let Ok(f) = fit_flank(&surf, set, -1)
         {
             boxes.push(sample_boxes(frame, set, &m, &surf, &f));
+            let (solid, volume) = bulk_solid(frame, set, &m, &surf, &f);
+            bulk = (bulk.0 + solid, bulk.1 + volume);
             flanks.push(f);
         }
     }
@@ -612,7 +723,14 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
         }
         _ => None,
     };
-    let packing = combined.iter().map(|b| b.packing_fraction).sum::<f64>() / combined.len() as f64;
+    let surface_packing =
+        combined.iter().map(|b| b.packing_fraction).sum::<f64>() / combined.len() as f64;
+    let unit = if set.planar {
+        std::f64::consts::PI * 0.25 * set.bin * set.bin
+    } else {
+        std::f64::consts::PI / 6.0 * set.bin.powi(3)
+    };
+    let packing = (bulk.1 >= MIN_BULK_VOLUMES * unit).then(|| bulk.0 / bulk.1);
     Ok(HeapMetrics {
         time: frame.time,
         particles: frame.len(),
@@ -624,6 +742,7 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
         mixing_ratio: mi,
         fine_fraction_profile: profile,
         packing_fraction: packing,
+        surface_packing_fraction: surface_packing,
         boxes: combined,
         box_width_m: set.width,
         box_depth_m: set.depth,

@@ -110,9 +110,13 @@ pub fn run(args: AnalyzeArgs) -> Result<()> {
             prof.join(" ")
         );
     }
+    let bulk = m
+        .packing_fraction
+        .map(|v| format!("{v:.3}"))
+        .unwrap_or_else(|| "— (heap too small for the bulk region)".into());
     println!(
-        "packing fraction {:.3}; wrote {}",
-        m.packing_fraction,
+        "packing fraction {bulk} (bulk), {:.3} (surface boxes); wrote {}",
+        m.surface_packing_fraction,
         out.display()
     );
     Ok(())

@@ -457,7 +457,9 @@ fn print_summary(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) {
                     if let Some(is) = s.segregation_index {
                         line.push_str(&format!("  I_s {:.3} ± {:.3}", is.mean, is.ci95));
                     }
-                    line.push_str(&format!("  packing {:.3}", s.packing_fraction.mean));
+                    if s.packing_fraction.n > 0 {
+                        line.push_str(&format!("  packing {:.3}", s.packing_fraction.mean));
+                    }
                     let [eq, diff, inc, nc] = rows
                         .iter()
                         .filter(|r| {

@@ -271,7 +271,7 @@ fn metric_names(a: &Side, b: &Side) -> Vec<String> {
 pub fn value(m: &HeapMetrics, metric: &str) -> Option<f64> {
     match metric {
         "angle_of_repose_deg" => Some(m.angle_of_repose_deg),
-        "packing_fraction" => Some(m.packing_fraction),
+        "packing_fraction" => m.packing_fraction,
         "segregation_index" => m.segregation_index,
         _ => {
             let k: usize = metric.strip_prefix("fine_fraction_box")?.parse().ok()?;
@@ -413,7 +413,7 @@ pub fn markdown(a: &Side, b: &Side, rows: &[Row], scene: &str) -> String {
             };
             let fed = m.fed.map(|f| format!(" ({f})")).unwrap_or_default();
             s.push_str(&format!(
-                "| {} | {seed} | {} | {} | {}{fed} | {:.2} | {} | {:.3} |\n",
+                "| {} | {seed} | {} | {} | {}{fed} | {:.2} | {} | {} |\n",
                 m.path.display(),
                 m.engine.as_deref().unwrap_or("—"),
                 m.format,
@@ -423,7 +423,10 @@ pub fn markdown(a: &Side, b: &Side, rows: &[Row], scene: &str) -> String {
                     .segregation_index
                     .map(|v| format!("{v:.3}"))
                     .unwrap_or_else(|| "—".into()),
-                m.heap.packing_fraction
+                m.heap
+                    .packing_fraction
+                    .map(|v| format!("{v:.3}"))
+                    .unwrap_or_else(|| "—".into())
             ));
         }
         for e in side.excluded.iter().chain(&side.kept_lost) {
@@ -460,7 +463,7 @@ fn side_json(s: &Side) -> serde_json::Value {
             "particles_fed": m.fed,
             "angle_of_repose_deg": num(m.heap.angle_of_repose_deg),
             "segregation_index": m.heap.segregation_index.map(num),
-            "packing_fraction": num(m.heap.packing_fraction),
+            "packing_fraction": m.heap.packing_fraction.map(num),
             "fine_fraction_profile": m.heap.fine_fraction_profile.iter().map(|v| v.map(num)).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
         "excluded": s.excluded,
@@ -518,7 +521,7 @@ pub fn runs_csv(a: &Side, b: &Side) -> String {
                 m.fed.map(|k| k.to_string()).unwrap_or_default(),
                 m.heap.angle_of_repose_deg,
                 opt(m.heap.segregation_index),
-                m.heap.packing_fraction
+                opt(m.heap.packing_fraction)
             ));
             for k in 0..boxes {
                 s.push(',');

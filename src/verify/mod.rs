@@ -136,7 +136,7 @@ pub struct SeedMetrics {
     pub angle_deg: f64,
     pub segregation_index: Option<f64>,
     pub fine_fraction: Vec<Option<f64>>,
-    pub packing_fraction: f64,
+    pub packing_fraction: Option<f64>,
     pub particles: usize,
 }
 
@@ -694,7 +694,10 @@ impl Row {
 fn metrics_of(s: &EnsembleSummary) -> Vec<(String, Option<MeanCi>)> {
     let mut v = vec![
         ("angle_of_repose_deg".to_string(), Some(s.angle_deg)),
-        ("packing_fraction".to_string(), Some(s.packing_fraction)),
+        (
+            "packing_fraction".to_string(),
+            (s.packing_fraction.n > 0).then_some(s.packing_fraction),
+        ),
     ];
     if let Some(is) = s.segregation_index {
         v.push(("segregation_index".into(), Some(is)));

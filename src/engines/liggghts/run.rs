@@ -6,6 +6,17 @@
 //! The binaries can be overridden with `HEAPSEG_LIGGGHTS` and `HEAPSEG_MPIRUN`
 //! (paths or names on PATH); `HEAPSEG_LIGGGHTS_TIMEOUT` (seconds) kills a run that
 //! takes too long.
+//!
+//! **Each run has its own Open MPI session directory.** Even a 1-rank `liggghts` starts
+//! MPI, and Open MPI 4 keeps every process's session under one shared directory,
+//! `/tmp/ompi.<host>.<uid>`, which it creates on start and removes when the last
+//! process ends. Two runs that start and end at once (an ensemble with `--jobs 2`) race
+//! on it. Once in the first 26 LIGGGHTS runs of a `verify` on 2026-12-24, a run died
+//! before its first step with "A call to mkdir was unable to create the desired
+//! directory: /tmp/ompi.vm.0, File exists" and `orte_session_dir failed`. So every run
+//! gets `OMPI_MCA_orte_tmpdir_base` set to a fresh directory of its own under the
+//! system's temp directory (short, since Open MPI puts sockets in it), removed after
+//! the run ([`private_session_dir`]). A user who sets that variable keeps theirs.
 
 use super::deck::{self, Deck, DeckOptions};
 use super::dump;
@@ -129,6 +140,23 @@ pub fn command(work: &Path, ranks: usize) -> External {
     ext
 }
 
+/// Give `ext` a fresh Open MPI session directory (the module docs say why); it is
+/// removed when the returned guard drops. None when `OMPI_MCA_orte_tmpdir_base` is set.
+pub fn private_session_dir(ext: &mut External) -> Result<Option<tempfile::TempDir>> {
+    if std::env::var_os("OMPI_MCA_orte_tmpdir_base").is_some() {
+        return Ok(None);
+    }
+    let dir = tempfile::Builder::new()
+        .prefix("hs-ompi-")
+        .tempdir()
+        .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+    ext.env.push((
+        "OMPI_MCA_orte_tmpdir_base".into(),
+        dir.path().display().to_string(),
+    ));
+    Ok(Some(dir))
+}
+
 /// Run `scene` on LIGGGHTS.
 pub fn run(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<RunResult> {
     let ranks = opts.ranks.unwrap_or(1).max(1);
@@ -141,6 +169,7 @@ pub fn run(scene: &Scene, model: &Model, opts: &RunOptions) -> Result<RunResult>
     clean_previous(&work)?;
     let mut ext = command(&work, ranks);
     ext.stop = opts.stop.clone();
+    let _session = private_session_dir(&mut ext)?;
     let total = deck.steps.max(1);
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new(total);
