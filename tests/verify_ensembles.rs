@@ -145,6 +145,19 @@ fn jobs_do_not_change_the_verdicts_and_a_rerun_runs_only_what_is_missing() {
     assert_eq!(lig["seeds"], serde_json::json!([2, 3]));
     let yade = rows.iter().find(|r| r["engine"] == "yade").unwrap();
     assert_eq!(yade["source"], "stored-legacy");
+    // a legacy summary's packing is the old surface-box mean: never set against
+    // today's bulk packing
+    let yade_packing = rows
+        .iter()
+        .find(|r| r["engine"] == "yade" && r["metric"] == "packing_fraction")
+        .unwrap();
+    assert_eq!(yade_packing["verdict"], "not-compared", "{yade_packing}");
+    assert!(
+        yade_packing["note"]
+            .as_str()
+            .is_some_and(|n| n.contains("old surface-box mean")),
+        "{yade_packing}"
+    );
 
     // Resume: one seed's result gone, the other untouched.
     let native = b.join("tiny-repose/native");

@@ -27,7 +27,9 @@
 //! ([`reference`]); verify analyses the frames with today's analysis code, so a change
 //! to the analysis can never leave a stale summary in use. Older references hold only
 //! an ensemble summary (`summary.json`): they are still used, labelled "legacy summary,
-//! not re-analysed" ([`Source::StoredLegacy`]), until regenerated. A stored reference is
+//! not re-analysed" ([`Source::StoredLegacy`]), until regenerated; their packing
+//! fraction, the surface boxes' mean of before 2026-12-24, is not compared with today's
+//! bulk packing ([`crate::analysis::heap`]). A stored reference is
 //! used for an external engine when its scene hash matches (unless `--live`); when it is
 //! missing or stale and the engine is installed the engine runs live; otherwise the
 //! engine is reported unavailable. Every row says where its numbers came from. A
@@ -359,12 +361,22 @@ pub fn outcome(
                     reference_dir(&o.reference_root, &case.label, engine).display(),
                     case.label
                 ));
+                // Its packing is the surface boxes' mean (the heap's packing fraction
+                // before 2026-12-24), another quantity than today's bulk one.
+                let mut summary = r.summary;
+                if summary.packing_fraction.n > 0 {
+                    summary.packing_fraction = MeanCi::of(&[], None);
+                    notes.push(
+                        "its packing fraction is the old surface-box mean, not today's bulk packing: not compared"
+                            .into(),
+                    );
+                }
                 return Ok(EngineOutcome {
                     engine,
                     version: r.engine_version,
                     source: Source::StoredLegacy,
                     seeds: r.seeds,
-                    summary: Some(r.summary),
+                    summary: Some(summary),
                     notes,
                     error: None,
                     failed: false,
