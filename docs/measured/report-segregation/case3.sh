@@ -1,0 +1,35 @@
+#!/bin/bash
+# Issue 14: Table 1 case 3 at the report's scale (66 710 particles, 11 s), native, with
+# case 2's settings: E = 1e7 Pa for all materials and the relative-omega CDT on both glass
+# pairs. Seeds run one at a time on both cores (SEEDS=1, 2 or 3; run.seed = SEEDS), or
+# SEEDS="1 2"-style lists one after the other.
+#
+# A seed stopped with SIGTERM keeps a checkpoint in OUT/out/segregation-slot-case3/seed-K/
+# and continues from it when started again. When OUT has no checkpoint for seed 1 but
+# this directory holds one (case3-seed1/checkpoint.bin, committed so that a new machine
+# need not start the 11 s pour again), it is copied there first. A checkpoint resumes on
+# any build of the same heapseg version whose engine gives the same bits (it checks the
+# version, the scene and a fingerprint of time step, skin, cells and feed schedule).
+#
+# Usage: HEAPSEG=./heapseg-bin OUT=/work/seg3 SEEDS=1 docs/measured/report-segregation/case3.sh
+# then:  /usr/bin/python3 docs/measured/report-segregation/analyse.py OUT/out/segregation-slot-case3
+set -e
+HEAPSEG=${HEAPSEG:-heapseg}
+OUT=${OUT:-/work/seg3}
+SEEDS=${SEEDS:-1}
+S=(--set materials.glass.youngs_modulus=1e7 --set materials.steel.youngs_modulus=1e7
+   --set materials.mirror.youngs_modulus=1e7
+   --set pairs.glass/glass.rolling_model=cdt-relative
+   --set pairs.glass/steel.rolling_model=cdt-relative)
+here=$(cd "$(dirname "$0")" && pwd)
+seed1="$OUT/out/segregation-slot-case3/seed-1"
+if [ -f "$here/case3-seed1/checkpoint.bin" ] && [ ! -f "$seed1/checkpoint.bin" ] \
+   && [ ! -f "$seed1/result.json" ]; then
+  mkdir -p "$seed1"
+  cp "$here/case3-seed1/checkpoint.bin" "$seed1/checkpoint.bin"
+  echo "seed 1: resuming from the committed checkpoint" >&2
+fi
+for k in $SEEDS; do
+  nice -n 10 "$HEAPSEG" segregation --full --cases 3 --seeds 1 --set run.seed="$k" \
+    --jobs 1 --threads 2 "${S[@]}" --out "$OUT/out"
+done
