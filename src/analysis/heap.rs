@@ -506,11 +506,7 @@ pub fn sample_boxes(
             continue;
         }
         let j = (((s - flank.top) / ds).floor() as usize).min(n - 1);
-        let vol = if set.planar {
-            std::f64::consts::PI * p.radius * p.radius
-        } else {
-            4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3)
-        };
+        let vol = solid_size(p.radius, set.planar);
         let m = vol
             * set
                 .density
@@ -540,6 +536,16 @@ pub fn sample_boxes(
             packing_fraction: solid[j] / box_vol,
         })
         .collect()
+}
+
+/// The volume of a sphere of radius `r` (planar: the area of a disc), what the packing
+/// fractions count.
+fn solid_size(r: f64, planar: bool) -> f64 {
+    if planar {
+        std::f64::consts::PI * r * r
+    } else {
+        4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+    }
 }
 
 /// The share of a sphere (planar: a disc) of radius `r` on the inner side of a plane
@@ -594,13 +600,7 @@ pub fn bulk_solid(
         if !set.planar {
             f *= share_inside(half - w, r, false) * share_inside(half + w, r, false);
         }
-        if f > 0.0 {
-            solid += f * if set.planar {
-                std::f64::consts::PI * r * r
-            } else {
-                4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
-            };
-        }
+        solid += f * solid_size(r, set.planar);
     }
     // ∫ max(0, c + slope s − bottom) ds over [s0, s1]
     let (a, b) = (height(s0), height(s1));
@@ -725,11 +725,7 @@ pub fn analyze_with(frame: &Frame, set: &HeapSettings, mi: Option<f64>) -> Resul
     };
     let surface_packing =
         combined.iter().map(|b| b.packing_fraction).sum::<f64>() / combined.len() as f64;
-    let unit = if set.planar {
-        std::f64::consts::PI * 0.25 * set.bin * set.bin
-    } else {
-        std::f64::consts::PI / 6.0 * set.bin.powi(3)
-    };
+    let unit = solid_size(0.5 * set.bin, set.planar);
     let packing = (bulk.1 >= MIN_BULK_VOLUMES * unit).then(|| bulk.0 / bulk.1);
     Ok(HeapMetrics {
         time: frame.time,

@@ -400,6 +400,8 @@ pub fn markdown(a: &Side, b: &Side, rows: &[Row], scene: &str) -> String {
             fmt(&r.metric, c.detectable_difference())
         ));
     }
+    // a fraction to 3 decimals, `—` when not measured
+    let fraction = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into());
     for side in [a, b] {
         s.push_str(&format!(
             "\n## {}: {} run(s)\n\n| run | seed | engine | format | particles (fed) | angle, deg | I_s | packing |\n|---|---|---|---|---|---|---|---|\n",
@@ -419,14 +421,8 @@ pub fn markdown(a: &Side, b: &Side, rows: &[Row], scene: &str) -> String {
                 m.format,
                 m.particles,
                 m.heap.angle_of_repose_deg,
-                m.heap
-                    .segregation_index
-                    .map(|v| format!("{v:.3}"))
-                    .unwrap_or_else(|| "—".into()),
-                m.heap
-                    .packing_fraction
-                    .map(|v| format!("{v:.3}"))
-                    .unwrap_or_else(|| "—".into())
+                fraction(m.heap.segregation_index),
+                fraction(m.heap.packing_fraction)
             ));
         }
         for e in side.excluded.iter().chain(&side.kept_lost) {

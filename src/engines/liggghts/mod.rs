@@ -11,10 +11,7 @@ pub mod restitution;
 mod run;
 
 pub use deck::{Deck, DeckOptions, generate};
-pub use run::{
-    ThermoRow, WORK_DIR, command, liggghts_program, parse_thermo_row, parse_version,
-    private_session_dir,
-};
+pub use run::{ThermoRow, WORK_DIR, command, liggghts_program, parse_thermo_row, parse_version};
 
 use crate::engines::{RunOptions, RunResult};
 use crate::error::Result;

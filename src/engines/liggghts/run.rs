@@ -142,7 +142,7 @@ pub fn command(work: &Path, ranks: usize) -> External {
 
 /// Give `ext` a fresh Open MPI session directory (the module docs say why); it is
 /// removed when the returned guard drops. None when `OMPI_MCA_orte_tmpdir_base` is set.
-pub fn private_session_dir(ext: &mut External) -> Result<Option<tempfile::TempDir>> {
+fn private_session_dir(ext: &mut External) -> Result<Option<tempfile::TempDir>> {
     if std::env::var_os("OMPI_MCA_orte_tmpdir_base").is_some() {
         return Ok(None);
     }
