@@ -373,18 +373,29 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         all_outcomes.push((case.label.clone(), outs));
     }
     pb.finish_and_clear();
-    let md = verify::table_markdown(&all_rows);
+    let plans = verify::plan::plan(&all_rows, &all_outcomes);
+    let mut md = verify::table_markdown(&all_rows);
+    let file_lines = verify::plan::lines(&plans, None);
+    if !file_lines.is_empty() {
+        md.push_str("\n## To decide the inconclusive rows\n\n```text\n");
+        md.push_str(&file_lines.join("\n"));
+        md.push_str("\n```\n");
+    }
     write_atomic(a.out.join("verify.md"), md.as_bytes())?;
     let json = serde_json::json!({
         "rows": all_rows
             .iter()
             .filter(|r| r.engine.is_external())
             .map(|r| r.json())
-            .collect::<Vec<_>>()
+            .collect::<Vec<_>>(),
+        "to_decide": plans,
     });
     write_json(a.out.join("verify.json"), &json)?;
     write_json(a.out.join("outcomes.json"), &all_outcomes)?;
     print_summary(&all_rows, &all_outcomes);
+    for l in verify::plan::lines(&plans, Some(opts.jobs)) {
+        println!("{l}");
+    }
     if let Some(dir) = &a.report {
         write_report(dir, &md, &all_outcomes)?;
         add_heap_pictures(dir, &a.out, &cases, &all_outcomes)?;

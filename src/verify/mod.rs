@@ -43,6 +43,7 @@
 pub mod compare;
 pub mod emit;
 pub mod ensemble;
+pub mod plan;
 pub mod reference;
 
 use crate::analysis::ensemble::{self as summary_of, EnsembleSummary, SeedRun};
