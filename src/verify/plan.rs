@@ -94,46 +94,46 @@ pub fn plan(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) -> Vec<Case
         let native = outs.iter().find(|o| o.engine == Engine::Native);
         let native_seeds = undecided[0].comparison.seeds[1];
         let mut by_native: Vec<(usize, String)> = Vec::new();
-        let mut both: Vec<BothSides> = Vec::new();
+        let mut by_other: Vec<(Engine, usize, String)> = Vec::new();
         let mut on_margin = Vec::new();
         for r in &undecided {
             let c = &r.comparison;
             match (c.seeds_to_decide_b, c.seeds_to_decide) {
                 (Some(b), _) => by_native.push((b, label(r))),
-                (None, Some(n)) => {
-                    let other = outs.iter().find(|o| o.engine == r.engine);
-                    match both.iter_mut().find(|b| b.engine == r.engine) {
-                        Some(b) => {
-                            b.seeds = b.seeds.max(n);
-                            b.rows.push(label(r));
-                        }
-                        None => both.push(BothSides {
-                            engine: r.engine,
-                            seeds: n,
-                            held: c.seeds[0],
-                            stored: other.is_some_and(|o| o.source != Source::Live),
-                            seed_s: other.and_then(seed_time),
-                            rows: vec![label(r)],
-                        }),
-                    }
-                }
+                (None, Some(n)) => by_other.push((r.engine, n, label(r))),
                 (None, None) => on_margin.push(label(r)),
             }
         }
-        by_native.sort();
-        let mut steps: Vec<NativeStep> = Vec::new();
-        for (b, l) in by_native {
-            // the first MAX_STEPS counts each get a step, every larger one the last step
-            let full = steps.len() > MAX_STEPS;
-            match steps.last_mut() {
-                Some(s) if s.seeds == b || full => {
-                    s.seeds = s.seeds.max(b);
-                    s.rows.push(l);
-                }
-                _ => steps.push(NativeStep {
-                    seeds: b,
-                    rows: vec![l],
-                }),
+        let steps: Vec<NativeStep> = fold(by_native)
+            .into_iter()
+            .map(|(seeds, rows)| NativeStep { seeds, rows })
+            .collect();
+        let mut both: Vec<BothSides> = Vec::new();
+        let mut engines: Vec<Engine> = Vec::new();
+        for x in &by_other {
+            if !engines.contains(&x.0) {
+                engines.push(x.0);
+            }
+        }
+        for e in engines {
+            let other = outs.iter().find(|o| o.engine == e);
+            // the seeds the other engine holds (a row of a box that some runs left empty
+            // counts fewer)
+            let held = other.map_or(0, |o| o.seeds.len());
+            let items = by_other
+                .iter()
+                .filter(|x| x.0 == e)
+                .map(|x| (x.1, x.2.clone()))
+                .collect();
+            for (seeds, rows) in fold(items) {
+                both.push(BothSides {
+                    engine: e,
+                    seeds,
+                    held,
+                    stored: other.is_some_and(|o| o.source != Source::Live),
+                    seed_s: other.and_then(seed_time),
+                    rows,
+                });
             }
         }
         out.push(CasePlan {
@@ -145,6 +145,24 @@ pub fn plan(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) -> Vec<Case
             both_sides: both,
             on_margin,
         });
+    }
+    out
+}
+
+/// Rows by the seed count that decides each, ascending: one group per count for the first
+/// [`MAX_STEPS`] counts, the larger ones in one more group at the largest count.
+fn fold(mut items: Vec<(usize, String)>) -> Vec<(usize, Vec<String>)> {
+    items.sort();
+    let mut out: Vec<(usize, Vec<String>)> = Vec::new();
+    for (n, l) in items {
+        let full = out.len() > MAX_STEPS;
+        match out.last_mut() {
+            Some(g) if g.0 == n || full => {
+                g.0 = g.0.max(n);
+                g.1.push(l);
+            }
+            _ => out.push((n, vec![l])),
+        }
     }
     out
 }
@@ -166,12 +184,12 @@ fn cost(extra: usize, seed_s: Option<f64>, jobs: Option<usize>) -> String {
                 format!("{:.1} h", t / 3600.0)
             };
             format!(
-                "about {t} on {} job{}",
+                ", about {t} on {} job{}",
                 jobs.max(1),
                 if jobs > 1 { "s" } else { "" }
             )
         }
-        _ => "time unknown".into(),
+        _ => ", time unknown".into(),
     }
 }
 
@@ -346,6 +364,14 @@ mod tests {
                 native,
                 2.0,
             ),
+            row(
+                case,
+                "segregation_index",
+                Engine::Liggghts,
+                (0.542, 0.068, 20),
+                (0.581, 0.0615, 10),
+                0.05,
+            ),
             // exactly on the margin (binary-exact numbers)
             row(
                 case,
@@ -371,7 +397,7 @@ mod tests {
         let p = plan(&rows, &outs);
         assert_eq!(p.len(), 1);
         let p = &p[0];
-        assert_eq!((p.inconclusive, p.native_seeds), (3, 10));
+        assert_eq!((p.inconclusive, p.native_seeds), (4, 10));
         assert_eq!(p.native_seed_s, Some(34.0));
         assert_eq!(p.on_margin, vec!["packing_fraction vs yade".to_string()]);
         assert_eq!(p.native_steps.len(), 1);
@@ -386,9 +412,14 @@ mod tests {
             verdict_at(y, (nat.0, nat.1, s.seeds - 1), 2.0),
             Verdict::Inconclusive
         );
-        assert_eq!(p.both_sides.len(), 1);
+        // LIGGGHTS: one line per count, the angle's first (it needs fewer seeds than I_s)
+        assert_eq!(p.both_sides.len(), 2, "{:?}", p.both_sides);
         let b = &p.both_sides[0];
         assert_eq!((b.engine, b.held, b.stored), (Engine::Liggghts, 20, true));
+        assert_eq!(b.rows, vec!["angle_of_repose_deg vs liggghts".to_string()]);
+        let b2 = &p.both_sides[1];
+        assert_eq!(b2.rows, vec!["segregation_index vs liggghts".to_string()]);
+        assert!(b2.seeds > b.seeds, "{:?}", p.both_sides);
         assert_eq!(b.seed_s, Some(60.0));
         let n = b.seeds;
         assert_eq!(
@@ -421,7 +452,10 @@ mod tests {
         } else {
             format!("{:.0} min", extra / 60.0)
         };
-        assert!(text.contains(&format!("about {t} on 2 jobs")), "{text}");
+        assert!(
+            text.contains(&format!(" native seeds, about {t} on 2 jobs)")),
+            "{text}"
+        );
         // the file's version states no time (it must not depend on the load)
         let file = lines(std::slice::from_ref(p), None).join("\n");
         assert!(
