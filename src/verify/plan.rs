@@ -15,7 +15,9 @@
 //!   [`MAX_SEEDS_TO_DECIDE`] per engine; the difference lies so close to the margin that
 //!   the interval narrows around it without leaving it).
 //!
-//! Costs are the measured wall time per seed of this run's ensembles (for a stored
+//! Counts are of runs: a box near the toe is empty in some runs, so its row holds fewer
+//! values than runs, and the values it needs are scaled by the share of runs that gave
+//! one. Costs are the measured wall time per seed of this run's ensembles (for a stored
 //! reference, its runs' own times when it was made), times the new seeds, divided by
 //! the jobs: native runs are independent, one per job.
 
@@ -92,15 +94,21 @@ pub fn plan(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) -> Vec<Case
             continue;
         }
         let native = outs.iter().find(|o| o.engine == Engine::Native);
-        let native_seeds = undecided[0].comparison.seeds[1];
+        let runs_of = |e: Engine| outs.iter().find(|o| o.engine == e).map(|o| o.seeds.len());
+        let native_seeds = runs_of(Engine::Native).unwrap_or(undecided[0].comparison.seeds[1]);
         let mut by_native: Vec<(usize, String)> = Vec::new();
         let mut by_other: Vec<(Engine, usize, String)> = Vec::new();
         let mut on_margin = Vec::new();
         for r in &undecided {
             let c = &r.comparison;
             match (c.seeds_to_decide_b, c.seeds_to_decide) {
-                (Some(b), _) => by_native.push((b, label(r))),
-                (None, Some(n)) => by_other.push((r.engine, n, label(r))),
+                (Some(b), _) => by_native.push((seeds_for(b, native_seeds, c.seeds[1]), label(r))),
+                (None, Some(n)) => {
+                    let held = runs_of(r.engine).unwrap_or(c.seeds[0]);
+                    let n =
+                        seeds_for(n, native_seeds, c.seeds[1]).max(seeds_for(n, held, c.seeds[0]));
+                    by_other.push((r.engine, n, label(r)))
+                }
                 (None, None) => on_margin.push(label(r)),
             }
         }
@@ -147,6 +155,16 @@ pub fn plan(rows: &[Row], outcomes: &[(String, Vec<EngineOutcome>)]) -> Vec<Case
         });
     }
     out
+}
+
+/// The runs that give `values` values of a metric, when `runs` runs gave `got` (a box
+/// near the toe is empty in some runs, so its row counts fewer values than runs).
+fn seeds_for(values: usize, runs: usize, got: usize) -> usize {
+    if got == 0 || got >= runs {
+        values
+    } else {
+        (values * runs).div_ceil(got)
+    }
 }
 
 /// Rows by the seed count that decides each, ascending: one group per count for the first
@@ -235,7 +253,7 @@ pub fn lines(plans: &[CasePlan], jobs: Option<usize>) -> Vec<String> {
                 p.native_seed_s,
                 jobs,
             );
-            let first = if b.stored {
+            let first = if b.stored && b.seeds > b.held {
                 format!(
                     "`heapseg reference regenerate {} --engines {} --seeds {}` ({} more {} runs{}), then ",
                     p.case,
@@ -498,6 +516,14 @@ mod tests {
             )),
             "{text}"
         );
+    }
+
+    #[test]
+    fn a_box_that_some_runs_leave_empty_needs_more_runs_than_values() {
+        // 6 of 10 runs gave a value; 12 values need 20 runs
+        assert_eq!(seeds_for(12, 10, 6), 20);
+        assert_eq!(seeds_for(12, 10, 10), 12);
+        assert_eq!(seeds_for(12, 10, 0), 12);
     }
 
     #[test]
