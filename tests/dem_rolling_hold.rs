@@ -358,3 +358,90 @@ fn every_model_rolls_on_the_steeper_control_incline_3d() {
 fn every_model_rolls_on_the_steeper_control_incline_planar() {
     control::<D2>();
 }
+
+/// One 2 mm glass sphere squeezed by four walls (floor, ceiling and the two x walls, each
+/// overlapping it by 20 µm: 0.02 N, 200 times its weight), spinning at ω_y = 1 rad/s at
+/// t = 0, for 3 ms (175 steps at Δt = 0.2 T_R). Every wall normal is perpendicular to ω,
+/// so each wall's rolling torque acts on ω_y in full. The scene of
+/// `docs/measured/rolling-multicontact/probe.sh`. Returns ω_y after every step.
+fn squeezed<D: Dim>(model: &str) -> Vec<f64> {
+    let (r, d0) = (0.5 * DIA, 2e-5);
+    let (c, top) = (r - d0, 2.0 * (r - d0));
+    let sc = SceneToml::new("squeezed", D::DIM as u8, [-0.01; 3], [0.01; 3])
+        .glass(1e7)
+        .pair(
+            "glass",
+            "glass",
+            0.5,
+            0.5,
+            &format!("rolling_friction = {MU_R:?}\nrolling_model = \"{model}\""),
+        )
+        .species("ball", DIA, "glass")
+        .plane("floor", [0.0; 3], [0.0, 0.0, 1.0], "glass")
+        .plane("ceiling", [0.0, 0.0, top], [0.0, 0.0, -1.0], "glass")
+        .plane("left", [0.0; 3], [1.0, 0.0, 0.0], "glass")
+        .plane("right", [top, 0.0, 0.0], [-1.0, 0.0, 0.0], "glass")
+        .raw(&format!(
+            "[[particles]]\nspecies = \"ball\"\nposition = [{c:?}, 0.0, {c:?}]\nomega = [0.0, 1.0, 0.0]\n\
+             [run]\ntime_step_fraction = 0.2\nduration = 3e-3\n"
+        ))
+        .load();
+    let mut sim = Sim::<D>::new(&sc).unwrap();
+    let mut w = Vec::new();
+    while sim.time() < 3e-3 - 0.5 * sim.dt() {
+        sim.step().unwrap();
+        w.push(sim.frame().particles[0].omega.unwrap()[1]);
+    }
+    w
+}
+
+/// Numerical stability of the rolling limiters on a particle with several contacts
+/// (issue 14; `docs/measured/rolling-multicontact/README.md`). `cdt` (the set-valued
+/// per-particle limiter) and `epsd` (a spring up to its cap) must take energy out of the
+/// spin: |ω| never above its initial 1 rad/s, and the spin gone (< 1e-6 rad/s) over the
+/// last millisecond (measured: `cdt` 0 from the second step on, `epsd` 2.4e-12 rad/s).
+///
+/// `cdt-relative` caps each contact at I|ω_r|/Δt, and four such caps together reverse
+/// the spin about threefold each step: the documented defect of that model. The spin
+/// grows to the band where the torques reach μr F_n R and then stays there. Measured: a
+/// cycle 0, +96.8, +96.8, 0, −96.8, … rad/s that never decays, mean |ω| 65 rad/s.
+/// LIGGGHTS' `rolling_friction cdt` damps the same scene within ~10 steps. Asserted: the
+/// mean |ω| over the last millisecond is above 20 rad/s, 20 times the initial spin. A
+/// limiter that fixes the model will fail this assertion, and this test must then be
+/// turned into the stability assertion above.
+fn squeeze_stability<D: Dim>() {
+    for model in ["cdt", "epsd"] {
+        let w = squeezed::<D>(model);
+        let max = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let late = w[w.len() * 2 / 3..]
+            .iter()
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        println!(
+            "dim {} {model}: max |ω| {max:.3e}, over the last ms {late:.3e} rad/s",
+            D::DIM
+        );
+        assert!(max <= 1.0 + 1e-12, "{model}: the spin grew to {max} rad/s");
+        assert!(late < 1e-6, "{model}: still {late} rad/s after 2 ms");
+    }
+    let w = squeezed::<D>("cdt-relative");
+    let late = &w[w.len() * 2 / 3..];
+    let mean = late.iter().map(|x| x.abs()).sum::<f64>() / late.len() as f64;
+    println!(
+        "dim {} cdt-relative: mean |ω| over the last ms {mean:.2} rad/s",
+        D::DIM
+    );
+    assert!(
+        mean > 20.0,
+        "cdt-relative: mean |ω| {mean} rad/s: the documented spin-up is gone — update the docs and this test"
+    );
+}
+
+#[test]
+fn a_squeezed_sphere_stops_spinning_with_cdt_and_epsd_and_not_with_cdt_relative_3d() {
+    squeeze_stability::<D3>();
+}
+
+#[test]
+fn a_squeezed_sphere_stops_spinning_with_cdt_and_epsd_and_not_with_cdt_relative_planar() {
+    squeeze_stability::<D2>();
+}

@@ -8,11 +8,9 @@
 # threads give 1.6-1.7x one).
 #
 # A seed stopped with SIGTERM keeps a checkpoint in OUT/out/segregation-slot-case3/seed-K/
-# and continues from it when started again. When OUT has no checkpoint for seed 1 but
-# this directory holds one (case3-seed1/checkpoint.bin, committed so that a new machine
-# need not start the 11 s pour again), it is copied there first. A checkpoint resumes on
-# any build of the same heapseg version whose engine gives the same bits (it checks the
-# version, the scene and a fingerprint of time step, skin, cells and feed schedule).
+# and continues from it when started again. (Seed 1's checkpoint was committed here while
+# it ran over several sessions. It was removed once seed 1 had ended: it stopped at
+# t = 10.003 s at the overlap limit, and a resume only repeats that stop; see README.md.)
 #
 # Usage: HEAPSEG=./heapseg-bin OUT=/work/seg3 SEEDS=1 docs/measured/report-segregation/case3.sh
 # then:  /usr/bin/python3 docs/measured/report-segregation/analyse.py OUT/out/segregation-slot-case3
@@ -25,14 +23,6 @@ S=(--set materials.glass.youngs_modulus=1e7 --set materials.steel.youngs_modulus
    --set materials.mirror.youngs_modulus=1e7
    --set pairs.glass/glass.rolling_model=cdt-relative
    --set pairs.glass/steel.rolling_model=cdt-relative)
-here=$(cd "$(dirname "$0")" && pwd)
-seed1="$OUT/out/segregation-slot-case3/seed-1"
-if [ -f "$here/case3-seed1/checkpoint.bin" ] && [ ! -f "$seed1/checkpoint.bin" ] \
-   && [ ! -f "$seed1/result.json" ]; then
-  mkdir -p "$seed1"
-  cp "$here/case3-seed1/checkpoint.bin" "$seed1/checkpoint.bin"
-  echo "seed 1: resuming from the committed checkpoint" >&2
-fi
 for k in $SEEDS; do
   if [ "$JOBS" -gt 1 ]; then threads=1; else threads=2; fi
   nice -n 10 "$HEAPSEG" segregation --full --cases 3 --seeds "$JOBS" --set run.seed="$k" \

@@ -57,6 +57,19 @@
 //!   I* = I_i I_j / (I_i + I_j) (I_i at a wall) and the half-step ω_r: the contact's torque
 //!   alone cannot reverse the relative rotation within a step.
 //!
+//!   *Known defect (found 2026-12-25 in the report-scale case 3):* the caps of a
+//!   particle's contacts add up. On a particle whose neighbours barely turn, such as a
+//!   wall or a coarse particle next to a fine one (I* ≈ I), n capped contacts change ω
+//!   by about (1 − n_eff)ω per step, where n_eff = Σ (1 − (ω̂·n_c)²). So the spin flips
+//!   sign every step and grows once n_eff > 2, until the torques reach μr F_n R*. A
+//!   sphere squeezed by four walls goes from 1 rad/s to a cycle of ±97 rad/s that never
+//!   decays (`tests/dem_rolling_hold.rs`). Fines deep in a settled heap spin at about
+//!   2 rad/s on average, 14 times faster than with `cdt`. LIGGGHTS, which has no cap,
+//!   damps the same squeezed sphere instead. The cure is a per-particle limiter (the sum of
+//!   a particle's rolling torques must not reverse its ω, keeping τ_j = −τ_i). It is not
+//!   made yet, because it moves every `cdt-relative` result measured so far; see
+//!   `docs/measured/rolling-multicontact/README.md`.
+//!
 //! A plain cap |τ| ≤ I|ω|/Δt for `cdt` (tried first) is not enough in a pile: once capped it
 //! acts as a dead-beat rotational damper that, combined with the stiff tangential springs,
 //! halves the Verlet stability range of the rotational modes, and piles at 0.9 of the
