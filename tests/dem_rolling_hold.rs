@@ -359,33 +359,9 @@ fn every_model_rolls_on_the_steeper_control_incline_planar() {
     control::<D2>();
 }
 
-/// One 2 mm glass sphere squeezed by four walls (floor, ceiling and the two x walls, each
-/// overlapping it by 20 µm: 0.02 N, 200 times its weight), spinning at ω_y = 1 rad/s at
-/// t = 0, for 3 ms (175 steps at Δt = 0.2 T_R). Every wall normal is perpendicular to ω,
-/// so each wall's rolling torque acts on ω_y in full. The scene of
-/// `docs/measured/rolling-multicontact/probe.sh`. Returns ω_y after every step.
+/// ω_y after every step of [`squeezed_sphere`] (3 ms, 175 steps at Δt = 0.2 T_R).
 fn squeezed<D: Dim>(model: &str) -> Vec<f64> {
-    let (r, d0) = (0.5 * DIA, 2e-5);
-    let (c, top) = (r - d0, 2.0 * (r - d0));
-    let sc = SceneToml::new("squeezed", D::DIM as u8, [-0.01; 3], [0.01; 3])
-        .glass(1e7)
-        .pair(
-            "glass",
-            "glass",
-            0.5,
-            0.5,
-            &format!("rolling_friction = {MU_R:?}\nrolling_model = \"{model}\""),
-        )
-        .species("ball", DIA, "glass")
-        .plane("floor", [0.0; 3], [0.0, 0.0, 1.0], "glass")
-        .plane("ceiling", [0.0, 0.0, top], [0.0, 0.0, -1.0], "glass")
-        .plane("left", [0.0; 3], [1.0, 0.0, 0.0], "glass")
-        .plane("right", [top, 0.0, 0.0], [-1.0, 0.0, 0.0], "glass")
-        .raw(&format!(
-            "[[particles]]\nspecies = \"ball\"\nposition = [{c:?}, 0.0, {c:?}]\nomega = [0.0, 1.0, 0.0]\n\
-             [run]\ntime_step_fraction = 0.2\nduration = 3e-3\n"
-        ))
-        .load();
+    let sc = squeezed_sphere(D::DIM as u8, model, MU_R).load();
     let mut sim = Sim::<D>::new(&sc).unwrap();
     let mut w = Vec::new();
     while sim.time() < 3e-3 - 0.5 * sim.dt() {

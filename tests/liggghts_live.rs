@@ -499,3 +499,41 @@ fn rolling_hold_incline_matches_native() {
         assert!((lig[1] / nat[1] - 1.0).abs() < 0.01, "{lig:?} vs {nat:?}");
     }
 }
+
+/// LIGGGHTS 3.8 on the squeezed sphere of issue 14 (`common::squeezed_sphere`: four walls,
+/// 1 rad/s at t = 0, 3 ms), where the native `cdt-relative` differs from LIGGGHTS' rule.
+/// LIGGGHTS' `rolling_friction cdt` has no cap. It spins the sphere up on the first step
+/// (27 rad/s measured, not understood) and then damps it: 5e-12 rad/s at 3 ms. The native
+/// per-contact cap keeps it in a ±97 rad/s cycle (`tests/dem_rolling_hold.rs`,
+/// `docs/measured/rolling-multicontact/README.md`). Asserted: LIGGGHTS' final |ω| below
+/// 1e-6 rad/s, and the native one at 3 ms above 1 rad/s. The native cycle passes through 0
+/// every fourth step, so its last four steps are taken, not the last one. So the two codes
+/// are seen to differ here, and a native fix shows up as this test failing.
+#[test]
+fn squeezed_sphere_liggghts_damps_the_spin_the_native_cdt_relative_keeps() {
+    if !liggghts_present("squeezed_sphere_liggghts_damps_the_spin_the_native_cdt_relative_keeps") {
+        return;
+    }
+    let sc = common::squeezed_sphere(3, "cdt-relative", 0.3).load();
+    let tmp = tempfile::tempdir().unwrap();
+    let r = run_liggghts(&sc, tmp.path());
+    assert_eq!(r.final_frame.len(), 1);
+    let w_lig = r.final_frame.particles[0].omega.unwrap()[1].abs();
+    let mut sim = heapseg::dem::Sim::<heapseg::math::D3>::new(&sc).unwrap();
+    let mut last = Vec::new();
+    while sim.time() < 3e-3 - 0.5 * sim.dt() {
+        sim.step().unwrap();
+        last.push(sim.frame().particles[0].omega.unwrap()[1].abs());
+    }
+    let w_nat = last[last.len() - 4..].iter().fold(0.0f64, |m, &x| m.max(x));
+    eprintln!(
+        "squeezed sphere at t = {:.4e} s: LIGGGHTS |ω| {w_lig:.3e} rad/s, native cdt-relative (last 4 steps) {w_nat:.3e} rad/s",
+        r.final_frame.time
+    );
+    assert!((r.final_frame.time - 3e-3).abs() < 2.0 * sim.dt());
+    assert!(w_lig < 1e-6, "LIGGGHTS: {w_lig} rad/s left after 3 ms");
+    assert!(
+        w_nat > 1.0,
+        "native: {w_nat} rad/s: the documented spin-up is gone"
+    );
+}

@@ -376,6 +376,35 @@ pub fn incline_hold(
         ))
 }
 
+/// One 2 mm glass sphere (E = 1e7 Pa, μ = 0.5, e = 0.5, rolling friction `mu_r` with
+/// `model`) squeezed by four walls: the floor, a ceiling and the two x walls, each
+/// overlapping it by 20 µm (0.02 N, 200 times its weight). It spins at ω_y = 1 rad/s at
+/// t = 0, for 3 ms at Δt = 0.2 T_R. Every wall normal is perpendicular to ω, so each
+/// wall's rolling torque acts on ω_y in full. The scene of
+/// `docs/measured/rolling-multicontact/probe.sh` (issue 14).
+pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64) -> SceneToml {
+    let (d, d0) = (0.002, 2e-5);
+    let (c, top) = (0.5 * d - d0, 2.0 * (0.5 * d - d0));
+    SceneToml::new("squeezed", dimension, [-0.01; 3], [0.01; 3])
+        .glass(1e7)
+        .pair(
+            "glass",
+            "glass",
+            0.5,
+            0.5,
+            &format!("rolling_friction = {mu_r:?}\nrolling_model = \"{model}\""),
+        )
+        .species("ball", d, "glass")
+        .plane("floor", [0.0; 3], [0.0, 0.0, 1.0], "glass")
+        .plane("ceiling", [0.0, 0.0, top], [0.0, 0.0, -1.0], "glass")
+        .plane("left", [0.0; 3], [1.0, 0.0, 0.0], "glass")
+        .plane("right", [top, 0.0, 0.0], [-1.0, 0.0, 0.0], "glass")
+        .raw(&format!(
+            "[[particles]]\nspecies = \"ball\"\nposition = [{c:?}, 0.0, {c:?}]\nomega = [0.0, 1.0, 0.0]\n\
+             [run]\ntime_step_fraction = 0.2\nduration = 3e-3\n"
+        ))
+}
+
 /// Whether an external program a test needs is here (`present`). Absent, the test is
 /// skipped with a message saying why, unless `CI` is set: CI installs every program the
 /// tests use (`.ci/run`), so there a missing one fails the test instead of passing it.
