@@ -361,14 +361,7 @@ fn every_model_rolls_on_the_steeper_control_incline_planar() {
 
 /// ω_y after every step of [`squeezed_sphere`] (3 ms, 175 steps at Δt = 0.2 T_R).
 fn squeezed<D: Dim>(model: &str) -> Vec<f64> {
-    let sc = squeezed_sphere(D::DIM as u8, model, MU_R).load();
-    let mut sim = Sim::<D>::new(&sc).unwrap();
-    let mut w = Vec::new();
-    while sim.time() < 3e-3 - 0.5 * sim.dt() {
-        sim.step().unwrap();
-        w.push(sim.frame().particles[0].omega.unwrap()[1]);
-    }
-    w
+    omega_y_per_step::<D>(&squeezed_sphere(D::DIM as u8, model, MU_R).load())
 }
 
 /// Numerical stability of the rolling limiters on a particle with several contacts

@@ -519,18 +519,15 @@ fn squeezed_sphere_liggghts_damps_the_spin_the_native_cdt_relative_keeps() {
     let r = run_liggghts(&sc, tmp.path());
     assert_eq!(r.final_frame.len(), 1);
     let w_lig = r.final_frame.particles[0].omega.unwrap()[1].abs();
-    let mut sim = heapseg::dem::Sim::<heapseg::math::D3>::new(&sc).unwrap();
-    let mut last = Vec::new();
-    while sim.time() < 3e-3 - 0.5 * sim.dt() {
-        sim.step().unwrap();
-        last.push(sim.frame().particles[0].omega.unwrap()[1].abs());
-    }
-    let w_nat = last[last.len() - 4..].iter().fold(0.0f64, |m, &x| m.max(x));
+    let w = common::omega_y_per_step::<heapseg::math::D3>(&sc);
+    let w_nat = w[w.len() - 4..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
     eprintln!(
         "squeezed sphere at t = {:.4e} s: LIGGGHTS |ω| {w_lig:.3e} rad/s, native cdt-relative (last 4 steps) {w_nat:.3e} rad/s",
         r.final_frame.time
     );
-    assert!((r.final_frame.time - 3e-3).abs() < 2.0 * sim.dt());
+    // the native run's step: its step count over the same duration
+    let dt = sc.run.duration / w.len() as f64;
+    assert!((r.final_frame.time - sc.run.duration).abs() < 2.0 * dt);
     assert!(w_lig < 1e-6, "LIGGGHTS: {w_lig} rad/s left after 3 ms");
     assert!(
         w_nat > 1.0,

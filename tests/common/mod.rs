@@ -405,6 +405,17 @@ pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64) -> SceneToml {
         ))
 }
 
+/// ω_y of the first particle after every native step of `sc`, to the end of its run.
+pub fn omega_y_per_step<D: heapseg::math::Dim>(sc: &Scene) -> Vec<f64> {
+    let mut sim = heapseg::dem::Sim::<D>::new(sc).unwrap();
+    let mut w = Vec::new();
+    while sim.time() < sc.run.duration - 0.5 * sim.dt() {
+        sim.step().unwrap();
+        w.push(sim.frame().particles[0].omega.unwrap()[1]);
+    }
+    w
+}
+
 /// Whether an external program a test needs is here (`present`). Absent, the test is
 /// skipped with a message saying why, unless `CI` is set: CI installs every program the
 /// tests use (`.ci/run`), so there a missing one fails the test instead of passing it.
