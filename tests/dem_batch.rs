@@ -81,6 +81,8 @@ fn contact<D: Dim>(r: &mut ChaCha8Rng) -> (PairIn<D>, D::A) {
         wpj: ang_of::<D>(r, 50.0),
         disp,
         fresh,
+        // the share of the cdt-relative cap among 1 to 6 contacts
+        share: 1.0 / f64::from(r.random_range(1u32..=6)),
     };
     (x, ang_of::<D>(r, 1e-6))
 }
@@ -107,6 +109,7 @@ fn scalar<D: Dim>(
         v_mid: x.dv - D::cross_av(arm, n),
         v_pred: x.dvp - D::cross_av(arm_p, n),
         w_rel_mid: if need_mid { x.wi - x.wj } else { D::A::zero() },
+        roll_share: x.share,
     };
     let mut state = if x.fresh {
         ContactState::default()

@@ -308,6 +308,7 @@ fn epsd_cap_takes_the_total_normal_force_unless_switched() {
             v_mid: Vector3::new(0.0, 0.0, -0.05),
             v_pred: Vector3::new(0.0, 0.0, -0.05),
             w_rel_mid: Vector3::new(0.0, 5000.0, 0.0),
+            roll_share: 1.0,
         };
         let mut state = ContactState::<D3>::default();
         let mut roll = Vector3::zeros();

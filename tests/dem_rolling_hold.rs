@@ -359,58 +359,79 @@ fn every_model_rolls_on_the_steeper_control_incline_planar() {
     control::<D2>();
 }
 
-/// ω_y after every step of [`squeezed_sphere`] (3 ms, 175 steps at Δt = 0.2 T_R).
-fn squeezed<D: Dim>(model: &str) -> Vec<f64> {
-    omega_y_per_step::<D>(&squeezed_sphere(D::DIM as u8, model, MU_R).load())
+/// ω_y after every step of [`squeezed_sphere_at`] (3 ms; 175 steps at Δt = 0.2 T_R).
+fn squeezed<D: Dim>(model: &str, fraction: f64) -> Vec<f64> {
+    omega_y_per_step::<D>(&squeezed_sphere_at(D::DIM as u8, model, MU_R, fraction).load())
+}
+
+/// The largest |ω| after the first step, and over the last millisecond.
+fn spin_after(w: &[f64]) -> (f64, f64) {
+    let max = w[1..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let late = w[w.len() * 2 / 3..]
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    (max, late)
 }
 
 /// Numerical stability of the rolling limiters on a particle with several contacts
-/// (issue 14; `docs/measured/rolling-multicontact/README.md`). `cdt` (the set-valued
-/// per-particle limiter) and `epsd` (a spring up to its cap) must take energy out of the
-/// spin: |ω| never above its initial 1 rad/s, and the spin gone (< 1e-6 rad/s) over the
-/// last millisecond (measured: `cdt` 0 from the second step on, `epsd` 2.4e-12 rad/s).
+/// (issue 14; `docs/measured/rolling-multicontact/README.md`). A model must take energy
+/// out of the spin: |ω| never above where the first step left it, and the spin gone
+/// (< 1e-6 rad/s) over the last millisecond.
 ///
-/// `cdt-relative` caps each contact at I|ω_r|/Δt, and four such caps together reverse
-/// the spin about threefold each step: the documented defect of that model. The spin
-/// grows to the band where the torques reach μr F_n R and then stays there. Measured: a
-/// cycle 0, +96.8, +96.8, 0, −96.8, … rad/s that never decays, mean |ω| 65 rad/s.
-/// LIGGGHTS' `rolling_friction cdt` damps the same scene within ~10 steps. Asserted: the
-/// mean |ω| over the last millisecond is above 20 rad/s, 20 times the initial spin. A
-/// limiter that fixes the model will fail this assertion, and this test must then be
-/// turned into the stability assertion above.
+/// - `cdt`, the set-valued per-particle limiter, at Δt = 0.2 T_R: 0 from the second step.
+/// - `epsd`, a spring up to its cap, at 0.2 T_R: 2.4e-12 rad/s.
+/// - `cdt-relative` at 0.1 T_R. Each contact may use 1/max(n_i, n_j) of the cap
+///   I*|ω_r|/Δt (n: the particles' contacts after the last pass). Until 2026-12-25 each
+///   contact took the whole cap; four caps together then reversed the spin about
+///   threefold per step, up to a cycle 0, +96.8, +96.8, 0, −96.8, … rad/s that never
+///   decayed, at any Δt. The counts are 0 on the first step (nothing touched before),
+///   so that step alone takes whole caps.
+/// - `cdt-relative` at 0.2 T_R still grows (asserted above 1 rad/s at 3 ms, so that a
+///   better limiter shows up here). The shared caps together make a dead-beat damper
+///   (I|ω|/Δt); an explicit damper of that strength leaves the leapfrog stable only for
+///   ω₀Δt < √2 instead of 2, and this sphere's fastest rotational mode (four contacts at
+///   2 % overlap, 200 times its weight each) lies above √2 at 0.2 T_R, below it at 0.1.
 fn squeeze_stability<D: Dim>() {
-    for model in ["cdt", "epsd"] {
-        let w = squeezed::<D>(model);
-        let max = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let late = w[w.len() * 2 / 3..]
-            .iter()
-            .fold(0.0f64, |m, x| m.max(x.abs()));
+    for (model, fraction) in [("cdt", 0.2), ("epsd", 0.2), ("cdt-relative", 0.1)] {
+        let w = squeezed::<D>(model, fraction);
+        let first = w[0].abs().max(1.0);
+        let (max, late) = spin_after(&w);
         println!(
-            "dim {} {model}: max |ω| {max:.3e}, over the last ms {late:.3e} rad/s",
-            D::DIM
+            "dim {} {model} at {fraction} T_R: ω after step 1 {:+.3e}, max |ω| after it {max:.3e}, over the last ms {late:.3e} rad/s",
+            D::DIM,
+            w[0]
         );
-        assert!(max <= 1.0 + 1e-12, "{model}: the spin grew to {max} rad/s");
+        if model != "cdt-relative" {
+            assert!(
+                first <= 1.0 + 1e-12,
+                "{model}: the spin grew to {} rad/s",
+                w[0]
+            );
+        }
+        assert!(
+            max <= first + 1e-12,
+            "{model}: the spin grew to {max} rad/s"
+        );
         assert!(late < 1e-6, "{model}: still {late} rad/s after 2 ms");
     }
-    let w = squeezed::<D>("cdt-relative");
-    let late = &w[w.len() * 2 / 3..];
-    let mean = late.iter().map(|x| x.abs()).sum::<f64>() / late.len() as f64;
+    let w = squeezed::<D>("cdt-relative", 0.2);
+    let (max, late) = spin_after(&w);
     println!(
-        "dim {} cdt-relative: mean |ω| over the last ms {mean:.2} rad/s",
+        "dim {} cdt-relative at 0.2 T_R: max |ω| {max:.3e}, over the last ms {late:.3e} rad/s",
         D::DIM
     );
     assert!(
-        mean > 20.0,
-        "cdt-relative: mean |ω| {mean} rad/s: the documented spin-up is gone — update the docs and this test"
+        late > 1.0,
+        "cdt-relative at 0.2 T_R: {late} rad/s: the documented fast-mode growth is gone — update the docs and this test"
     );
 }
 
 #[test]
-fn a_squeezed_sphere_stops_spinning_with_cdt_and_epsd_and_not_with_cdt_relative_3d() {
+fn a_squeezed_sphere_stops_spinning_with_every_rolling_model_3d() {
     squeeze_stability::<D3>();
 }
 
 #[test]
-fn a_squeezed_sphere_stops_spinning_with_cdt_and_epsd_and_not_with_cdt_relative_planar() {
+fn a_squeezed_sphere_stops_spinning_with_every_rolling_model_planar() {
     squeeze_stability::<D2>();
 }

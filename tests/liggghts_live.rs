@@ -500,37 +500,50 @@ fn rolling_hold_incline_matches_native() {
     }
 }
 
-/// LIGGGHTS 3.8 on the squeezed sphere of issue 14 (`common::squeezed_sphere`: four walls,
-/// 1 rad/s at t = 0, 3 ms), where the native `cdt-relative` differs from LIGGGHTS' rule.
-/// LIGGGHTS' `rolling_friction cdt` has no cap. It spins the sphere up on the first step
-/// (27 rad/s measured, not understood) and then damps it: 5e-12 rad/s at 3 ms. The native
-/// per-contact cap keeps it in a ±97 rad/s cycle (`tests/dem_rolling_hold.rs`,
-/// `docs/measured/rolling-multicontact/README.md`). Asserted: LIGGGHTS' final |ω| below
-/// 1e-6 rad/s, and the native one at 3 ms above 1 rad/s. The native cycle passes through 0
-/// every fourth step, so its last four steps are taken, not the last one. So the two codes
-/// are seen to differ here, and a native fix shows up as this test failing.
+/// LIGGGHTS 3.8 on the squeezed sphere of issue 14 (`common::squeezed_sphere_at`: four
+/// walls, 1 rad/s at t = 0, 3 ms) at Δt = 0.1 and 0.2 T_R. LIGGGHTS' `rolling_friction cdt`
+/// has no cap. At 0.2 T_R it spins the sphere up on the first step (27 rad/s measured,
+/// not understood) and then damps it: 5e-12 rad/s at 3 ms. The native `cdt-relative`
+/// shares its cap among a particle's contacts (since 2026-12-25): at 0.1 T_R it damps the
+/// spin as LIGGGHTS does; at 0.2 T_R its dead-beat damper still drives the sphere's fastest
+/// rotational mode (`tests/dem_rolling_hold.rs`, `docs/measured/rolling-multicontact/
+/// README.md`). Asserted: LIGGGHTS below 1e-6 rad/s at 3 ms at both steps; the native run
+/// below 1e-6 at 0.1 T_R and above 1 rad/s at 0.2 T_R, over its last four steps (the
+/// native motion alternates in sign, so one step could catch it near 0). So the codes
+/// agree at the smaller step and are seen to differ at the larger one, and a native fix
+/// of the latter shows up as this test failing.
 #[test]
-fn squeezed_sphere_liggghts_damps_the_spin_the_native_cdt_relative_keeps() {
-    if !liggghts_present("squeezed_sphere_liggghts_damps_the_spin_the_native_cdt_relative_keeps") {
+fn squeezed_sphere_liggghts_and_native_cdt_relative_damp_the_spin_at_a_tenth_of_t_r() {
+    let name = "squeezed_sphere_liggghts_and_native_cdt_relative_damp_the_spin_at_a_tenth_of_t_r";
+    if !liggghts_present(name) {
         return;
     }
-    let sc = common::squeezed_sphere(3, "cdt-relative", 0.3).load();
-    let tmp = tempfile::tempdir().unwrap();
-    let r = run_liggghts(&sc, tmp.path());
-    assert_eq!(r.final_frame.len(), 1);
-    let w_lig = r.final_frame.particles[0].omega.unwrap()[1].abs();
-    let w = common::omega_y_per_step::<heapseg::math::D3>(&sc);
-    let w_nat = w[w.len() - 4..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    eprintln!(
-        "squeezed sphere at t = {:.4e} s: LIGGGHTS |ω| {w_lig:.3e} rad/s, native cdt-relative (last 4 steps) {w_nat:.3e} rad/s",
-        r.final_frame.time
-    );
-    // the native run's step: its step count over the same duration
-    let dt = sc.run.duration / w.len() as f64;
-    assert!((r.final_frame.time - sc.run.duration).abs() < 2.0 * dt);
-    assert!(w_lig < 1e-6, "LIGGGHTS: {w_lig} rad/s left after 3 ms");
-    assert!(
-        w_nat > 1.0,
-        "native: {w_nat} rad/s: the documented spin-up is gone"
-    );
+    for fraction in [0.1, 0.2] {
+        let sc = common::squeezed_sphere_at(3, "cdt-relative", 0.3, fraction).load();
+        let tmp = tempfile::tempdir().unwrap();
+        let r = run_liggghts(&sc, tmp.path());
+        assert_eq!(r.final_frame.len(), 1);
+        let w_lig = r.final_frame.particles[0].omega.unwrap()[1].abs();
+        let w = common::omega_y_per_step::<heapseg::math::D3>(&sc);
+        let w_nat = w[w.len() - 4..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        eprintln!(
+            "squeezed sphere at {fraction} T_R, t = {:.4e} s: LIGGGHTS |ω| {w_lig:.3e} rad/s, native cdt-relative (last 4 steps) {w_nat:.3e} rad/s",
+            r.final_frame.time
+        );
+        // the native run's step: its step count over the same duration
+        let dt = sc.run.duration / w.len() as f64;
+        assert!((r.final_frame.time - sc.run.duration).abs() < 2.0 * dt);
+        assert!(
+            w_lig < 1e-6,
+            "LIGGGHTS at {fraction} T_R: {w_lig} rad/s left after 3 ms"
+        );
+        if fraction < 0.15 {
+            assert!(w_nat < 1e-6, "native at {fraction} T_R: {w_nat} rad/s left");
+        } else {
+            assert!(
+                w_nat > 1.0,
+                "native at {fraction} T_R: {w_nat} rad/s: the documented fast-mode growth is gone"
+            );
+        }
+    }
 }

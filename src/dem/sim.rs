@@ -62,6 +62,32 @@ fn parts_or_empty<T>(on: bool, v: &mut [T], ends: Vec<usize>, n: usize) -> Vec<&
     }
 }
 
+/// [`Sim::roll_share`] from the pair list: per particle 1 / max(n, 1) with n the pairs and
+/// walls whose contact state is allocated, i.e. that touched after the last force pass
+/// (this pass has not looked at them yet). Integer counts, so the same for any order.
+fn contact_shares<D: Dim>(list: &PairList<D>, n: usize, share: &mut Vec<f64>) {
+    let mut count = vec![0u32; n];
+    for i in 0..n {
+        let (a, b) = (
+            list.first_start[i] as usize,
+            list.first_start[i + 1] as usize,
+        );
+        for s in &list.slots[a..b] {
+            if s.h != neighbor::FREE {
+                count[i] += 1;
+                count[s.j as usize] += 1;
+            }
+        }
+        let (a, b) = (list.wall_start[i] as usize, list.wall_start[i + 1] as usize);
+        count[i] += list.walls[a..b]
+            .iter()
+            .filter(|s| s.h != neighbor::FREE)
+            .count() as u32;
+    }
+    share.clear();
+    share.extend(count.iter().map(|&c| 1.0 / f64::from(c.max(1))));
+}
+
 /// Wall-clock time per stage.
 #[derive(Debug, Clone, Default)]
 pub struct Timers {
@@ -128,6 +154,13 @@ pub struct Sim<D: Dim> {
     /// The CDT pairs run `cdt-explicit` (validation keeps it apart from `cdt`).
     pub(super) cdt_explicit: bool,
     pub(super) needs_w_mid: bool,
+    /// Some pair or wall uses `cdt-relative`: each force pass first counts every
+    /// particle's contacts into [`Sim::roll_share`].
+    pub(super) cdt_relative: bool,
+    /// Per particle 1 / max(n, 1), n its contacts touching after the last force pass
+    /// (pairs and walls): scratch of the force pass, derived from the pair list's
+    /// contact states, so a checkpoint needs none of it ([`contact_shares`]).
+    roll_share: Vec<f64>,
     /// The rolling model of every species pair, when they share one (the pair batch then
     /// runs on SIMD lanes; [`crate::dem::contact::batch`]).
     pub(super) pair_model: Option<RollingModel>,
@@ -473,8 +506,8 @@ impl<D: Dim> Sim<D> {
         let cdt_explicit = models.contains(&RollingModel::CdtExplicit);
         let any_cdt = models.contains(&RollingModel::Cdt) || cdt_explicit;
         let any_epsd = models.contains(&RollingModel::Epsd);
-        let needs_w_mid =
-            models.contains(&RollingModel::Epsd) || models.contains(&RollingModel::CdtRelative);
+        let cdt_relative = models.contains(&RollingModel::CdtRelative);
+        let needs_w_mid = models.contains(&RollingModel::Epsd) || cdt_relative;
         let (d_min, d_max) = scene.diameter_range();
         let skin = scene.run.skin.unwrap_or(0.1) * d_min;
         let g3 = v3(scene.gravity);
@@ -543,6 +576,8 @@ impl<D: Dim> Sim<D> {
             any_epsd,
             cdt_explicit,
             needs_w_mid,
+            cdt_relative,
+            roll_share: Vec::new(),
             pair_model,
             moving_walls,
             wall_disp_at_build: 0.0,
@@ -1328,6 +1363,11 @@ impl<D: Dim> Sim<D> {
         let plane_y = self.plane_y;
         let n = self.p.len();
         let bounds = self.pairs.thread_bounds(n, rayon::current_num_threads());
+        let cdt_relative = self.cdt_relative;
+        if cdt_relative {
+            contact_shares(&self.pairs, n, &mut self.roll_share);
+        }
+        let roll_share = &self.roll_share;
         let (worst, worst_wall) = {
             let params = &self.params;
             let wall_params = &self.wall_params;
@@ -1487,6 +1527,11 @@ impl<D: Dim> Sim<D> {
                                             out.pool.disp[s.h as usize]
                                         },
                                         fresh,
+                                        share: if cdt_relative {
+                                            roll_share[i].min(roll_share[j])
+                                        } else {
+                                            1.0
+                                        },
                                     },
                                 );
                                 pending.push(Pending {
@@ -1549,6 +1594,7 @@ impl<D: Dim> Sim<D> {
                                 v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
                                 v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
                                 w_rel_mid: omega[i],
+                                roll_share: if cdt_relative { roll_share[i] } else { 1.0 },
                             };
                             let roll = if with_roll {
                                 &mut rw[q - 1]

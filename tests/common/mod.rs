@@ -383,6 +383,11 @@ pub fn incline_hold(
 /// wall's rolling torque acts on ω_y in full. The scene of
 /// `docs/measured/rolling-multicontact/probe.sh` (issue 14).
 pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64) -> SceneToml {
+    squeezed_sphere_at(dimension, model, mu_r, 0.2)
+}
+
+/// [`squeezed_sphere`] at Δt = `fraction` T_R.
+pub fn squeezed_sphere_at(dimension: u8, model: &str, mu_r: f64, fraction: f64) -> SceneToml {
     let (d, d0) = (0.002, 2e-5);
     let (c, top) = (0.5 * d - d0, 2.0 * (0.5 * d - d0));
     SceneToml::new("squeezed", dimension, [-0.01; 3], [0.01; 3])
@@ -401,7 +406,7 @@ pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64) -> SceneToml {
         .plane("right", [top, 0.0, 0.0], [-1.0, 0.0, 0.0], "glass")
         .raw(&format!(
             "[[particles]]\nspecies = \"ball\"\nposition = [{c:?}, 0.0, {c:?}]\nomega = [0.0, 1.0, 0.0]\n\
-             [run]\ntime_step_fraction = 0.2\nduration = 3e-3\n"
+             [run]\ntime_step_fraction = {fraction:?}\nduration = 3e-3\n"
         ))
 }
 

@@ -212,6 +212,8 @@ pub struct PairBatch<D: Dim> {
     /// In: the stored displacement; out: the updated one.
     disp: [[f64; LANES]; 3],
     fresh: [bool; LANES],
+    /// [`PairIn::share`].
+    share: [f64; LANES],
     // the pair's coefficients
     kn: [f64; LANES],
     gn: [f64; LANES],
@@ -262,6 +264,7 @@ impl<D: Dim> Default for PairBatch<D> {
             wpj: [z; 3],
             disp: [z; 3],
             fresh: [false; LANES],
+            share: [1.0; LANES],
             kn: z,
             gn: z,
             kt: z,
@@ -321,6 +324,8 @@ pub struct PairIn<D: Dim> {
     /// Stored tangential displacement (zero when `fresh`).
     pub disp: D::V,
     pub fresh: bool,
+    /// The contact's share of the `cdt-relative` cap ([`ContactKin::roll_share`]).
+    pub share: f64,
 }
 
 impl<D: Dim> PairBatch<D> {
@@ -362,6 +367,7 @@ impl<D: Dim> PairBatch<D> {
         put(&mut self.wpj, k, D::ang_to_comps(&x.wpj));
         put(&mut self.disp, k, D::to_comps(&x.disp));
         self.fresh[k] = x.fresh;
+        self.share[k] = x.share;
         if key == NO_KEY || self.key[k] != key {
             self.key[k] = key;
             self.kn[k] = p.coef.kn;
@@ -432,6 +438,7 @@ impl<D: Dim> PairBatch<D> {
                 v_mid: D::from_comps(get(&self.dv, k)) - D::cross_av(arm, n),
                 v_pred: D::from_comps(get(&self.dvp, k)) - D::cross_av(arm_p, n),
                 w_rel_mid: if need_mid { wi - wj } else { D::A::zero() },
+                roll_share: self.share[k],
             };
             let coef = Coef {
                 kn: self.kn[k],

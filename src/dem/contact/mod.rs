@@ -151,6 +151,10 @@ pub struct ContactKin<D: Dim> {
     pub v_pred: D::V,
     /// ω_i − ω_j at the half step (`epsd` and `cdt-relative` only; zero otherwise).
     pub w_rel_mid: D::A,
+    /// The share of the `cdt-relative` cap I* |ω_r| / Δt this contact may use:
+    /// 1 / max(n_i, n_j, 1) with n the particles' contact counts ([`rolling`], "The CDT
+    /// limiter"); 1 for the other models.
+    pub roll_share: f64,
 }
 
 /// Force and torques of one contact.
@@ -314,7 +318,7 @@ pub fn torques<D: Dim>(
                 arm,
                 k.w_rel_mid,
                 k.n,
-                c.i_star,
+                c.i_star * k.roll_share,
                 dt,
             );
             out.ti += tau;

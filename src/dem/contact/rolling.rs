@@ -53,21 +53,41 @@
 //!   friction: the particle stops rotating); otherwise it is T τ*/|τ*|, which for a rolling
 //!   particle (I|ω|/Δt ≫ |τ_o|) is Eq. 35's −T ω̂. A particle at rest with no other torque
 //!   gets none, so a sphere at rest stays at rest.
-//! - `cdt-relative`: per contact, |τ| is capped at I* |ω_r| / Δt with the reduced inertia
-//!   I* = I_i I_j / (I_i + I_j) (I_i at a wall) and the half-step ω_r: the contact's torque
-//!   alone cannot reverse the relative rotation within a step.
+//! - `cdt-relative`: per contact, |τ| is capped at s I* |ω_r| / Δt with the reduced inertia
+//!   I* = I_i I_j / (I_i + I_j) (I_i at a wall), the half-step ω_r, and the contact's share
+//!   s = 1 / max(n_i, n_j, 1), where n is a particle's number of contacts (pairs and walls,
+//!   of any model) that touched after the last force pass.
 //!
-//!   *Known defect (found 2026-12-25 in the report-scale case 3):* the caps of a
-//!   particle's contacts add up. On a particle whose neighbours barely turn, such as a
-//!   wall or a coarse particle next to a fine one (I* ≈ I), n capped contacts change ω
-//!   by about (1 − n_eff)ω per step, where n_eff = Σ (1 − (ω̂·n_c)²). So the spin flips
-//!   sign every step and grows once n_eff > 2, until the torques reach μr F_n R*. A
-//!   sphere squeezed by four walls goes from 1 rad/s to a cycle of ±97 rad/s that never
-//!   decays (`tests/dem_rolling_hold.rs`). Fines deep in a settled heap spin at about
-//!   2 rad/s on average, 14 times faster than with `cdt`. LIGGGHTS, which has no cap,
-//!   damps the same squeezed sphere instead. The cure is a per-particle limiter (the sum of
-//!   a particle's rolling torques must not reverse its ω, keeping τ_j = −τ_i). It is not
-//!   made yet, because it moves every `cdt-relative` result measured so far; see
+//!   *Decision (2026-12-25, issue 14): the cap is shared among a particle's contacts.*
+//!   Neither the report (Eq. 35 has no limiter) nor LIGGGHTS (no cap at all) settles it.
+//!   With a whole cap per contact, the caps of a particle's contacts add up: on a particle
+//!   whose neighbours barely turn (a wall, or coarse neighbours of a fine one: I* ≈ I),
+//!   n capped contacts change ω by about (1 − n_eff)ω per step, n_eff = Σ (1 − (ω̂·n_c)²),
+//!   so the spin flipped sign every step and grew once n_eff > 2. Fines deep in settled
+//!   heaps spun at 2 rad/s (CI-scale case 3) to 10 rad/s (report-scale case 3) on average,
+//!   against 0.16 with `cdt`. With the share, each contact changes ω_i by at most
+//!   |ω_r|/n_i within the step, so the particle's contacts together at most stop the
+//!   relative rotation. From the rolling torques alone, for fixed neighbours |ω| cannot
+//!   grow (the sum of the n torques is at most I|ω|/Δt long, and each has a non-negative
+//!   component along ω̂), and in a bed of free particles the capped step map has its
+//!   eigenvalues in [−1, 1] (Gershgorin: each row's weights Σ s I*/I_i ≤ 1). The counts come from
+//!   the pair list's contact states (integers, the same for any thread count, and rebuilt
+//!   from a checkpoint's list, so a resumed run repeats). They lag by one step: a contact
+//!   that touches for the first time is not counted yet (on a scene's first step every
+//!   count is 0, so that step takes whole caps). A contact held statically creeps at the
+//!   single-contact rate τ_o Δt / I whatever its count (documented in
+//!   `tests/dem_rolling_hold.rs`).
+//!
+//!   *What remains:* the shared caps together are a dead-beat rotational damper
+//!   (I|ω|/Δt). An explicit damper of that strength leaves the leapfrog stable only for
+//!   ω₀Δt < √2 instead of 2, ω₀ the fastest rotational mode of the tangential springs. A
+//!   sphere squeezed by four walls at 2 % overlap (200 times its weight each) has that
+//!   mode above √2 at Δt = 0.2 T_R: its spin still grows there, while it decays at 0.1 T_R
+//!   as LIGGGHTS' does (`tests/dem_rolling_hold.rs`, `tests/liggghts_live.rs`). Halving the
+//!   share (a softer damper, stable to ω₀Δt < √3) doubled the deep fines' mean spin in the
+//!   CI-scale heap and still let the squeezed sphere grow, so it was not taken. The cure
+//!   would be set-valued like `cdt`'s (the other torques inside the limiter), which needs
+//!   the particle sums before the contact torques. See
 //!   `docs/measured/rolling-multicontact/README.md`.
 //!
 //! A plain cap |τ| ≤ I|ω|/Δt for `cdt` (tried first) is not enough in a pile: once capped it
