@@ -132,8 +132,18 @@ fn reference(which: &'static str) -> &'static Reference {
     static POUR: OnceLock<Reference> = OnceLock::new();
     static LONG: OnceLock<Reference> = OnceLock::new();
     static HEAP: OnceLock<Reference> = OnceLock::new();
+    static REL: OnceLock<Reference> = OnceLock::new();
     let (cell, text) = match which {
         "pour" => (&POUR, pour3()),
+        // the relative-ω CDT: its cap shares come from the contact counts of the last
+        // force pass, which a resume rebuilds from the checkpoint's pair list
+        "pour-relative" => (
+            &REL,
+            pour3().replace(
+                "rolling_model = \"cdt\"",
+                "rolling_model = \"cdt-relative\"",
+            ),
+        ),
         // the pour settling longer: time for several kills
         "pour-long" => (&LONG, pour3().replace("duration = 0.2", "duration = 0.3")),
         _ => (&HEAP, heap2()),
@@ -252,6 +262,17 @@ fn resume_matches(which: &'static str, interval: &str, t1: usize, t2: usize) {
 #[test]
 fn resume_3d_pour_two_threads_then_one_is_byte_identical() {
     resume_matches("pour", "0.07", 2, 1);
+}
+
+#[test]
+fn resume_3d_pour_with_relative_cdt_one_thread_then_two_is_byte_identical() {
+    let text = reference("pour-relative").scene.clone();
+    assert!(
+        std::fs::read_to_string(text)
+            .unwrap()
+            .contains("cdt-relative")
+    );
+    resume_matches("pour-relative", "0.07", 1, 2);
 }
 
 #[test]

@@ -62,30 +62,43 @@ fn parts_or_empty<T>(on: bool, v: &mut [T], ends: Vec<usize>, n: usize) -> Vec<&
     }
 }
 
+/// The `cdt-relative` cap share of a particle with `count` contacts.
+#[inline(always)]
+fn share_of(count: u32) -> f64 {
+    1.0 / f64::from(count.max(1))
+}
+
 /// [`Sim::roll_share`] from the pair list: per particle 1 / max(n, 1) with n the pairs and
 /// walls whose contact state is allocated, i.e. that touched after the last force pass
 /// (this pass has not looked at them yet). Integer counts, so the same for any order.
-fn contact_shares<D: Dim>(list: &PairList<D>, n: usize, share: &mut Vec<f64>) {
-    let mut count = vec![0u32; n];
+fn contact_shares<D: Dim>(
+    list: &PairList<D>,
+    n: usize,
+    count: &mut Vec<u32>,
+    share: &mut Vec<f64>,
+) {
+    count.clear();
+    count.resize(n, 0);
+    // Without branches: about half the slots touch, in no order a predictor could learn.
     for i in 0..n {
         let (a, b) = (
             list.first_start[i] as usize,
             list.first_start[i + 1] as usize,
         );
+        let mut own = 0u32;
         for s in &list.slots[a..b] {
-            if s.h != neighbor::FREE {
-                count[i] += 1;
-                count[s.j as usize] += 1;
-            }
+            let t = u32::from(s.h != neighbor::FREE);
+            own += t;
+            count[s.j as usize] += t;
         }
         let (a, b) = (list.wall_start[i] as usize, list.wall_start[i + 1] as usize);
-        count[i] += list.walls[a..b]
-            .iter()
-            .filter(|s| s.h != neighbor::FREE)
-            .count() as u32;
+        for s in &list.walls[a..b] {
+            own += u32::from(s.h != neighbor::FREE);
+        }
+        count[i] += own;
     }
     share.clear();
-    share.extend(count.iter().map(|&c| 1.0 / f64::from(c.max(1))));
+    share.extend(count.iter().map(|&c| share_of(c)));
 }
 
 /// Wall-clock time per stage.
@@ -161,6 +174,15 @@ pub struct Sim<D: Dim> {
     /// (pairs and walls): scratch of the force pass, derived from the pair list's
     /// contact states, so a checkpoint needs none of it ([`contact_shares`]).
     roll_share: Vec<f64>,
+    /// Per particle its touching contacts, counted by the force pass (the pairs in its
+    /// chunk's walk, the cross-chunk ones in the gather), which then turns them into the
+    /// next pass's [`Sim::roll_share`]; also the scratch of [`contact_shares`].
+    roll_count: Vec<u32>,
+    /// [`Sim::roll_share`] holds the counts of the last force pass for the particles as
+    /// they are now: cleared by a rebuild (it permutes and removes particles); a particle
+    /// appended since makes `roll_share` shorter than n. Otherwise the pass starts with
+    /// [`contact_shares`], which gives the same counts from the list.
+    roll_valid: bool,
     /// The rolling model of every species pair, when they share one (the pair batch then
     /// runs on SIMD lanes; [`crate::dem::contact::batch`]).
     pub(super) pair_model: Option<RollingModel>,
@@ -290,6 +312,8 @@ struct ChunkOut<'a, D: Dim> {
     tc: &'a mut [D::A],
     uc: &'a mut [bool],
     cc: &'a mut [f64],
+    /// This pass's contact counts of the chunk's particles (`cdt-relative` only).
+    rc: &'a mut [u32],
     xc: &'a mut [Vec<CrossOut<D>>],
     worst: (f64, usize),
     lo: usize,
@@ -297,6 +321,7 @@ struct ChunkOut<'a, D: Dim> {
     chunk: usize,
     p0: usize,
     any_cdt: bool,
+    cdt_relative: bool,
     dt: f64,
 }
 
@@ -351,6 +376,12 @@ impl<D: Dim> ChunkOut<'_, D> {
             self.uc[a] = true;
             if self.any_cdt {
                 self.cc[a] += out.cdt_i;
+            }
+            if self.cdt_relative {
+                self.rc[a] += 1;
+                if (lo..hi).contains(&j) {
+                    self.rc[j - lo] += 1;
+                }
             }
             if j < lo || j >= hi {
                 self.xc[j / self.chunk].push(CrossOut {
@@ -578,6 +609,8 @@ impl<D: Dim> Sim<D> {
             needs_w_mid,
             cdt_relative,
             roll_share: Vec::new(),
+            roll_count: Vec::new(),
+            roll_valid: false,
             pair_model,
             moving_walls,
             wall_disp_at_build: 0.0,
@@ -1181,6 +1214,7 @@ impl<D: Dim> Sim<D> {
     /// wall lists carrying contact state over by the particles' old indices.
     fn rebuild(&mut self) {
         self.rebuilds += 1;
+        self.roll_valid = false;
         let n_old = self.p.len();
         // Remove particles outside the domain.
         let dom = self.scene.domain;
@@ -1365,9 +1399,28 @@ impl<D: Dim> Sim<D> {
         let bounds = self.pairs.thread_bounds(n, rayon::current_num_threads());
         let cdt_relative = self.cdt_relative;
         if cdt_relative {
-            contact_shares(&self.pairs, n, &mut self.roll_share);
+            if !(self.roll_valid && self.roll_share.len() == n) {
+                contact_shares(&self.pairs, n, &mut self.roll_count, &mut self.roll_share);
+            }
+            debug_assert!({
+                let (mut c, mut sh) = (Vec::new(), Vec::new());
+                contact_shares(&self.pairs, n, &mut c, &mut sh);
+                sh == self.roll_share
+            });
+            self.roll_count.clear();
+            self.roll_count.resize(n, 0);
         }
         let roll_share = &self.roll_share;
+        let chunk_ends = |chunk: usize| -> Vec<usize> {
+            let nchunks = n.div_ceil(chunk.max(1));
+            (1..=nchunks).map(|c| (c * chunk.max(1)).min(n)).collect()
+        };
+        let count_parts = parts_or_empty(
+            cdt_relative,
+            &mut self.roll_count,
+            chunk_ends(self.pairs.chunk),
+            n.div_ceil(self.pairs.chunk.max(1)),
+        );
         let (worst, worst_wall) = {
             let params = &self.params;
             let wall_params = &self.wall_params;
@@ -1432,7 +1485,7 @@ impl<D: Dim> Sim<D> {
                 .zip(slot_parts)
                 .zip(wall_parts)
                 .zip(cross.chunks_mut(nchunks.max(1)).zip(pools.iter_mut()))
-                .zip(cdt_parts)
+                .zip(cdt_parts.into_iter().zip(count_parts))
                 .zip(roll_parts_p.into_iter().zip(roll_parts_w))
                 .collect();
             // One batch per thread, reused chunk after chunk and step after step (it is
@@ -1441,7 +1494,7 @@ impl<D: Dim> Sim<D> {
                 items,
                 &bounds,
                 || Lease::take(batches),
-                |lease, c, (((((((fc, tc), uc), sc), wc), (xc, pool)), cc), (rp, rw))| {
+                |lease, c, (((((((fc, tc), uc), sc), wc), (xc, pool)), (cc, rc)), (rp, rw))| {
                     let (batch, pending) = lease.get();
                     let lo = c * chunk;
                     let hi = lo + fc.len();
@@ -1468,6 +1521,7 @@ impl<D: Dim> Sim<D> {
                         tc: &mut *tc,
                         uc: &mut *uc,
                         cc: &mut *cc,
+                        rc: &mut *rc,
                         xc: &mut *xc,
                         worst: (0.0f64, usize::MAX),
                         lo,
@@ -1475,6 +1529,7 @@ impl<D: Dim> Sim<D> {
                         chunk,
                         p0,
                         any_cdt,
+                        cdt_relative,
                         dt,
                     };
                     // Row by row: the first particle's data are read once per row.
@@ -1615,6 +1670,9 @@ impl<D: Dim> Sim<D> {
                             if any_cdt {
                                 cc[a] += out.cdt_i;
                             }
+                            if cdt_relative {
+                                rc[a] += 1;
+                            }
                         }
                     }
                     (worst, worst_w)
@@ -1665,11 +1723,19 @@ impl<D: Dim> Sim<D> {
                 (1..=nchunks).map(|c| (c * chunk).min(n)).collect(),
                 nchunks,
             );
+            let ends: Vec<usize> = (1..=nchunks).map(|c| (c * chunk).min(n)).collect();
+            let count_parts =
+                parts_or_empty(cdt_relative, &mut self.roll_count, ends.clone(), nchunks);
+            let share_parts = parts_or_empty(cdt_relative, &mut self.roll_share, ends, nchunks);
             let items: Vec<_> = force
                 .chunks_mut(chunk)
                 .zip(torque.chunks_mut(chunk))
                 .zip(touched.chunks_mut(chunk))
-                .zip(cdt_parts)
+                .zip(
+                    cdt_parts
+                        .into_iter()
+                        .zip(count_parts.into_iter().zip(share_parts)),
+                )
                 .zip(vel.chunks_mut(chunk).zip(omega.chunks_mut(chunk)))
                 .zip(
                     pos.chunks_mut(chunk)
@@ -1680,7 +1746,7 @@ impl<D: Dim> Sim<D> {
                 items,
                 &bounds,
                 || (),
-                |_, d, (((((fc, tc), uc), cc), (vc, wc)), (xc, (vpc, wpc)))| {
+                |_, d, (((((fc, tc), uc), (cc, (rc, sh))), (vc, wc)), (xc, (vpc, wpc)))| {
                     let lo = d * chunk;
                     for src in 0..nchunks {
                         for c in &cross[src * nchunks + d] {
@@ -1691,7 +1757,14 @@ impl<D: Dim> Sim<D> {
                             if any_cdt {
                                 cc[a] += c.cdt_j;
                             }
+                            if cdt_relative {
+                                rc[a] += 1;
+                            }
                         }
+                    }
+                    // the next pass's cap shares, from this pass's contacts
+                    for (s, &c) in sh.iter_mut().zip(rc.iter()) {
+                        *s = share_of(c);
                     }
                     if any_cdt {
                         for (a, t) in tc.iter_mut().enumerate() {
@@ -1751,6 +1824,7 @@ impl<D: Dim> Sim<D> {
             });
         }
         self.timers.gather += tm.elapsed();
+        self.roll_valid = self.cdt_relative;
         if worst.0 > MAX_OVERLAP {
             let k = worst.1;
             let i = self.pairs.first_start.partition_point(|&s| s as usize <= k) - 1;

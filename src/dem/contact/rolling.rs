@@ -74,9 +74,11 @@
 //!   the pair list's contact states (integers, the same for any thread count, and rebuilt
 //!   from a checkpoint's list, so a resumed run repeats). They lag by one step: a contact
 //!   that touches for the first time is not counted yet (on a scene's first step every
-//!   count is 0, so that step takes whole caps). A contact held statically creeps at the
-//!   single-contact rate τ_o Δt / I whatever its count (documented in
-//!   `tests/dem_rolling_hold.rs`).
+//!   count is 0, so that step takes whole caps). The price: the model holds nothing
+//!   statically (the incline creep of `tests/dem_rolling_hold.rs`, ω = τ_o Δt / I), and a
+//!   particle held by n contacts now creeps at about that single-contact rate where the
+//!   whole caps gave τ_o Δt / (n I). Measured in the CI-scale case-3 heap, the deep fines'
+//!   mean |ω| went from 2.19 to 0.167 rad/s (`cdt`: 0.16; LIGGGHTS: 0.45).
 //!
 //!   *What remains:* the shared caps together are a dead-beat rotational damper
 //!   (I|ω|/Δt). An explicit damper of that strength leaves the leapfrog stable only for
