@@ -205,8 +205,10 @@ const DIFFERENCES: &str = r#"
   part of the normal force k_n δ^{3/2} and R* (R_i at a wall), removing the torsion part;
   the report's Eq. 35 uses each particle's own ω, the total |F_n| and the distance L_i to
   the contact point. heapseg's `cdt-relative` reproduces LIGGGHTS' formula but caps the
-  torque so that it can at most stop the relative rotation in one step (I*|ω_r|/Δt);
-  LIGGGHTS has no such limiter, so a resting sphere's ω can flip sign every step there.
+  torque so that a particle's contacts together can at most stop the relative rotation
+  in one step (each contact I*|ω_r|/Δt divided by the larger of the two particles'
+  contact counts); LIGGGHTS has no such limiter, so a resting sphere's ω can flip sign
+  every step there.
 - **Rolling `epsd2`**: LIGGGHTS caps the spring torque at μr |F_n| R* with the total
   (clamped) normal force, and so does heapseg's `epsd` since 2026-12-18 (before, it
   capped with the elastic part k_n δ^{3/2}; `rolling_load = "elastic"` keeps that on the
