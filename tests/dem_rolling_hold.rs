@@ -435,3 +435,33 @@ fn a_squeezed_sphere_stops_spinning_with_every_rolling_model_3d() {
 fn a_squeezed_sphere_stops_spinning_with_every_rolling_model_planar() {
     squeeze_stability::<D2>();
 }
+
+/// The shared `cdt-relative` cap on its own (issue 14): the squeezed sphere without sliding
+/// friction (μ = 0, so no tangential springs), where the four walls' rolling torques are
+/// the only torques. Each wall's torque reaches its cap here (T Δt / I = 24.6 rad/s per
+/// wall against a spin of 1 rad/s), so the four shared caps together are exactly the
+/// torque that stops the spin within a step: ω_y must be exactly 0 from the second step on.
+/// The first step (contact counts still 0, whole caps) may overshoot, but not beyond the
+/// initial spin in size. With whole caps, as before 2026-12-25, the spin went +1, −3, +9,
+/// then −22.3 rad/s for good.
+fn shared_cap_stops_dead<D: Dim>() {
+    let sc = squeezed_sphere_with(D::DIM as u8, "cdt-relative", MU_R, 0.2, 0.0).load();
+    let w = omega_y_per_step::<D>(&sc);
+    println!("dim {}: ω_y after steps 1-4 {:?}", D::DIM, &w[..4]);
+    assert!(w[0].abs() <= 1.0, "first step: {}", w[0]);
+    assert!(
+        w[1..].iter().all(|&x| x == 0.0),
+        "not stopped: {:?}",
+        &w[..8]
+    );
+}
+
+#[test]
+fn four_shared_caps_stop_a_frictionless_squeezed_spin_in_one_step_3d() {
+    shared_cap_stops_dead::<D3>();
+}
+
+#[test]
+fn four_shared_caps_stop_a_frictionless_squeezed_spin_in_one_step_planar() {
+    shared_cap_stops_dead::<D2>();
+}

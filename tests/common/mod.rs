@@ -388,6 +388,18 @@ pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64) -> SceneToml {
 
 /// [`squeezed_sphere`] at Δt = `fraction` T_R.
 pub fn squeezed_sphere_at(dimension: u8, model: &str, mu_r: f64, fraction: f64) -> SceneToml {
+    squeezed_sphere_with(dimension, model, mu_r, fraction, 0.5)
+}
+
+/// [`squeezed_sphere_at`] with sliding friction `mu` (0: no tangential springs, so the
+/// rolling torques are the only torques).
+pub fn squeezed_sphere_with(
+    dimension: u8,
+    model: &str,
+    mu_r: f64,
+    fraction: f64,
+    mu: f64,
+) -> SceneToml {
     let (d, d0) = (0.002, 2e-5);
     let (c, top) = (0.5 * d - d0, 2.0 * (0.5 * d - d0));
     SceneToml::new("squeezed", dimension, [-0.01; 3], [0.01; 3])
@@ -396,7 +408,7 @@ pub fn squeezed_sphere_at(dimension: u8, model: &str, mu_r: f64, fraction: f64) 
             "glass",
             "glass",
             0.5,
-            0.5,
+            mu,
             &format!("rolling_friction = {mu_r:?}\nrolling_model = \"{model}\""),
         )
         .species("ball", d, "glass")
