@@ -64,8 +64,8 @@ fn parts_or_empty<T>(on: bool, v: &mut [T], ends: Vec<usize>, n: usize) -> Vec<&
 
 /// The `cdt-relative` cap share of a particle with `count` contacts.
 #[inline(always)]
-fn share_of(count: u32) -> f64 {
-    1.0 / f64::from(count.max(1))
+fn share_of(count: u16) -> f32 {
+    1.0 / f32::from(count.max(1))
 }
 
 /// [`Sim::roll_share`] from the pair list: per particle 1 / max(n, 1) with n the pairs and
@@ -74,8 +74,8 @@ fn share_of(count: u32) -> f64 {
 fn contact_shares<D: Dim>(
     list: &PairList<D>,
     n: usize,
-    count: &mut Vec<u32>,
-    share: &mut Vec<f64>,
+    count: &mut Vec<u16>,
+    share: &mut Vec<f32>,
 ) {
     count.clear();
     count.resize(n, 0);
@@ -85,15 +85,15 @@ fn contact_shares<D: Dim>(
             list.first_start[i] as usize,
             list.first_start[i + 1] as usize,
         );
-        let mut own = 0u32;
+        let mut own = 0u16;
         for s in &list.slots[a..b] {
-            let t = u32::from(s.h != neighbor::FREE);
+            let t = u16::from(s.h != neighbor::FREE);
             own += t;
             count[s.j as usize] += t;
         }
         let (a, b) = (list.wall_start[i] as usize, list.wall_start[i + 1] as usize);
         for s in &list.walls[a..b] {
-            own += u32::from(s.h != neighbor::FREE);
+            own += u16::from(s.h != neighbor::FREE);
         }
         count[i] += own;
     }
@@ -167,17 +167,18 @@ pub struct Sim<D: Dim> {
     /// The CDT pairs run `cdt-explicit` (validation keeps it apart from `cdt`).
     pub(super) cdt_explicit: bool,
     pub(super) needs_w_mid: bool,
-    /// Some pair or wall uses `cdt-relative`: each force pass first counts every
-    /// particle's contacts into [`Sim::roll_share`].
+    /// Some pair or wall uses `cdt-relative`: each force pass reads every particle's cap
+    /// share from [`Sim::roll_share`] and counts its contacts for the next pass.
     pub(super) cdt_relative: bool,
     /// Per particle 1 / max(n, 1), n its contacts touching after the last force pass
-    /// (pairs and walls): scratch of the force pass, derived from the pair list's
-    /// contact states, so a checkpoint needs none of it ([`contact_shares`]).
-    roll_share: Vec<f64>,
+    /// (pairs and walls; f32, so 1/n to 7 digits): scratch of the force pass, derived from
+    /// the pair list's contact states, so a checkpoint needs none of it
+    /// ([`contact_shares`]).
+    roll_share: Vec<f32>,
     /// Per particle its touching contacts, counted by the force pass (the pairs in its
     /// chunk's walk, the cross-chunk ones in the gather), which then turns them into the
     /// next pass's [`Sim::roll_share`]; also the scratch of [`contact_shares`].
-    roll_count: Vec<u32>,
+    roll_count: Vec<u16>,
     /// [`Sim::roll_share`] holds the counts of the last force pass for the particles as
     /// they are now: cleared by a rebuild (it permutes and removes particles); a particle
     /// appended since makes `roll_share` shorter than n. Otherwise the pass starts with
@@ -313,7 +314,7 @@ struct ChunkOut<'a, D: Dim> {
     uc: &'a mut [bool],
     cc: &'a mut [f64],
     /// This pass's contact counts of the chunk's particles (`cdt-relative` only).
-    rc: &'a mut [u32],
+    rc: &'a mut [u16],
     xc: &'a mut [Vec<CrossOut<D>>],
     worst: (f64, usize),
     lo: usize,
@@ -756,7 +757,14 @@ impl<D: Dim> Sim<D> {
 
     /// Bytes of particle and pair state, per particle.
     pub fn bytes_per_particle(&self) -> f64 {
-        (self.p.bytes() + self.pairs.bytes()) as f64 / self.p.len().max(1) as f64
+        (self.p.bytes() + self.pairs.bytes() + self.cap_share_bytes()) as f64
+            / self.p.len().max(1) as f64
+    }
+
+    /// The `cdt-relative` cap shares and contact counts ([`Sim::roll_share`]).
+    fn cap_share_bytes(&self) -> usize {
+        self.roll_share.capacity() * std::mem::size_of::<f32>()
+            + self.roll_count.capacity() * std::mem::size_of::<u16>()
     }
 
     /// [`Sim::bytes_per_particle`] by part: the particle arrays, then
@@ -770,6 +778,7 @@ impl<D: Dim> Sim<D> {
                 .iter()
                 .map(|&(k, b)| (k, b as f64 / n)),
         );
+        v.push(("cap_shares", self.cap_share_bytes() as f64 / n));
         v
     }
 
@@ -1583,7 +1592,7 @@ impl<D: Dim> Sim<D> {
                                         },
                                         fresh,
                                         share: if cdt_relative {
-                                            roll_share[i].min(roll_share[j])
+                                            f64::from(roll_share[i].min(roll_share[j]))
                                         } else {
                                             1.0
                                         },
@@ -1649,7 +1658,11 @@ impl<D: Dim> Sim<D> {
                                 v_mid: vel[i] - vw - D::cross_av(omega[i] * li, nrm),
                                 v_pred: vpred[i] - vw - D::cross_av(wpred[i] * li, nrm),
                                 w_rel_mid: omega[i],
-                                roll_share: if cdt_relative { roll_share[i] } else { 1.0 },
+                                roll_share: if cdt_relative {
+                                    f64::from(roll_share[i])
+                                } else {
+                                    1.0
+                                },
                             };
                             let roll = if with_roll {
                                 &mut rw[q - 1]
