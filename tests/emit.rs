@@ -18,6 +18,36 @@ fn scene_file(dir: &Path) -> std::path::PathBuf {
     p
 }
 
+/// The two tests that run LIGGGHTS take turns. On 2026-12-25 one GNU parallel job failed
+/// in CI while the Slurm test's task ran a third LIGGGHTS on the 2 cores (not reproduced in
+/// 4 reruns); its log was lost with the temporary directory, so a failure now prints the
+/// logs ([`logs_under`]).
+static LIGGGHTS_RUNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Every `log.txt` under `dir` (the emitted runs' LIGGGHTS output), the last 40 lines of
+/// each, for a failure message.
+fn logs_under(dir: &Path) -> String {
+    let mut out = String::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.file_name().is_some_and(|n| n == "log.txt") {
+                let text = std::fs::read_to_string(&p).unwrap_or_default();
+                let lines: Vec<&str> = text.lines().collect();
+                let tail = lines[lines.len().saturating_sub(40)..].join("\n");
+                out.push_str(&format!("--- {}\n{tail}\n", p.display()));
+            }
+        }
+    }
+    out
+}
+
 fn have(program: &str, test: &str) -> bool {
     require(
         heapseg::output::view::find_program(program).is_some(),
@@ -35,6 +65,7 @@ fn parallel_file_runs_for_real_and_is_imported() {
     if !have("liggghts", "parallel_emit") || !have("parallel", "parallel_emit") {
         return;
     }
+    let _turn = LIGGGHTS_RUNS.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().unwrap();
     let scene = scene_file(tmp.path());
     let out = tmp.path().join("cluster");
@@ -64,7 +95,7 @@ fn parallel_file_runs_for_real_and_is_imported() {
         .stdin(std::fs::File::open(out.join("jobs.txt")).unwrap())
         .status()
         .unwrap();
-    assert!(st.success(), "parallel failed: {st}");
+    assert!(st.success(), "parallel failed: {st}\n{}", logs_under(&out));
     // Each run directory now holds exactly its final dump; import gathers them.
     let reference = tmp.path().join("reference");
     let dirs: Vec<String> = manifest["runs"]
@@ -142,12 +173,13 @@ fn slurm_script_is_valid_and_its_body_runs_one_task() {
         return;
     }
     // Task 1 runs the second seed's deck (seeds 3, 4, 5), as sbatch would.
+    let _turn = LIGGGHTS_RUNS.lock().unwrap_or_else(|e| e.into_inner());
     let st = std::process::Command::new("bash")
         .arg(&script)
         .env("SLURM_ARRAY_TASK_ID", "1")
         .status()
         .unwrap();
-    assert!(st.success());
+    assert!(st.success(), "task 1 failed: {st}\n{}", logs_under(&out));
     let seed2 = out.join("yade-mini-heap/seed-4/post/final.heapseg");
     assert!(seed2.is_file(), "task 1 wrote no final dump");
     assert!(
