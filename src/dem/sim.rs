@@ -380,9 +380,6 @@ impl<D: Dim> ChunkOut<'_, D> {
             }
             if self.cdt_relative {
                 self.rc[a] += 1;
-                if (lo..hi).contains(&j) {
-                    self.rc[j - lo] += 1;
-                }
             }
             if j < lo || j >= hi {
                 self.xc[j / self.chunk].push(CrossOut {
@@ -398,6 +395,9 @@ impl<D: Dim> ChunkOut<'_, D> {
                 self.uc[b] = true;
                 if self.any_cdt {
                     self.cc[b] += out.cdt_j;
+                }
+                if self.cdt_relative {
+                    self.rc[b] += 1;
                 }
             }
         }
@@ -1420,16 +1420,6 @@ impl<D: Dim> Sim<D> {
             self.roll_count.resize(n, 0);
         }
         let roll_share = &self.roll_share;
-        let chunk_ends = |chunk: usize| -> Vec<usize> {
-            let nchunks = n.div_ceil(chunk.max(1));
-            (1..=nchunks).map(|c| (c * chunk.max(1)).min(n)).collect()
-        };
-        let count_parts = parts_or_empty(
-            cdt_relative,
-            &mut self.roll_count,
-            chunk_ends(self.pairs.chunk),
-            n.div_ceil(self.pairs.chunk.max(1)),
-        );
         let (worst, worst_wall) = {
             let params = &self.params;
             let wall_params = &self.wall_params;
@@ -1478,12 +1468,11 @@ impl<D: Dim> Sim<D> {
                 cdt,
                 ..
             } = &mut self.p;
-            let cdt_parts = parts_or_empty(
-                any_cdt,
-                cdt,
-                (1..=nchunks).map(|c| (c * chunk).min(n)).collect(),
-                nchunks,
-            );
+            // the chunks' particle ranges, for the per-particle sums
+            let particle_ends: Vec<usize> = (1..=nchunks).map(|c| (c * chunk).min(n)).collect();
+            let cdt_parts = parts_or_empty(any_cdt, cdt, particle_ends.clone(), nchunks);
+            let count_parts =
+                parts_or_empty(cdt_relative, &mut self.roll_count, particle_ends, nchunks);
             let (pos, vel, omega, vpred, wpred) = (&*pos, &*vel, &*omega, &*vpred, &*wpred);
             let (kinds, species) = (&*kinds, &*species);
             let batches = &self.batches;
@@ -1730,13 +1719,8 @@ impl<D: Dim> Sim<D> {
             let chunk = self.pairs.chunk.max(1);
             let nchunks = n.div_ceil(chunk);
             let cross = &self.pairs.cross;
-            let cdt_parts = parts_or_empty(
-                any_cdt,
-                cdt,
-                (1..=nchunks).map(|c| (c * chunk).min(n)).collect(),
-                nchunks,
-            );
             let ends: Vec<usize> = (1..=nchunks).map(|c| (c * chunk).min(n)).collect();
+            let cdt_parts = parts_or_empty(any_cdt, cdt, ends.clone(), nchunks);
             let count_parts =
                 parts_or_empty(cdt_relative, &mut self.roll_count, ends.clone(), nchunks);
             let share_parts = parts_or_empty(cdt_relative, &mut self.roll_share, ends, nchunks);
