@@ -359,9 +359,9 @@ fn every_model_rolls_on_the_steeper_control_incline_planar() {
     control::<D2>();
 }
 
-/// ω_y after every step of [`squeezed_sphere_at`] (3 ms; 175 steps at Δt = 0.2 T_R).
+/// ω_y after every step of [`squeezed_sphere`] with μ = 0.5 (3 ms; 175 steps at Δt = 0.2 T_R).
 fn squeezed<D: Dim>(model: &str, fraction: f64) -> Vec<f64> {
-    omega_y_per_step::<D>(&squeezed_sphere_at(D::DIM as u8, model, MU_R, fraction).load())
+    omega_y_per_step::<D>(&squeezed_sphere(D::DIM as u8, model, MU_R, fraction, 0.5).load())
 }
 
 /// The largest |ω| after the first step, and over the last millisecond.
@@ -383,8 +383,9 @@ fn spin_after(w: &[f64]) -> (f64, f64) {
 /// - `cdt-relative` at 0.1 T_R. Each contact may use 1/max(n_i, n_j) of the cap
 ///   I*|ω_r|/Δt (n: the particles' contacts after the last pass). Until 2026-12-25 each
 ///   contact took the whole cap; four caps together then reversed the spin about
-///   threefold per step, up to a cycle 0, +96.8, +96.8, 0, −96.8, … rad/s that never
-///   decayed, at any Δt. The counts are 0 on the first step (nothing touched before),
+///   threefold per step: at 0.2 T_R up to a cycle 0, +96.8, +96.8, 0, −96.8, … rad/s
+///   that never decayed, and at 0.1 T_R a transient of 12.5 rad/s before it decayed (so
+///   this assertion fails on the old cap). The counts are 0 on the first step (nothing touched before),
 ///   so that step alone takes whole caps.
 /// - `cdt-relative` at 0.2 T_R still grows (asserted above 1 rad/s at 3 ms, so that a
 ///   better limiter shows up here). The shared caps together make a dead-beat damper
@@ -445,7 +446,7 @@ fn a_squeezed_sphere_stops_spinning_with_every_rolling_model_planar() {
 /// initial spin in size. With whole caps, as before 2026-12-25, the spin went +1, −3, +9,
 /// then −22.3 rad/s for good.
 fn shared_cap_stops_dead<D: Dim>() {
-    let sc = squeezed_sphere_with(D::DIM as u8, "cdt-relative", MU_R, 0.2, 0.0).load();
+    let sc = squeezed_sphere(D::DIM as u8, "cdt-relative", MU_R, 0.2, 0.0).load();
     let w = omega_y_per_step::<D>(&sc);
     println!("dim {}: ω_y after steps 1-4 {:?}", D::DIM, &w[..4]);
     assert!(w[0].abs() <= 1.0, "first step: {}", w[0]);

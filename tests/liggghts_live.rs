@@ -500,7 +500,7 @@ fn rolling_hold_incline_matches_native() {
     }
 }
 
-/// LIGGGHTS 3.8 on the squeezed sphere of issue 14 (`common::squeezed_sphere_at`: four
+/// LIGGGHTS 3.8 on the squeezed sphere of issue 14 (`common::squeezed_sphere` with μ = 0.5: four
 /// walls, 1 rad/s at t = 0, 3 ms) at Δt = 0.1 and 0.2 T_R. LIGGGHTS' `rolling_friction cdt`
 /// has no cap. At 0.2 T_R it spins the sphere up on the first step (27 rad/s measured,
 /// not understood) and then damps it: 5e-12 rad/s at 3 ms. The native `cdt-relative`
@@ -519,7 +519,7 @@ fn squeezed_sphere_liggghts_and_native_cdt_relative_damp_the_spin_at_a_tenth_of_
         return;
     }
     for fraction in [0.1, 0.2] {
-        let sc = common::squeezed_sphere_at(3, "cdt-relative", 0.3, fraction).load();
+        let sc = common::squeezed_sphere(3, "cdt-relative", 0.3, fraction, 0.5).load();
         let tmp = tempfile::tempdir().unwrap();
         let r = run_liggghts(&sc, tmp.path());
         assert_eq!(r.final_frame.len(), 1);

@@ -376,30 +376,14 @@ pub fn incline_hold(
         ))
 }
 
-/// One 2 mm glass sphere (E = 1e7 Pa, μ = 0.5, e = 0.5, rolling friction `mu_r` with
-/// `model`) squeezed by four walls: the floor, a ceiling and the two x walls, each
-/// overlapping it by 20 µm (0.02 N, 200 times its weight). It spins at ω_y = 1 rad/s at
-/// t = 0, for 3 ms at Δt = 0.2 T_R. Every wall normal is perpendicular to ω, so each
-/// wall's rolling torque acts on ω_y in full. The scene of
-/// `docs/measured/rolling-multicontact/probe.sh` (issue 14).
-pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64) -> SceneToml {
-    squeezed_sphere_at(dimension, model, mu_r, 0.2)
-}
-
-/// [`squeezed_sphere`] at Δt = `fraction` T_R.
-pub fn squeezed_sphere_at(dimension: u8, model: &str, mu_r: f64, fraction: f64) -> SceneToml {
-    squeezed_sphere_with(dimension, model, mu_r, fraction, 0.5)
-}
-
-/// [`squeezed_sphere_at`] with sliding friction `mu` (0: no tangential springs, so the
-/// rolling torques are the only torques).
-pub fn squeezed_sphere_with(
-    dimension: u8,
-    model: &str,
-    mu_r: f64,
-    fraction: f64,
-    mu: f64,
-) -> SceneToml {
+/// One 2 mm glass sphere (E = 1e7 Pa, e = 0.5, sliding friction `mu`, rolling friction
+/// `mu_r` with `model`) squeezed by four walls: the floor, a ceiling and the two x walls,
+/// each overlapping it by 20 µm (0.02 N, 200 times its weight). It spins at ω_y = 1 rad/s
+/// at t = 0, for 3 ms at Δt = `fraction` T_R. Every wall normal is perpendicular to ω, so
+/// each wall's rolling torque acts on ω_y in full; with `mu` = 0 there are no tangential
+/// springs and the rolling torques are the only torques. The scene of
+/// `docs/measured/rolling-multicontact/probe.sh` (issue 14: μ = 0.5, 0.2 T_R).
+pub fn squeezed_sphere(dimension: u8, model: &str, mu_r: f64, fraction: f64, mu: f64) -> SceneToml {
     let (d, d0) = (0.002, 2e-5);
     let (c, top) = (0.5 * d - d0, 2.0 * (0.5 * d - d0));
     SceneToml::new("squeezed", dimension, [-0.01; 3], [0.01; 3])

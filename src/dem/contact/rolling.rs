@@ -70,9 +70,10 @@
 //!   relative rotation. From the rolling torques alone, for fixed neighbours |ω| cannot
 //!   grow (the sum of the n torques is at most I|ω|/Δt long, and each has a non-negative
 //!   component along ω̂), and in a bed of free particles the capped step map has its
-//!   eigenvalues in [−1, 1] (Gershgorin: each row's weights Σ s I*/I_i ≤ 1). The counts come from
-//!   the pair list's contact states (integers, the same for any thread count, and rebuilt
-//!   from a checkpoint's list, so a resumed run repeats). They lag by one step: a contact
+//!   eigenvalues in [−1, 1] (Gershgorin: each row's weights Σ s I*/I_i ≤ 1). The force
+//!   pass counts the contacts (integers, the same for any thread count); after a rebuild,
+//!   an insertion or a resume they are recounted from the pair list's contact states, so
+//!   a resumed run repeats. They lag by one step: a contact
 //!   that touches for the first time is not counted yet (on a scene's first step every
 //!   count is 0, so that step takes whole caps). The price: the model holds nothing
 //!   statically (the incline creep of `tests/dem_rolling_hold.rs`, ω = τ_o Δt / I), and a
