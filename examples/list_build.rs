@@ -1,6 +1,6 @@
 //! Times the neighbour-list build on a frame (a settled heap; issue 13): `cargo run --release
 //! --example list_build -- FRAME.csv [BUILDS] [SKIN_FRACTION]`.
-use heapseg::dem::neighbor::{Grid, NONE, build_pairs, sort_by_cell};
+use heapseg::dem::neighbor::{Allowance, Grid, NONE, build_pairs, sort_by_cell};
 use heapseg::dem::particles::{Kind, Radii};
 use heapseg::math::D3;
 use nalgebra::Vector3;
@@ -49,7 +49,7 @@ fn main() {
                 species: &species,
                 kinds: &kinds,
             },
-            skin,
+            Allowance::uniform(skin),
             |_, _| NONE,
             |_, _, _| Vector3::zeros(),
             None,

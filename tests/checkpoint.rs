@@ -358,17 +358,28 @@ fn sigint_and_sigterm_write_a_checkpoint_and_exit_130() {
         if round > 0 {
             args.push("--resume");
         }
+        let ck = checkpoint::path_in(&out);
+        let before = checkpoint::info(&ck).map_or(0.0, |i| i.time);
         let child = run_cmd(&r.scene, &out, 2 - round, &args)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_millis(600));
+        // Signal once the run has written a checkpoint of its own (every 0.05 s of the
+        // 0.2 s pour), not after a fixed wall time: how far a run gets in a given time
+        // follows the engine's speed and the host's load.
+        let t0 = Instant::now();
+        while !checkpoint::info(&ck).is_ok_and(|i| i.time > before) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "round {round}: no new checkpoint"
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
         let (code, err) = common::signal_and_wait(child, sig);
         assert_eq!(code, Some(130), "SIG{sig}: {err}");
         assert!(err.contains(&format!("interrupted by SIG{sig}")), "{err}");
         assert!(err.contains("--resume"), "{err}");
-        let ck = checkpoint::path_in(&out);
         let info = checkpoint::info(&ck).unwrap();
         let state = heapseg::frame::Frame::read_csv(out.join("interrupted.csv")).unwrap();
         assert_eq!(

@@ -13,8 +13,8 @@
 //! | magic | `HSEGCKPT` (8 bytes) |
 //! | format | [`FORMAT_VERSION`] (u32) |
 //! | header | crate version, [`scene_hash`], scene name, dimension, time, step |
-//! | fingerprint | SHA-256 of the time step, skin, cell size, species and wall counts and the whole feed schedule |
-//! | state | counters, particle arrays, pair list, wall list, cell grid, run progress |
+//! | fingerprint | SHA-256 of the time step, skin, largest allowance level, cell size, species and wall counts and the whole feed schedule |
+//! | state | counters, particle arrays, pair list, wall list, allowance levels, cell grid, run progress |
 //! | checksum | SHA-256 of everything before it (32 bytes) |
 //!
 //! Integers that count things are LEB128 varints; indices are u32; reals are f64 bits.
@@ -33,7 +33,8 @@
 //!   it).
 //! - The pair list exactly as it is: per particle its partners in list order and each
 //!   pair's contact history (touching, tangential spring, `epsd` rolling spring), the
-//!   chunk size; the wall list with its history; the cell grid of the last build and how
+//!   chunk size; the wall list with its history; each particle's allowance level (when
+//!   `run.skin_max` > 1: the rebuild test reads them); the cell grid of the last build and how
 //!   many particles it covers (those inserted since are searched linearly). The pair
 //!   order *is* the summation order of the chunked force pass, so it is stored, not
 //!   rebuilt: a rebuild at the resume point would reorder the particles and the sums.
@@ -76,7 +77,7 @@ use std::path::{Path, PathBuf};
 /// The checkpoint's name in a run's output directory.
 pub const FILE_NAME: &str = "checkpoint.bin";
 /// Version of the layout above; bumped on any change.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const MAGIC: &[u8; 8] = b"HSEGCKPT";
 
 /// `DIR/checkpoint.bin`.
@@ -313,6 +314,7 @@ fn fingerprint<D: Dim>(sim: &Sim<D>) -> [u8; 32] {
     e.u8(D::DIM as u8);
     e.f64(sim.dt);
     e.f64(sim.skin);
+    e.u8(sim.max_level);
     e.f64(sim.cell_min);
     e.var(sim.ns as u64);
     e.var(sim.walls.len() as u64);
@@ -397,6 +399,10 @@ pub fn encode<D: Dim>(sim: &Sim<D>, progress: &Progress) -> Vec<u8> {
             e.u32(pairs.walls[k].w);
             e.state::<D>(&pairs.wall_state_at(i, k), roll(&pairs.wall_roll, k));
         }
+    }
+    // Allowance levels (none when the scene gives every particle the same skin).
+    if sim.max_level > 0 {
+        pairs.levels.iter().for_each(|&l| e.u8(l));
     }
     match &pairs.search {
         Some(s) => {
@@ -745,6 +751,22 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
             wall_roll.push(r);
         }
     }
+    let levels = if sim.max_level > 0 {
+        (0..n)
+            .map(|_| {
+                let l = d.u8()?;
+                if l > sim.max_level {
+                    return Err(format!(
+                        "allowance level {l} above the scene's largest, {}",
+                        sim.max_level
+                    ));
+                }
+                Ok(l)
+            })
+            .collect::<R<Vec<u8>>>()?
+    } else {
+        Vec::new()
+    };
     let search = match d.u8()? {
         0 => None,
         1 => {
@@ -799,6 +821,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
         roll,
         wall_roll,
         search,
+        levels,
         ..Default::default()
     };
     list.set_slots(slots);

@@ -2,15 +2,30 @@
 //! list, particles sorted by cell for locality, and the per-particle wall list. Cost per
 //! build O(N); the list holds each pair once.
 //!
-//! - Cells of size 2 R_max + skin over the particles' bounding box (enlarged when the
-//!   box would need more than 4N + 64 cells, so a few far-flung particles cannot blow up
-//!   memory); particles are counting-sorted by cell (stable: ties keep their order).
-//! - A pair enters the list when its gap is below the skin. The list stays valid while
-//!   no particle has moved more than skin/2 since the build (and no moving wall more
-//!   than skin/2 minus the largest particle displacement); the engine rebuilds then.
+//! - Cells of size 2 R_max + 2 h_max over the particles' bounding box (h_max: the largest
+//!   allowance, below; enlarged when the box would need more than 4N + 64 cells, so a few
+//!   far-flung particles cannot blow up memory); particles are counting-sorted by cell
+//!   (stable: ties keep their order).
+//! - Each particle has an *allowance* h_i ([`Allowance`]): skin/2, or (1 + level) skin/2
+//!   for a particle that was fast at the build (the level covers 48 steps of flight at its
+//!   speed, up to `run.skin_max` − 1). A pair enters the list when its gap is below
+//!   h_i + h_j, and the list stays valid while every particle is within its own allowance
+//!   of its build position (and no moving wall has moved more than the smallest margin
+//!   left); the engine rebuilds then. A pair left out had a gap of at least h_i + h_j,
+//!   which moves of at most h_i and h_j cannot close, so the list misses nothing whatever
+//!   the levels; `tests/dem_allowance.rs` checks it against brute force at every step.
+//!   With every allowance skin/2 (`run.skin_max = 1`) this is the classic Verlet list,
+//!   to the bit.
+//!   - Why: on a pour the falling feed stream sets how often a classic list is rebuilt.
+//!     On `segregation-slot-case2-ci` (skin 0.1 d_f = 67 µm, the stream at 0.7 m/s
+//!     moving 4 µm a step) the list was rebuilt every 8.6 steps, and in 98 % of the
+//!     builds the particle that had moved skin/2 was one in free flight; the particles
+//!     in contact had moved 0.6 skin/2 on average by then. With levels up to 6 the
+//!     builds fall from 10 484 to 2 167 in the first 0.5 s, the list grows by 3 % and the
+//!     run takes 18 % less time (docs/measured/bench-pour/allowance.md).
 //! - A particle inserted between builds is appended with its own pairs
 //!   ([`PairList::append_particle`]): found from the build's cells (±2 cells, which covers
-//!   particles displaced by up to skin/2 since the build) and among the particles appended
+//!   particles displaced by up to h_max since the build) and among the particles appended
 //!   since — no rebuild per insertion.
 //! - Pairs are stored by first particle (CSR, `first_start`), so the pairs of a fixed
 //!   block ("chunk") of particles are contiguous. The force pass runs one chunk per task:
@@ -100,6 +115,44 @@ impl<D: Dim> Pool<D> {
 
 /// [`Kept::src`] of an entry without a contact state to carry over.
 pub const NONE: u32 = u32::MAX;
+
+/// How far each particle may move before the list must be rebuilt (its *allowance*,
+/// half a skin): `half` (the scene's skin/2) times 1 + its level. A pair enters the list
+/// when its gap is below the sum of its particles' allowances (so below the skin when
+/// every level is 0, the classic Verlet list), and the list stays valid while every
+/// particle is within its own allowance of its build position: a pair that was not listed
+/// had a gap of at least h_i + h_j, which moves of at most h_i and h_j cannot close.
+/// `levels` is empty when every level is 0.
+#[derive(Debug, Clone, Copy)]
+pub struct Allowance<'a> {
+    pub half: f64,
+    pub levels: &'a [u8],
+    /// The largest level any particle may have (sets the cell size).
+    pub max_level: u8,
+}
+
+impl Allowance<'_> {
+    /// The classic list: every particle's allowance is skin/2.
+    pub fn uniform(skin: f64) -> Allowance<'static> {
+        Allowance {
+            half: 0.5 * skin,
+            levels: &[],
+            max_level: 0,
+        }
+    }
+    /// Particle i's allowance.
+    #[inline]
+    pub fn of(&self, i: usize) -> f64 {
+        match self.levels.get(i) {
+            Some(&l) if l > 0 => self.half * f64::from(1 + u32::from(l)),
+            _ => self.half,
+        }
+    }
+    /// The largest allowance of any particle.
+    pub fn max(&self) -> f64 {
+        self.half * f64::from(1 + u32::from(self.max_level))
+    }
+}
 
 /// An entry of a list build: its index `x` (the partner j, or the wall) and where the
 /// old list keeps its contact state (`src`, meaningful only to the build that made it;
@@ -225,6 +278,9 @@ pub struct PairList<D: Dim> {
     pub wall_roll: Vec<D::A>,
     /// The cell search of the last build (for particles appended since).
     pub search: Option<Search>,
+    /// Per particle its allowance level at this build ([`Allowance`]; empty when the
+    /// scene gives every particle the same skin).
+    pub levels: Vec<u8>,
 }
 
 /// The cells of the last build: particles `cell_start[c]..cell_start[c+1]` (indices at the
@@ -250,6 +306,7 @@ impl<D: Dim> Default for PairList<D> {
             roll: Vec::new(),
             wall_roll: Vec::new(),
             search: None,
+            levels: Vec::new(),
         }
     }
 }
@@ -263,7 +320,7 @@ impl<D: Dim> PairList<D> {
     /// contact states (tangential springs) of touching pairs and wall contacts, the
     /// cross-chunk buffers, the wall slots, the rolling springs (`epsd` only), the row
     /// starts, and the cell index kept for insertions between builds.
-    pub fn bytes_parts(&self) -> [(&'static str, usize); 7] {
+    pub fn bytes_parts(&self) -> [(&'static str, usize); 8] {
         use std::mem::size_of;
         [
             ("pair_slots", self.slots.capacity() * size_of::<PairSlot>()),
@@ -301,6 +358,7 @@ impl<D: Dim> PairList<D> {
                     .map(|s| s.cell_start.capacity() * 4)
                     .unwrap_or(0),
             ),
+            ("allowance_levels", self.levels.capacity()),
         ]
     }
 
@@ -431,21 +489,41 @@ impl<D: Dim> PairList<D> {
             .sum()
     }
 
-    /// Append particle `i` = the last of `pos` (inserted since the build): its pairs with
-    /// every particle within `radius_i + radius_j + 1.5 skin` now, and its wall entries
-    /// (`walls_of` lists the walls within reach). Call [`PairList::index_cross`] after the
-    /// last append of a step.
-    pub fn append_particle(&mut self, pos: &[D::V], radius: Radii, skin: f64, walls_of: &[u32]) {
+    /// Append particle `i` = the last of `pos` (inserted since the build), with allowance
+    /// level `level` (its build position is where it is now; `half` and `max_level` as in
+    /// [`Allowance`]): its pairs with every particle within `radius_i + radius_j + h_i +
+    /// 2 h_j` now (1.5 skin when all allowances are skin/2), and its wall entries (`walls_of` lists
+    /// the walls within reach). Call [`PairList::index_cross`] after the last append of a
+    /// step.
+    pub fn append_particle(
+        &mut self,
+        pos: &[D::V],
+        radius: Radii,
+        (half, max_level): (f64, u8),
+        level: u8,
+        walls_of: &[u32],
+    ) {
         let i = pos.len() - 1;
         debug_assert_eq!(self.len(), i);
         let x = pos[i];
         let ri = radius.get(i);
+        let allow = Allowance {
+            half,
+            levels: &self.levels,
+            max_level,
+        };
+        let h_i = Allowance {
+            levels: &[level],
+            ..allow
+        }
+        .of(0);
         let mut found: Vec<u32> = Vec::new();
-        // 1.5 skin, not skin: a partner j may already have moved up to skin/2 from its
-        // build position and may move back past it before the next rebuild (up to skin
-        // from where it is now), while the new particle moves up to skin/2.
+        // h_i + 2 h_j, not h_i + h_j: a partner j may already have moved up to h_j from
+        // its build position and may move back past it before the next rebuild (up to
+        // 2 h_j from where it is now), while the new particle moves up to h_i.
         near_particles::<D>(self.search.as_ref(), pos, x, i, |j| {
-            let c = ri + radius.get(j) + 1.5 * skin;
+            let h_j = allow.of(j);
+            let c = ri + radius.get(j) + (h_j + h_j + h_i);
             if (pos[j] - x).norm_sq() < c * c {
                 found.push(j as u32);
             }
@@ -454,6 +532,9 @@ impl<D: Dim> PairList<D> {
             push_lean(&mut self.slots, PairSlot { j, h: FREE });
         }
         push_lean(&mut self.first_start, self.slots.len() as u32);
+        if allow.max_level > 0 {
+            push_lean(&mut self.levels, level);
+        }
         for &w in walls_of {
             push_lean(&mut self.walls, WallSlot { w, h: FREE });
         }
@@ -465,10 +546,10 @@ impl<D: Dim> PairList<D> {
     }
 }
 
-/// Visit every particle (index < `limit`) that may lie within 2 R_max + 1.5 skin of `x`
-/// now: those of the build's cells within ±2 cells of x's cell (particles have moved at
-/// most skin/2 since the build, and 2 cells ≥ 2 (2 R_max + skin)) and every particle
-/// appended since. Deterministic order.
+/// Visit every particle (index < `limit`) that may lie within 2 R_max + 3 h_max of `x`
+/// now (h_max: the largest [`Allowance`]): those of the build's cells within ±2 cells of
+/// x's cell (particles have moved at most h_max since the build, and 2 cells ≥
+/// 2 (2 R_max + 2 h_max)) and every particle appended since. Deterministic order.
 pub fn near_particles<D: Dim>(
     search: Option<&Search>,
     pos: &[D::V],
@@ -637,7 +718,7 @@ pub fn build_pairs<D: Dim>(
     grid: Grid,
     pos: &[D::V],
     radius: Radii,
-    skin: f64,
+    allow: Allowance,
     keep: impl Fn(usize, usize) -> u32 + Sync,
     disp: impl Fn(usize, usize, u32) -> D::V + Sync,
     keep_roll: Option<&dyn Fn(usize, usize, u32) -> D::A>,
@@ -656,17 +737,21 @@ pub fn build_pairs<D: Dim>(
     // particle in a settled Table 1 mixture).
     let rad: Vec<f64> = (0..n).map(|i| radius.get(i)).collect();
     let r_max = rad.iter().copied().fold(0.0, f64::max);
+    // Each particle's allowance (all skin/2 without levels: then h_i + h_j is the skin
+    // itself, to the bit, and the list is the classic one).
+    let hal: Vec<f64> = (0..n).map(|i| allow.of(i)).collect();
+    let h_max = allow.max();
     let (slots, first_start) = build_rows(n, |i, out| {
         let ci = coords[i];
-        let (pi, ri) = (pos[i], rad[i]);
-        // The cells within i's own reach, r_i + R_max + skin, on each axis: a partner j
-        // lies within r_i + r_j + skin, so its cell coordinate lies between those of
-        // x_i ± reach (the cell of a coordinate is non-decreasing in it). The cells are
-        // 2 R_max + skin wide, so this is at most the ±1 cells around i's; for a fine
-        // particle of a 3:1 mixture it is 2 (sometimes 3) cells an axis, not 3, and
-        // about half the candidates. The padding (1e-9 of a cell) covers the rounding of
-        // x_i ± reach; the list itself is decided by the distance test alone.
-        let reach = ri + r_max + skin + grid.size * 1e-9;
+        let (pi, ri, h_i) = (pos[i], rad[i], hal[i]);
+        // The cells within i's own reach, r_i + R_max + h_i + h_max, on each axis: a
+        // partner j lies within r_i + r_j + h_i + h_j, so its cell coordinate lies between
+        // those of x_i ± reach (the cell of a coordinate is non-decreasing in it). The
+        // cells are 2 R_max + 2 h_max wide, so this is at most the ±1 cells around i's;
+        // for a fine particle of a 3:1 mixture it is 2 (sometimes 3) cells an axis, not
+        // 3, and about half the candidates. The padding (1e-9 of a cell) covers the
+        // rounding of x_i ± reach; the list itself is decided by the distance test alone.
+        let reach = ri + r_max + (h_i + h_max) + grid.size * 1e-9;
         let mut range = [[0usize; 2]; 3];
         for k in 0..D::DIM {
             let x = D::comp(&pi, k);
@@ -685,9 +770,14 @@ pub fn build_pairs<D: Dim>(
                 let a = cell_start[row + f0] as usize;
                 let b = cell_start[row + f1] as usize;
                 let (lo, hi) = (a.max(i + 1), b.max(i + 1));
-                for (k, (pj, &rj)) in pos[lo..hi].iter().zip(&rad[lo..hi]).enumerate() {
+                for (k, ((pj, &rj), &hj)) in pos[lo..hi]
+                    .iter()
+                    .zip(&rad[lo..hi])
+                    .zip(&hal[lo..hi])
+                    .enumerate()
+                {
                     let j = lo + k;
-                    let cut = ri + rj + skin;
+                    let cut = ri + rj + (h_i + hj);
                     if (pi - *pj).norm_sq() < cut * cut {
                         out.push(Kept {
                             x: j as u32,
@@ -720,6 +810,7 @@ pub fn build_pairs<D: Dim>(
             cell_start,
             built: n,
         }),
+        levels: allow.levels.to_vec(),
         ..Default::default()
     };
     list.set_slots_kept(&slots, |i, e| disp(i, e.x as usize, e.src));
@@ -804,19 +895,42 @@ mod tests {
     /// Pairs (i, j) in order.
     type Pairs = Vec<(usize, u32)>;
 
-    /// The built list as (i, j) in list order, and every pair within R_i + R_j + skin by
-    /// brute force, i < j in order.
-    fn lists<D: Dim>(radii: &[f64], side: f64, seed: u64) -> (Pairs, Pairs) {
+    /// The built list as (i, j) in list order, and every pair within R_i + R_j + h_i + h_j
+    /// by brute force, i < j in order: with every allowance skin/2 (`max_level` 0), or with
+    /// random levels up to `max_level`.
+    fn lists<D: Dim>(radii: &[f64], side: f64, seed: u64, max_level: u8) -> (Pairs, Pairs) {
         let (pos, species) = cloud::<D>(3000, radii, side, seed);
         let kinds: Vec<Kind> = radii.iter().map(|&a| Kind::new::<D>(a, 1.0)).collect();
         let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
         let r_max = radii.iter().cloned().fold(0.0, f64::max);
         let skin = 0.2 * r_min;
-        let grid = Grid::new::<D>(&pos, 2.0 * r_max + skin);
-        // sorted by cell, as the engine keeps them
+        let mut r = ChaCha8Rng::seed_from_u64(seed + 100);
+        let levels: Vec<u8> = if max_level > 0 {
+            (0..pos.len())
+                .map(|_| r.random_range(0..=max_level))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let allow = Allowance {
+            half: 0.5 * skin,
+            levels: &[],
+            max_level,
+        };
+        let grid = Grid::new::<D>(&pos, 2.0 * r_max + 2.0 * allow.max());
+        // sorted by cell, as the engine keeps them (the levels with them)
         let perm = sort_by_cell::<D>(&grid, &pos);
         let pos: Vec<D::V> = perm.iter().map(|&k| pos[k as usize]).collect();
         let species: Vec<u16> = perm.iter().map(|&k| species[k as usize]).collect();
+        let levels: Vec<u8> = if levels.is_empty() {
+            levels
+        } else {
+            perm.iter().map(|&k| levels[k as usize]).collect()
+        };
+        let allow = Allowance {
+            levels: &levels,
+            ..allow
+        };
         let radius = Radii {
             species: &species,
             kinds: &kinds,
@@ -825,11 +939,12 @@ mod tests {
             grid,
             &pos,
             radius,
-            skin,
+            allow,
             |_, _| NONE,
             |_, _, _| D::V::zero(),
             None,
         );
+        assert_eq!(list.levels, levels);
         let mut got = Vec::new();
         for i in 0..pos.len() {
             let row = list.first_start[i] as usize..list.first_start[i + 1] as usize;
@@ -838,13 +953,74 @@ mod tests {
         let mut want = Vec::new();
         for i in 0..pos.len() {
             for j in i + 1..pos.len() {
-                let cut = radius.get(i) + radius.get(j) + skin;
+                let cut = radius.get(i) + radius.get(j) + allow.of(i) + allow.of(j);
                 if (pos[i] - pos[j]).norm_sq() < cut * cut {
                     want.push((i, j as u32));
                 }
             }
         }
         (got, want)
+    }
+
+    #[test]
+    fn the_list_holds_every_pair_within_the_allowances_in_order() {
+        for radii in [vec![1e-3], vec![1e-3, 1e-3 / 3.0]] {
+            for max_level in [3, 15] {
+                let (got, want) = lists::<D3>(&radii, 0.03, 9, max_level);
+                assert_eq!(got, want, "3D, radii {radii:?}, levels to {max_level}");
+                let (got, want) = lists::<D2>(&radii, 0.09, 10, max_level);
+                assert_eq!(got, want, "planar, radii {radii:?}, levels to {max_level}");
+            }
+        }
+    }
+
+    /// A particle appended between builds must list a partner j that moved its whole
+    /// allowance h_j away from it since the build: j may come back past its build
+    /// position, 2 h_j in all, while the new particle moves its own h_i.
+    #[test]
+    fn an_appended_particle_lists_a_partner_that_may_come_back_twice_its_allowance() {
+        let r = 1e-3;
+        let kinds = vec![Kind::new::<D3>(r, 1.0)];
+        let half = 0.1 * r;
+        for (lj, li) in [(0u8, 0u8), (3, 0), (0, 3), (5, 2)] {
+            let h = |l: u8| half * f64::from(1 + u32::from(l));
+            let (h_j, h_i) = (h(lj), h(li));
+            // j built at the origin, now moved h_j along −x; the new particle at x, with
+            // a gap to j's current position just inside r_i + r_j + h_i + 2 h_j
+            let built = vec![D3::from3([0.0, 0.0, 0.0])];
+            let species = vec![0u16; 2];
+            let radius = Radii {
+                species: &species,
+                kinds: &kinds,
+            };
+            let grid = Grid::new::<D3>(&built, 2.0 * r + 2.0 * h(5));
+            let mut list = build_pairs::<D3>(
+                grid,
+                &built,
+                Radii {
+                    species: &species[..1],
+                    kinds: &kinds,
+                },
+                Allowance {
+                    half,
+                    levels: &[lj],
+                    max_level: 5,
+                },
+                |_, _| NONE,
+                |_, _, _| <D3 as Dim>::V::zero(),
+                None,
+            );
+            let xj = -h_j;
+            let x = xj + 2.0 * r + h_i + 2.0 * h_j - 1e-3 * half;
+            let pos = vec![D3::from3([xj, 0.0, 0.0]), D3::from3([x, 0.0, 0.0])];
+            list.append_particle(&pos, radius, (half, 5), li, &[]);
+            assert_eq!(
+                list.slots.len(),
+                1,
+                "levels j {lj}, i {li}: the partner is not listed"
+            );
+            assert_eq!(list.levels, vec![lj, li]);
+        }
     }
 
     #[test]
@@ -855,10 +1031,10 @@ mod tests {
             vec![1e-3, 1e-3 / 3.0],
             vec![1e-3, 0.2e-3, 0.5e-3],
         ] {
-            let (got, want) = lists::<D3>(&radii, 0.03, 7);
+            let (got, want) = lists::<D3>(&radii, 0.03, 7, 0);
             assert!(want.len() > 3000, "{radii:?}: only {} pairs", want.len());
             assert_eq!(got, want, "3D, radii {radii:?}");
-            let (got, want) = lists::<D2>(&radii, 0.09, 8);
+            let (got, want) = lists::<D2>(&radii, 0.09, 8, 0);
             assert!(
                 want.len() > 1000,
                 "{radii:?}: only {} planar pairs",

@@ -1,5 +1,6 @@
-//! The step pipeline: kick–drift, neighbour list (rebuilt when a particle has moved
-//! skin/2), feed (with the tank; inserted particles join the list without a rebuild),
+//! The step pipeline: kick–drift, neighbour list (rebuilt when a particle has moved its
+//! allowance: skin/2, or more for a particle that was fast at the build — see
+//! [`crate::dem::neighbor::Allowance`]), feed (with the tank; inserted particles join the list without a rebuild),
 //! forces (one pass per chunk of particles: gravity, pairs, walls; then the pairs that
 //! cross chunks and the CDT torque — see [`crate::dem::neighbor`]), kick, checks — each
 //! stage timed (`pairs`: the chunk pass; `gather`: the cross-chunk/CDT pass).
@@ -50,6 +51,11 @@ pub const MAX_OVERLAP: f64 = 0.3;
 const SQUEEZE_STEPS: f64 = 20.0;
 /// Steps between energy checks.
 pub const CHECK_EVERY: u64 = 64;
+/// `run.skin_max` when the scene leaves it out.
+pub const DEFAULT_SKIN_MAX: u8 = 7;
+/// Steps of flight at its speed that a particle's allowance level covers at a list build
+/// ([`Sim::level_of`]).
+pub const SKIN_FLIGHT_STEPS: f64 = 48.0;
 /// A feed particle whose place stays taken this long after its scheduled time is dropped, s.
 pub const RETRY_LIMIT: f64 = 0.5;
 
@@ -159,6 +165,14 @@ pub struct Sim<D: Dim> {
     pub(super) steps: u64,
     pub(super) particle_steps: u64,
     pub(super) skin: f64,
+    /// The largest allowance level (`run.skin_max` − 1; 0: every particle's allowance is
+    /// skin/2, the classic Verlet list) and the steps of flight a level is sized for
+    /// ([`neighbor::Allowance`], [`Sim::level_of`]).
+    pub(super) max_level: u8,
+    /// Per level 1 / (1 + level)², rounded up a little: the kick–drift scales each
+    /// particle's squared displacement by its entry, so that one maximum says whether
+    /// every particle is still within its own allowance (entry 0 is exactly 1).
+    level_scale: Vec<f64>,
     pub(super) cell_min: f64,
     pub(super) plane_y: f64,
     pub(super) any_cdt: bool,
@@ -271,7 +285,7 @@ fn kick_drift<D: Dim>(
     wp: &mut D::A,
     (f, t): (D::V, D::A),
     k: &Kind,
-    x_build: D::V,
+    (x_build, scale): (D::V, f64),
     dt: f64,
 ) -> f64 {
     let h = 0.5 * dt;
@@ -282,7 +296,7 @@ fn kick_drift<D: Dim>(
     let al = t * k.inv_inertia;
     *w += al * h;
     *wp = *w + al * h;
-    (*x - x_build).norm_sq()
+    (*x - x_build).norm_sq() * scale
 }
 
 fn v3(a: [f64; 3]) -> V3 {
@@ -542,6 +556,7 @@ impl<D: Dim> Sim<D> {
         let needs_w_mid = models.contains(&RollingModel::Epsd) || cdt_relative;
         let (d_min, d_max) = scene.diameter_range();
         let skin = scene.run.skin.unwrap_or(0.1) * d_min;
+        let max_level = scene.run.skin_max.unwrap_or(DEFAULT_SKIN_MAX).clamp(1, 16) - 1;
         let g3 = v3(scene.gravity);
         let corners = (0..8).map(|c| {
             V3::new(
@@ -602,7 +617,21 @@ impl<D: Dim> Sim<D> {
             steps: 0,
             particle_steps: 0,
             skin,
-            cell_min: d_max + skin,
+            max_level,
+            level_scale: (0..=max_level)
+                .map(|l| {
+                    let k = f64::from(1 + u32::from(l));
+                    if l == 0 { 1.0 } else { (1.0 + 1e-12) / (k * k) }
+                })
+                .collect(),
+            cell_min: d_max
+                + 2.0
+                    * neighbor::Allowance {
+                        half: 0.5 * skin,
+                        levels: &[],
+                        max_level,
+                    }
+                    .max(),
             plane_y: scene.plane_y(),
             any_cdt,
             any_epsd,
@@ -782,6 +811,43 @@ impl<D: Dim> Sim<D> {
         v
     }
 
+    /// The contacts the neighbour lists miss, by brute force over every pair of particles
+    /// and every particle and wall (O(N²), for tests): each overlapping pair that has no
+    /// list entry, and each wall a particle touches without a wall entry, as "i j" or
+    /// "i wall w". Empty when the lists hold every contact, as they must between steps.
+    #[doc(hidden)]
+    pub fn unlisted_contacts(&self) -> Vec<String> {
+        let n = self.p.len();
+        let fs = &self.pairs.first_start;
+        let mut listed = std::collections::HashSet::new();
+        for i in 0..n {
+            for s in &self.pairs.slots[fs[i] as usize..fs[i + 1] as usize] {
+                let j = s.j as usize;
+                listed.insert((i.min(j), i.max(j)));
+            }
+        }
+        let mut missed = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                let c = self.p.radius(i) + self.p.radius(j);
+                if (self.p.pos[i] - self.p.pos[j]).norm_sq() < c * c && !listed.contains(&(i, j)) {
+                    missed.push(format!("{} {}", self.p.id[i], self.p.id[j]));
+                }
+            }
+            let ws = &self.pairs.wall_start;
+            let mine = &self.pairs.walls[ws[i] as usize..ws[i + 1] as usize];
+            let x = v3(D::to3(self.p.pos[i], self.plane_y));
+            let r = self.p.radius(i);
+            for (w, wall) in self.walls.iter().enumerate() {
+                let touches = wall_contact::<D>(wall, x, self.time, r).is_some_and(|(d, _)| d < r);
+                if touches && !mine.iter().any(|s| s.w as usize == w) {
+                    missed.push(format!("{} wall {w}", self.p.id[i]));
+                }
+            }
+        }
+        missed
+    }
+
     /// Pairs in the neighbour list.
     pub fn pair_count(&self) -> usize {
         self.pairs.slots.len()
@@ -894,6 +960,8 @@ impl<D: Dim> Sim<D> {
         // 2. Neighbour list (before the feed: an inserted particle finds its neighbours in
         //    the current build's cells, valid while no particle has moved skin/2).
         let wall_disp = self.max_wall_speed() * self.time - self.wall_disp_at_build;
+        // (with allowance levels, md is the largest displacement in units of each
+        // particle's own allowance, scaled to skin/2; see `level_scale`)
         let md = max_disp2.sqrt();
         if 2.0 * md > self.skin || md + wall_disp > 0.5 * self.skin {
             self.rebuild();
@@ -950,6 +1018,8 @@ impl<D: Dim> Sim<D> {
             ..
         } = &mut self.p;
         let (species, kinds) = (&*species, &*kinds);
+        let (levels, level_scale) = (&self.pairs.levels, &self.level_scale);
+        let scale_of = |i: usize| levels.get(i).map_or(1.0, |&l| level_scale[l as usize]);
         // the chunks of the force pass, on the same threads (see `team`)
         let n = pos.len();
         let chunk = self.pairs.chunk.max(1);
@@ -977,7 +1047,7 @@ impl<D: Dim> Sim<D> {
                         &mut wpc[a],
                         (force[i], torque[i]),
                         k,
-                        pos_at_build[i],
+                        (pos_at_build[i], scale_of(i)),
                         dt,
                     ));
                 }
@@ -1152,13 +1222,20 @@ impl<D: Dim> Sim<D> {
             self.energy_in += self.energy_of(&np);
             self.p.push(np);
             let x = v3(pos);
-            let reach = r + self.skin;
+            let level = self.level_of(D::from3(vel));
+            let h = self.allowance(level);
+            let reach = r + (h + h);
             let walls_of: Vec<u32> = (0..self.walls.len())
                 .filter(|&w| wall_near(&self.walls[w], &self.still_planes[w], x, t, reach))
                 .map(|w| w as u32)
                 .collect();
-            self.pairs
-                .append_particle(&self.p.pos, self.p.radii(), self.skin, &walls_of);
+            self.pairs.append_particle(
+                &self.p.pos,
+                self.p.radii(),
+                (0.5 * self.skin, self.max_level),
+                level,
+                &walls_of,
+            );
             self.inserted += 1;
             any = true;
         }
@@ -1221,6 +1298,34 @@ impl<D: Dim> Sim<D> {
 
     /// Rebuild: remove particles outside the domain, sort by cell, rebuild the pair and
     /// wall lists carrying contact state over by the particles' old indices.
+    /// The allowance level of a particle moving at `v` at a list build: the level whose
+    /// allowance covers [`SKIN_FLIGHT_STEPS`] steps of flight at that speed, at most
+    /// `max_level` (0 without levels).
+    fn level_of(&self, v: D::V) -> u8 {
+        if self.max_level == 0 {
+            return 0;
+        }
+        let flight = v.norm_sq().sqrt() * self.dt * SKIN_FLIGHT_STEPS;
+        let l = (flight / (0.5 * self.skin)).floor();
+        if l >= f64::from(self.max_level) {
+            self.max_level
+        } else if l >= 1.0 {
+            l as u8
+        } else {
+            0
+        }
+    }
+
+    /// The allowance of `level` (skin/2 at level 0).
+    fn allowance(&self, level: u8) -> f64 {
+        neighbor::Allowance {
+            half: 0.5 * self.skin,
+            levels: &[level],
+            max_level: self.max_level,
+        }
+        .of(0)
+    }
+
     fn rebuild(&mut self) {
         self.rebuilds += 1;
         self.roll_valid = false;
@@ -1308,11 +1413,22 @@ impl<D: Dim> Sim<D> {
             let (_, k, flip) = old_row(i, j, src);
             if flip { -old.roll[k] } else { old.roll[k] }
         };
+        // Allowance levels from the particles' speeds (none without levels).
+        let levels: Vec<u8> = if self.max_level > 0 {
+            self.p.vel.iter().map(|&v| self.level_of(v)).collect()
+        } else {
+            Vec::new()
+        };
+        let allow = neighbor::Allowance {
+            half: 0.5 * self.skin,
+            levels: &levels,
+            max_level: self.max_level,
+        };
         let mut list = neighbor::build_pairs::<D>(
             grid,
             &self.p.pos,
             self.p.radii(),
-            self.skin,
+            allow,
             keep_state,
             disp,
             self.any_epsd
@@ -1322,7 +1438,10 @@ impl<D: Dim> Sim<D> {
         let walls = &self.walls;
         let t = self.time;
         let plane_y = self.plane_y;
-        let reach_extra = self.skin;
+        let wall_reach = |i: usize| {
+            let h = allow.of(i);
+            h + h
+        };
         // The old wall slot of (oi, w).
         let old_wall = |oi: usize, w: u32| -> Option<usize> {
             if !old_has || old.wall_start.len() != n_old + 1 {
@@ -1340,7 +1459,7 @@ impl<D: Dim> Sim<D> {
             let x = v3(D::to3(pos[i], plane_y));
             let oi = old_of_new[i] as usize;
             for (w, wall) in walls.iter().enumerate() {
-                if wall_near(wall, &still_planes[w], x, t, radius.get(i) + reach_extra) {
+                if wall_near(wall, &still_planes[w], x, t, radius.get(i) + wall_reach(i)) {
                     // The old entry k, when it holds a state (touching).
                     let src = old_wall(oi, w as u32)
                         .filter(|&k| old.walls[k].h != neighbor::FREE)
@@ -1715,6 +1834,8 @@ impl<D: Dim> Sim<D> {
                 ..
             } = &mut self.p;
             let (species, kinds, pos_at_build) = (&*species, &*kinds, &*pos_at_build);
+            let (levels, level_scale) = (&self.pairs.levels, &self.level_scale);
+            let scale_of = |i: usize| levels.get(i).map_or(1.0, |&l| level_scale[l as usize]);
             let h = 0.5 * dt;
             let chunk = self.pairs.chunk.max(1);
             let nchunks = n.div_ceil(chunk);
@@ -1800,7 +1921,7 @@ impl<D: Dim> Sim<D> {
                                     &mut wpc[a],
                                     (fc[a], tc[a]),
                                     k,
-                                    pos_at_build[i],
+                                    (pos_at_build[i], scale_of(i)),
                                     dt,
                                 );
                                 d2 = d2.max(r2);

@@ -673,6 +673,14 @@ pub struct RunControl {
     /// Neighbour-list skin as a fraction of the smallest diameter (default 0.1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub skin: Option<f64>,
+    /// Native engine: the largest neighbour-list allowance of a fast particle, as a
+    /// multiple of the one every particle has (skin/2); 1 gives every particle the same
+    /// skin (the classic Verlet list). Default 7. A particle gets the allowance that
+    /// covers 48 steps of flight at its speed at the list build, so a falling feed stream
+    /// does not rebuild the list every few steps (see [`crate::dem::neighbor`]). Changes
+    /// the cost, not what the list finds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skin_max: Option<u8>,
     /// Native engine: write a checkpoint every this many simulated seconds (default: one
     /// every 10 minutes of wall time). Changes nothing in the results, so it is left out
     /// of the hash a checkpoint is checked against (see [`crate::dem::checkpoint`]).

@@ -589,6 +589,13 @@ fn check_run(v: &mut V, s: &Scene) {
             "run.skin = {k}: must be in (0, 1] (fraction of the smallest diameter)"
         ));
     }
+    if let Some(k) = r.skin_max
+        && !(1..=16).contains(&k)
+    {
+        v.push(format!(
+            "run.skin_max = {k}: must be a whole number from 1 (every particle the same skin) to 16 (default 7)"
+        ));
+    }
     if let Some(k) = r.checkpoint_interval
         && !(k.is_finite() && k > 0.0)
     {

@@ -3,7 +3,9 @@
 # shared and its speed drifts by 20-40 % within minutes, so only interleaved pairs
 # compare). Prints each pair's wall times, their ratio A/B and the native stage times
 # (metrics.json), then the median ratio.
-# Usage: A=old-binary B=new-binary [THREADS=2] [REPS=6] [DURATION=0.8] [SCENE=bench-pour] ab.sh
+# Usage: A=old-binary B=new-binary [THREADS=2] [REPS=6] [DURATION=0.8] [SCENE=bench-pour]
+#        [EXTRA="--set key=value ..."] ab.sh
+# DURATION=scene runs the scene as it is (its own duration, feed and settle criterion).
 set -e
 THREADS=${THREADS:-2}; REPS=${REPS:-6}; DURATION=${DURATION:-0.8}; SCENE=${SCENE:-bench-pour}
 T=$(mktemp -d)
@@ -13,13 +15,16 @@ for r in $(seq "$REPS"); do
   # median "A/B" of 1.10 in 6 pairs with A always first), so the order alternates.
   order="A B"; [ $((r % 2)) -eq 0 ] && order="B A"
   for b in $order; do
-    /usr/bin/time -o "$T/t$b" -f "%e" "${!b}" run "$SCENE" --set run.duration="$DURATION" \
-      --set feed.stop="$DURATION" --no-vtk --threads "$THREADS" --out "$T/$b" >/dev/null 2>&1
+    if [ "$DURATION" = scene ]; then span=(); else
+      span=(--set run.duration="$DURATION" --set feed.stop="$DURATION"); fi
+    # shellcheck disable=SC2086
+    /usr/bin/time -o "$T/t$b" -f "%e" "${!b}" run "$SCENE" "${span[@]}" $EXTRA \
+      --no-vtk --threads "$THREADS" --out "$T/$b" >/dev/null 2>&1
   done
   cmp -s "$T/A/final.csv" "$T/B/final.csv" && same=same || same=DIFFERENT
   ratio=$(echo "$(cat "$T/tA") $(cat "$T/tB")" | awk '{printf "%.3f", $1/$2}')
   ratios+=("$ratio")
-  st() { python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['extra']['stage_times']; print(' '.join('%s %.2f' % (k[:-2], v) for k, v in s.items() if v > 0.1))" "$1/metrics.json"; }
+  st() { python3 -c "import json,sys; e=json.load(open(sys.argv[1]))['extra']; s=e['stage_times']; print(' '.join('%s %.2f' % (k[:-2], v) for k, v in s.items() if v > 0.1), 'rebuilds', e['rebuilds'])" "$1/metrics.json"; }
   echo "pair $r ($THREADS threads, $order): A $(cat "$T/tA") s, B $(cat "$T/tB") s, A/B $ratio, final.csv $same; stages A: $(st "$T/A"); B: $(st "$T/B")"
 done
 printf '%s\n' "${ratios[@]}" | sort -n | awk '{a[NR]=$1} END {m=(NR%2)?a[(NR+1)/2]:(a[NR/2]+a[NR/2+1])/2; printf "median A/B %.3f (min %.3f, max %.3f) over %d pairs\n", m, a[1], a[NR], NR}'
