@@ -2,10 +2,9 @@
 //! list, particles sorted by cell for locality, and the per-particle wall list. Cost per
 //! build O(N); the list holds each pair once.
 //!
-//! - Cells of size 2 R_max + 2 h_max over the particles' bounding box (h_max: the largest
-//!   allowance, below; enlarged when the box would need more than 4N + 64 cells, so a few
-//!   far-flung particles cannot blow up memory); particles are counting-sorted by cell
-//!   (stable: ties keep their order).
+//! - Cells of size 2 R_max + skin over the particles' bounding box (enlarged when the
+//!   box would need more than 4N + 64 cells, so a few far-flung particles cannot blow up
+//!   memory); particles are counting-sorted by cell (stable: ties keep their order).
 //! - Each particle has an *allowance* h_i ([`Allowance`]): skin/2, or (1 + level) skin/2
 //!   for a particle that was fast at the build (the level covers 48 steps of flight at its
 //!   speed, up to `run.skin_max` − 1). A pair enters the list when its gap is below
@@ -15,7 +14,10 @@
 //!   which moves of at most h_i and h_j cannot close, so the list misses nothing whatever
 //!   the levels; `tests/dem_allowance.rs` checks it against brute force at every step.
 //!   With every allowance skin/2 (`run.skin_max = 1`) this is the classic Verlet list,
-//!   to the bit.
+//!   to the bit. A pair with a fast particle (level > 0) is kept in the fast one's row,
+//!   found by its search on both sides, so that the slow ones, most of a pile, search no
+//!   farther than in the classic list, and the cells keep the classic size (sorting a
+//!   pile by coarser cells made its pair pass slower: below).
 //!   - Why: on a pour the falling feed stream sets how often a classic list is rebuilt.
 //!     On `segregation-slot-case2-ci` (skin 0.1 d_f = 67 µm, the stream at 0.7 m/s
 //!     moving 4 µm a step) the list was rebuilt every 8.6 steps, and in 98 % of the
@@ -24,9 +26,9 @@
 //!     builds fall from 10 484 to 2 167 in the first 0.5 s, the list grows by 3 % and the
 //!     run takes 18 % less time (docs/measured/bench-pour/allowance.md).
 //! - A particle inserted between builds is appended with its own pairs
-//!   ([`PairList::append_particle`]): found from the build's cells (±2 cells, which covers
-//!   particles displaced by up to h_max since the build) and among the particles appended
-//!   since — no rebuild per insertion.
+//!   ([`PairList::append_particle`]): found from the build's cells (±[`Search::span`]
+//!   cells, 2 for the classic list, which covers particles displaced by up to h_max since
+//!   the build) and among the particles appended since — no rebuild per insertion.
 //! - Pairs are stored by first particle (CSR, `first_start`), so the pairs of a fixed
 //!   block ("chunk") of particles are contiguous. The force pass runs one chunk per task:
 //!   a pair whose both particles lie in the chunk adds its force to both directly; a
@@ -290,6 +292,19 @@ pub struct Search {
     pub grid: Grid,
     pub cell_start: Vec<u32>,
     pub built: usize,
+    /// Cells on each side of a point that [`near_particles`] visits ([`Search::span`]).
+    pub span: usize,
+}
+
+impl Search {
+    /// Cells on each side that hold every particle whose build position may lie within
+    /// 2 R_max + 4 h_max of a point (a partner of an inserted particle: within
+    /// r_i + r_j + h_i + 2 h_j of it now, and up to h_j from its build position): 2 for
+    /// the classic list, more when the largest allowance h_max is large against the
+    /// cells.
+    pub fn span(size: f64, r_max: f64, h_max: f64) -> usize {
+        (((2.0 * r_max + 4.0 * h_max) / size).ceil() as usize).max(2)
+    }
 }
 
 impl<D: Dim> Default for PairList<D> {
@@ -547,9 +562,9 @@ impl<D: Dim> PairList<D> {
 }
 
 /// Visit every particle (index < `limit`) that may lie within 2 R_max + 3 h_max of `x`
-/// now (h_max: the largest [`Allowance`]): those of the build's cells within ±2 cells of
-/// x's cell (particles have moved at most h_max since the build, and 2 cells ≥
-/// 2 (2 R_max + 2 h_max)) and every particle appended since. Deterministic order.
+/// now (h_max: the largest [`Allowance`]): those of the build's cells within
+/// ±[`Search::span`] cells of x's cell (particles have moved at most h_max since the
+/// build) and every particle appended since. Deterministic order.
 pub fn near_particles<D: Dim>(
     search: Option<&Search>,
     pos: &[D::V],
@@ -562,7 +577,10 @@ pub fn near_particles<D: Dim>(
             let c = s.grid.cell_coords::<D>(&x);
             let mut range = [[0usize; 2]; 3];
             for (k, r) in range.iter_mut().enumerate().take(D::DIM) {
-                *r = [c[k].saturating_sub(2), (c[k] + 2).min(s.grid.dims[k] - 1)];
+                *r = [
+                    c[k].saturating_sub(s.span),
+                    (c[k] + s.span).min(s.grid.dims[k] - 1),
+                ];
             }
             for cz in range[2][0]..=range[2][1] {
                 for cy in range[1][0]..=range[1][1] {
@@ -741,23 +759,38 @@ pub fn build_pairs<D: Dim>(
     // itself, to the bit, and the list is the classic one).
     let hal: Vec<f64> = (0..n).map(|i| allow.of(i)).collect();
     let h_max = allow.max();
+    let levels = allow.levels;
+    let fast = |j: usize| levels.get(j).is_some_and(|&l| l > 0);
     let (slots, first_start) = build_rows(n, |i, out| {
         let ci = coords[i];
         let (pi, ri, h_i) = (pos[i], rad[i], hal[i]);
-        // The cells within i's own reach, r_i + R_max + h_i + h_max, on each axis: a
-        // partner j lies within r_i + r_j + h_i + h_j, so its cell coordinate lies between
-        // those of x_i ± reach (the cell of a coordinate is non-decreasing in it). The
-        // cells are 2 R_max + 2 h_max wide, so this is at most the ±1 cells around i's;
-        // for a fine particle of a 3:1 mixture it is 2 (sometimes 3) cells an axis, not
-        // 3, and about half the candidates. The padding (1e-9 of a cell) covers the
-        // rounding of x_i ± reach; the list itself is decided by the distance test alone.
-        let reach = ri + r_max + (h_i + h_max) + grid.size * 1e-9;
+        // Which particle's row holds a pair: two slow particles' pair (level 0), the
+        // first's, found by its search of the particles after it, as in the classic
+        // list; a pair with a fast particle, the fast one's, found by its search of the
+        // particles on both sides (two fast ones: the first's). So a slow particle, most
+        // of a pile, searches as far as the classic list and no further, and the cells
+        // stay the classic 2 R_max + skin, fine enough to sort the pile by.
+        let fast_i = fast(i);
+        // The cells within i's own reach on each axis: r_i + R_max + h_i + (skin/2, or
+        // h_max for a fast i). A partner j lies within r_i + r_j + h_i + h_j, so its cell
+        // coordinate lies between those of x_i ± reach (the cell of a coordinate is
+        // non-decreasing in it). The cells are 2 R_max + skin wide, so for a slow particle
+        // this is at most the ±1 cells around i's; for a fine particle of a 3:1 mixture
+        // it is 2 (sometimes 3) cells an axis, not 3, and about half the candidates. The
+        // padding (1e-9 of a cell) covers the rounding of x_i ± reach; the list itself is
+        // decided by the distance test alone.
+        let (reach, span) = if fast_i {
+            let reach = ri + r_max + (h_i + h_max) + grid.size * 1e-9;
+            (reach, ((reach / grid.size).ceil() as usize).max(1))
+        } else {
+            (ri + r_max + (h_i + allow.half) + grid.size * 1e-9, 1)
+        };
         let mut range = [[0usize; 2]; 3];
         for k in 0..D::DIM {
             let x = D::comp(&pi, k);
             range[k] = [
-                grid.axis_cell(x - reach, k).max(ci[k].saturating_sub(1)),
-                grid.axis_cell(x + reach, k).min(ci[k] + 1),
+                grid.axis_cell(x - reach, k).max(ci[k].saturating_sub(span)),
+                grid.axis_cell(x + reach, k).min(ci[k] + span),
             ];
         }
         // Rows of cells along the fastest axis are contiguous in the sorted order.
@@ -769,7 +802,11 @@ pub fn build_pairs<D: Dim>(
                 let row = cs * slow + cm * mid;
                 let a = cell_start[row + f0] as usize;
                 let b = cell_start[row + f1] as usize;
-                let (lo, hi) = (a.max(i + 1), b.max(i + 1));
+                let (lo, hi) = if fast_i {
+                    (a, b)
+                } else {
+                    (a.max(i + 1), b.max(i + 1))
+                };
                 for (k, ((pj, &rj), &hj)) in pos[lo..hi]
                     .iter()
                     .zip(&rad[lo..hi])
@@ -777,8 +814,13 @@ pub fn build_pairs<D: Dim>(
                     .enumerate()
                 {
                     let j = lo + k;
+                    let mine = if fast_i {
+                        j != i && (j > i || !fast(j))
+                    } else {
+                        !fast(j)
+                    };
                     let cut = ri + rj + (h_i + hj);
-                    if (pi - *pj).norm_sq() < cut * cut {
+                    if mine && (pi - *pj).norm_sq() < cut * cut {
                         out.push(Kept {
                             x: j as u32,
                             src: keep(i, j),
@@ -806,6 +848,7 @@ pub fn build_pairs<D: Dim>(
         roll,
         chunk: chunk_size(n),
         search: Some(Search {
+            span: Search::span(grid.size, r_max, h_max),
             grid,
             cell_start,
             built: n,
@@ -897,7 +940,7 @@ mod tests {
 
     /// The built list as (i, j) in list order, and every pair within R_i + R_j + h_i + h_j
     /// by brute force, i < j in order: with every allowance skin/2 (`max_level` 0), or with
-    /// random levels up to `max_level`.
+    /// random levels up to `max_level` (then both sorted, as (min, max)).
     fn lists<D: Dim>(radii: &[f64], side: f64, seed: u64, max_level: u8) -> (Pairs, Pairs) {
         let (pos, species) = cloud::<D>(3000, radii, side, seed);
         let kinds: Vec<Kind> = radii.iter().map(|&a| Kind::new::<D>(a, 1.0)).collect();
@@ -948,7 +991,24 @@ mod tests {
         let mut got = Vec::new();
         for i in 0..pos.len() {
             let row = list.first_start[i] as usize..list.first_start[i + 1] as usize;
-            got.extend(list.slots[row].iter().map(|s| (i, s.j)));
+            for sl in &list.slots[row] {
+                let j = sl.j as usize;
+                // a row holds the pairs after it, and a fast particle's also those of slow
+                // particles before it
+                let fast = |k: usize| levels.get(k).is_some_and(|&l| l > 0);
+                assert!(
+                    j > i || (j < i && fast(i) && !fast(j)),
+                    "pair ({i}, {j}) in row {i}"
+                );
+                got.push((i.min(j), i.max(j) as u32));
+            }
+        }
+        if max_level > 0 {
+            // list order is row order; compare as sets (no pair twice)
+            got.sort_unstable();
+            let n = got.len();
+            got.dedup();
+            assert_eq!(got.len(), n, "a pair listed twice");
         }
         let mut want = Vec::new();
         for i in 0..pos.len() {

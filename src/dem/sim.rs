@@ -624,14 +624,7 @@ impl<D: Dim> Sim<D> {
                     if l == 0 { 1.0 } else { (1.0 + 1e-12) / (k * k) }
                 })
                 .collect(),
-            cell_min: d_max
-                + 2.0
-                    * neighbor::Allowance {
-                        half: 0.5 * skin,
-                        levels: &[],
-                        max_level,
-                    }
-                    .max(),
+            cell_min: d_max + skin,
             plane_y: scene.plane_y(),
             any_cdt,
             any_epsd,
