@@ -142,3 +142,21 @@ fn skin_max_outside_1_to_16_is_refused_with_the_key() {
         );
     }
 }
+
+/// The built-in Table 1 case 3 pour (3:1 mixture, the feed tank moving up with the heap),
+/// as `verify` runs it (`epsd`), checked by brute force every 10 steps for its first
+/// 0.3 s. Slow (about a minute in release), so run on demand:
+/// `cargo test --release --test dem_allowance -- --ignored`.
+#[test]
+#[ignore]
+fn the_case3_pour_lists_every_contact() {
+    let ov = heapseg::scene::parse_overrides(&[
+        "pairs.glass/glass.rolling_model=\"epsd\"".into(),
+        "pairs.glass/steel.rolling_model=\"epsd\"".into(),
+    ])
+    .unwrap();
+    let scene = heapseg::scene::load_any("segregation-slot-case3-ci", &ov).unwrap();
+    let mut sim = Sim::<D3>::new(&scene).unwrap();
+    let steps = (0.3 / sim.dt()) as u64;
+    check_every(&mut sim, steps, 10);
+}
