@@ -64,7 +64,7 @@
 //! with one thread count and resumed with another ends in the same bits.
 
 use super::contact::history::ContactState;
-use super::neighbor::{Allowance, Grid, PairList, Search};
+use super::neighbor::{Grid, PairList, Search};
 use super::particles::{NewParticle, Particles};
 use super::sim::Sim;
 use crate::error::{Error, Result};
@@ -808,12 +808,7 @@ fn restore<D: Dim>(sim: &mut Sim<D>, d: &mut Dec, info: &Info) -> R<Progress> {
             }
             // the span of the build, from the same radii and largest allowance
             let r_max = (0..built).map(|i| p.radius(i)).fold(0.0, f64::max);
-            let h_max = Allowance {
-                half: 0.5 * sim.skin,
-                levels: &[],
-                max_level: sim.max_level,
-            }
-            .max();
+            let h_max = sim.allow(&[]).max();
             Some(Search {
                 span: Search::span(grid.size, r_max, h_max),
                 grid,

@@ -12,7 +12,7 @@
 //!   of its build position (and no moving wall has moved more than the smallest margin
 //!   left); the engine rebuilds then. A pair left out had a gap of at least h_i + h_j,
 //!   which moves of at most h_i and h_j cannot close, so the list misses nothing whatever
-//!   the levels; `tests/dem_allowance.rs` checks it against brute force at every step.
+//!   the levels; `tests/dem_allowance.rs` checks it against brute force every few steps.
 //!   With every allowance skin/2 (`run.skin_max = 1`) this is the classic Verlet list,
 //!   to the bit. A pair with a fast particle (level > 0) is kept in the fast one's row,
 //!   found by its search on both sides, so that the slow ones, most of a pile, search no
@@ -23,8 +23,9 @@
 //!     moving 4 µm a step) the list was rebuilt every 8.6 steps, and in 98 % of the
 //!     builds the particle that had moved skin/2 was one in free flight; the particles
 //!     in contact had moved 0.6 skin/2 on average by then. With levels up to 6 the
-//!     builds fall from 10 484 to 2 167 in the first 0.5 s, the list grows by 3 % and the
-//!     run takes 18 % less time (docs/measured/bench-pour/allowance.md).
+//!     builds of a full run fall to a quarter (case 2: 15 023 → 3 529) and the time per
+//!     particle-step by 6–30 % on the pours measured (ABBA against the classic list,
+//!     docs/measured/bench-pour/allowance.md).
 //! - A particle inserted between builds is appended with its own pairs
 //!   ([`PairList::append_particle`]): found from the build's cells (±[`Search::span`]
 //!   cells, 2 for the classic list, which covers particles displaced by up to h_max since
@@ -129,7 +130,8 @@ pub const NONE: u32 = u32::MAX;
 pub struct Allowance<'a> {
     pub half: f64,
     pub levels: &'a [u8],
-    /// The largest level any particle may have (sets the cell size).
+    /// The largest level any particle may have (sets how far a fast particle and an
+    /// insertion search).
     pub max_level: u8,
 }
 
@@ -142,17 +144,23 @@ impl Allowance<'_> {
             max_level: 0,
         }
     }
+    /// The allowance of level `l` (`half` at level 0).
+    #[inline]
+    pub fn of_level(&self, l: u8) -> f64 {
+        if l > 0 {
+            self.half * f64::from(1 + u32::from(l))
+        } else {
+            self.half
+        }
+    }
     /// Particle i's allowance.
     #[inline]
     pub fn of(&self, i: usize) -> f64 {
-        match self.levels.get(i) {
-            Some(&l) if l > 0 => self.half * f64::from(1 + u32::from(l)),
-            _ => self.half,
-        }
+        self.of_level(self.levels.get(i).copied().unwrap_or(0))
     }
     /// The largest allowance of any particle.
     pub fn max(&self) -> f64 {
-        self.half * f64::from(1 + u32::from(self.max_level))
+        self.of_level(self.max_level)
     }
 }
 
@@ -527,11 +535,7 @@ impl<D: Dim> PairList<D> {
             levels: &self.levels,
             max_level,
         };
-        let h_i = Allowance {
-            levels: &[level],
-            ..allow
-        }
-        .of(0);
+        let h_i = allow.of_level(level);
         let mut found: Vec<u32> = Vec::new();
         // h_i + 2 h_j, not h_i + h_j: a partner j may already have moved up to h_j from
         // its build position and may move back past it before the next rebuild (up to

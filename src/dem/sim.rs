@@ -166,8 +166,7 @@ pub struct Sim<D: Dim> {
     pub(super) particle_steps: u64,
     pub(super) skin: f64,
     /// The largest allowance level (`run.skin_max` − 1; 0: every particle's allowance is
-    /// skin/2, the classic Verlet list) and the steps of flight a level is sized for
-    /// ([`neighbor::Allowance`], [`Sim::level_of`]).
+    /// skin/2, the classic Verlet list; [`neighbor::Allowance`], [`Sim::level_of`]).
     pub(super) max_level: u8,
     /// Per level 1 / (1 + level)², rounded up a little: the kick–drift scales each
     /// particle's squared displacement by its entry, so that one maximum says whether
@@ -297,6 +296,13 @@ fn kick_drift<D: Dim>(
     *w += al * h;
     *wp = *w + al * h;
     (*x - x_build).norm_sq() * scale
+}
+
+/// The factor [`kick_drift`] scales particle i's squared displacement by: its level's
+/// entry of [`Sim::level_scale`] (1 without levels).
+#[inline(always)]
+fn build_scale(levels: &[u8], level_scale: &[f64], i: usize) -> f64 {
+    levels.get(i).map_or(1.0, |&l| level_scale[l as usize])
 }
 
 fn v3(a: [f64; 3]) -> V3 {
@@ -951,7 +957,8 @@ impl<D: Dim> Sim<D> {
         self.timers.integrate += t1 - t0;
 
         // 2. Neighbour list (before the feed: an inserted particle finds its neighbours in
-        //    the current build's cells, valid while no particle has moved skin/2).
+        //    the current build's cells, valid while every particle is within its
+        //    allowance).
         let wall_disp = self.max_wall_speed() * self.time - self.wall_disp_at_build;
         // (with allowance levels, md is the largest displacement in units of each
         // particle's own allowance, scaled to skin/2; see `level_scale`)
@@ -1011,8 +1018,7 @@ impl<D: Dim> Sim<D> {
             ..
         } = &mut self.p;
         let (species, kinds) = (&*species, &*kinds);
-        let (levels, level_scale) = (&self.pairs.levels, &self.level_scale);
-        let scale_of = |i: usize| levels.get(i).map_or(1.0, |&l| level_scale[l as usize]);
+        let scale_of = |i: usize| build_scale(&self.pairs.levels, &self.level_scale, i);
         // the chunks of the force pass, on the same threads (see `team`)
         let n = pos.len();
         let chunk = self.pairs.chunk.max(1);
@@ -1216,7 +1222,7 @@ impl<D: Dim> Sim<D> {
             self.p.push(np);
             let x = v3(pos);
             let level = self.level_of(D::from3(vel));
-            let h = self.allowance(level);
+            let h = self.allow(&[]).of_level(level);
             let reach = r + (h + h);
             let walls_of: Vec<u32> = (0..self.walls.len())
                 .filter(|&w| wall_near(&self.walls[w], &self.still_planes[w], x, t, reach))
@@ -1289,8 +1295,6 @@ impl<D: Dim> Sim<D> {
         }
     }
 
-    /// Rebuild: remove particles outside the domain, sort by cell, rebuild the pair and
-    /// wall lists carrying contact state over by the particles' old indices.
     /// The allowance level of a particle moving at `v` at a list build: the level whose
     /// allowance covers [`SKIN_FLIGHT_STEPS`] steps of flight at that speed, at most
     /// `max_level` (0 without levels).
@@ -1309,16 +1313,18 @@ impl<D: Dim> Sim<D> {
         }
     }
 
-    /// The allowance of `level` (skin/2 at level 0).
-    fn allowance(&self, level: u8) -> f64 {
+    /// The allowances of particles at `levels` (empty: all skin/2), with this scene's
+    /// skin and largest level.
+    pub(super) fn allow<'a>(&self, levels: &'a [u8]) -> neighbor::Allowance<'a> {
         neighbor::Allowance {
             half: 0.5 * self.skin,
-            levels: &[level],
+            levels,
             max_level: self.max_level,
         }
-        .of(0)
     }
 
+    /// Rebuild: remove particles outside the domain, sort by cell, rebuild the pair and
+    /// wall lists carrying contact state over by the particles' old indices.
     fn rebuild(&mut self) {
         self.rebuilds += 1;
         self.roll_valid = false;
@@ -1412,11 +1418,7 @@ impl<D: Dim> Sim<D> {
         } else {
             Vec::new()
         };
-        let allow = neighbor::Allowance {
-            half: 0.5 * self.skin,
-            levels: &levels,
-            max_level: self.max_level,
-        };
+        let allow = self.allow(&levels);
         let mut list = neighbor::build_pairs::<D>(
             grid,
             &self.p.pos,
@@ -1827,8 +1829,7 @@ impl<D: Dim> Sim<D> {
                 ..
             } = &mut self.p;
             let (species, kinds, pos_at_build) = (&*species, &*kinds, &*pos_at_build);
-            let (levels, level_scale) = (&self.pairs.levels, &self.level_scale);
-            let scale_of = |i: usize| levels.get(i).map_or(1.0, |&l| level_scale[l as usize]);
+            let scale_of = |i: usize| build_scale(&self.pairs.levels, &self.level_scale, i);
             let h = 0.5 * dt;
             let chunk = self.pairs.chunk.max(1);
             let nchunks = n.div_ceil(chunk);
