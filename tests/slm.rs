@@ -530,7 +530,10 @@ fn finding_lower_velocity_ratio_separates_more() {
 
 // Figs. 26-28: the 3D heap segregates more than the 2D one at the same parameters
 // (Table 7): the velocity falls along the conical heap, so the segregating layer is
-// screened at a shorter distance and the fines stay in a narrower zone. Note: the
+// screened at a shorter distance and the fines stay in a narrower zone. At a fixed
+// time this comparison is weak: the 3D front is at 11 cm (3 s) and 16 cm (6 s) while
+// the 2D layer covers all 30 cm, and every length behind a front is bounded by it;
+// `finding_3d_screens_sooner_at_equal_coverage` compares equal fronts. Note: the
 // 10-box index at a fixed time is not larger in 3D here (1.20 vs 1.27 at 6 s), because
 // boxes far down the 3D heap are still coarse-free or empty; the report's statement is
 // reproduced by the screening length and the zone width.
@@ -554,6 +557,165 @@ fn finding_3d_segregates_more_than_2d() {
         );
         assert!(s3 < s2);
         assert!(zone(&m3) < zone(&m2));
+    }
+}
+
+// Conservation: with equal voidages and no packing the sources move volume between
+// sub-layers without changing it (S = 0, docs/slm-analytic.md §4), so the flowing bulk
+// volume is the bulk feed F_V t/(1 − ε) until the flow reaches the heap end, and the
+// volume-equivalent front sits where that volume fills the heap line at h_t:
+// 2D w h_t front = F_V t/(1 − ε); 3D π cos φ h_t ((x_0 + front)² − x_0²) = F_V t/(1 − ε).
+#[test]
+fn front_position_holds_the_fed_volume() {
+    for d in [Dimension::Two, Dimension::Three] {
+        let mut p = presets::table7(d);
+        p.voidage_segregating = 0.4;
+        p.packing_rate = 0.0;
+        let times = match d {
+            Dimension::Two => vec![0.1, 0.2, 0.4],
+            Dimension::Three => vec![1.0, 3.0, 6.0],
+        };
+        p.numerics.end_time = *times.last().unwrap();
+        p.numerics.output_times = times;
+        p.numerics.cells = 160;
+        p.numerics.rtol = 1e-8;
+        p.numerics.atol = 1e-10;
+        let s = solve(&p).unwrap();
+        let bulk = |t: f64| p.feed_rate * t / (1.0 - 0.4);
+        let x0 = p.inner_radius();
+        for f in &s.snapshots {
+            let front = slm::front_position(&s.model, f);
+            let exact = match d {
+                Dimension::Two => bulk(f.t) / (p.width * p.layer_thickness),
+                Dimension::Three => {
+                    let c = std::f64::consts::PI * p.cos_phi() * p.layer_thickness;
+                    (x0 * x0 + bulk(f.t) / c).sqrt() - x0
+                }
+            };
+            println!(
+                "{}D t = {} s: front {:.5} cm, fed volume at h_t {:.5} cm",
+                d.number(),
+                f.t,
+                front / CM,
+                exact / CM
+            );
+            assert!(exact < 0.6 * (p.heap_length - x0), "still on the heap line");
+            assert!(
+                (front - exact).abs() < 1e-6 * exact,
+                "{}D t = {}: front {front} m, fed {exact} m",
+                d.number(),
+                f.t
+            );
+        }
+    }
+}
+
+// Fig. 26 at equal front coverage (src/slm/coverage.rs). Behind its front each model
+// carries its steady segregating sub-layer, so the 3D screening length is the closed
+// form's (x_s − x_0 = 6.69 cm, less the last 1 % of h_rs and the bulk flow's growth by
+// S > 0) at every coverage past it, the same at every coverage, and the 2D layer is not
+// screened on the heap line at all (closed form 46.2 cm > L = 30 cm). The fines' zone
+// is narrower and the peak higher in 3D at every coverage, and the zone's share of the
+// covered line falls with coverage in 3D while it stays near 0.8 in 2D: at equal fronts
+// the difference still grows, as the report says it does with time.
+#[test]
+fn finding_3d_screens_sooner_at_equal_coverage() {
+    let targets = [0.25, 0.5, 0.75];
+    let runs: Vec<_> = [Dimension::Two, Dimension::Three]
+        .iter()
+        .map(|&d| {
+            slm::coverage::solve_at_coverage(&presets::table7(d), &targets, 160, 1e-4, 1e-6)
+                .unwrap()
+        })
+        .collect();
+    let (r2, r3) = (&runs[0].rows, &runs[1].rows);
+    let p3 = presets::table7(Dimension::Three);
+    let x0 = p3.inner_radius();
+    let xs = (x0 * x0
+        + p3.feed_rate * p3.mixing_ratio
+            / (std::f64::consts::PI * 0.05 * CM * p3.cos_phi().powi(2)))
+    .sqrt();
+    let mut share3 = Vec::new();
+    for (a, b) in r2.iter().zip(r3) {
+        let (m2, m3) = (&a.metrics, &b.metrics);
+        println!(
+            "coverage {:.4}/{:.4}: t {:.3}/{:.3} s, screening {:?}/{:.3} cm, zone {:.2}/{:.2} cm, peak {:.3}/{:.3} (2D/3D)",
+            a.coverage,
+            b.coverage,
+            m2.time_s,
+            m3.time_s,
+            m2.screening_length_m.map(|v| v / CM),
+            m3.screening_length_m.unwrap() / CM,
+            m2.segregation_zone_width_m.unwrap() / CM,
+            m3.segregation_zone_width_m.unwrap() / CM,
+            m2.peak_mixing_ratio.unwrap(),
+            m3.peak_mixing_ratio.unwrap()
+        );
+        for r in [a, b] {
+            assert!(
+                (r.coverage - r.target).abs() < 2e-3,
+                "coverage {} for {}",
+                r.coverage,
+                r.target
+            );
+        }
+        // the fixed-time comparison's confound: equal fronts come at very different times
+        assert!(m3.time_s > 5.0 * m2.time_s);
+        assert!(
+            m2.screening_length_m.is_none(),
+            "2D screened on the line: {m2:?}"
+        );
+        // at coverage 0.25 the 3D front (7.4 cm) is only 0.7 cm past x_s, inside its own
+        // smeared width, so the steady closed form holds from 0.5 on
+        let s3 = m3.screening_length_m.unwrap();
+        if a.target >= 0.5 {
+            assert!(
+                s3 < xs - x0 && s3 > 0.9 * (xs - x0),
+                "3D screening {s3} m, closed form {} m",
+                xs - x0
+            );
+        }
+        let (z2, z3) = (
+            m2.segregation_zone_width_m.unwrap(),
+            m3.segregation_zone_width_m.unwrap(),
+        );
+        assert!(z3 < z2);
+        assert!(m3.peak_mixing_ratio.unwrap() > m2.peak_mixing_ratio.unwrap());
+        assert!(z2 / m2.front_m > 0.75, "2D zone share {}", z2 / m2.front_m);
+        share3.push(z3 / m3.front_m);
+    }
+    // past x_s the 3D screening length no longer moves with coverage (within a cell)
+    let dx = (p3.heap_length - x0) / 160.0;
+    let s = |k: usize| r3[k].metrics.screening_length_m.unwrap();
+    assert!(
+        (s(1) - s(2)).abs() < dx,
+        "3D screening {} vs {} m",
+        s(1),
+        s(2)
+    );
+    assert!(
+        share3.windows(2).all(|w| w[1] < w[0]),
+        "3D zone shares {share3:?}"
+    );
+    assert!(share3[2] < 0.6);
+}
+
+// Bad coverage targets are refused with the valid range, never solved.
+#[test]
+fn coverage_targets_outside_the_line_are_refused() {
+    for bad in [vec![0.0], vec![1.0], vec![0.5, 0.4], vec![f64::NAN], vec![]] {
+        let e = slm::coverage::solve_at_coverage(
+            &presets::table7(Dimension::Two),
+            &bad,
+            40,
+            1e-3,
+            1e-5,
+        )
+        .unwrap_err();
+        assert!(matches!(e, Error::Input(_)), "{bad:?}: {e}");
+        if !bad.is_empty() {
+            assert!(e.to_string().contains("(0, 1)"), "{e}");
+        }
     }
 }
 

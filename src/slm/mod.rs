@@ -26,8 +26,12 @@
 //!   mixture has been screened into separated and remained sub-layers (Fig. 26).
 //! - `packed_fines_centroid`: mean distance from x_0 of the packed fines (null without
 //!   packing), the measure of "where the fines deposit" (Fig. 21).
+//! - `front`: distance from x_0 that the flowing layer covers ([`front_position`]);
+//!   every length above is measured behind it, so 2D and 3D are compared at equal
+//!   fronts ([`coverage`]), not at equal times.
 
 pub mod bench;
+pub mod coverage;
 pub mod equations;
 pub mod explicit;
 pub mod grid;
@@ -62,6 +66,8 @@ pub struct Metrics {
     pub segregation_zone_width_m: Option<f64>,
     pub packed_fines_centroid_m: Option<f64>,
     pub screening_length_m: Option<f64>,
+    /// [`front_position`], m from x_0.
+    pub front_m: f64,
     pub balance: Balance,
 }
 
@@ -183,6 +189,7 @@ pub fn metrics(model: &model::Model, f: &Fields) -> Metrics {
         segregation_zone_width_m: zone,
         packed_fines_centroid_m: centroid,
         screening_length_m: screening_length(model, f),
+        front_m: front_position(model, f),
         balance: balance(model, f),
     }
 }
@@ -208,4 +215,37 @@ pub fn screening_length(model: &model::Model, f: &Fields) -> Option<f64> {
         }
     }
     None
+}
+
+/// Distance from x_0 that the flowing layer covers, taken volume-equivalent: the length
+/// of heap line whose plan area, filled to the full thickness h_t, holds the flowing
+/// bulk volume Σ A_i (h_r + h_rs + h_s)_i. Behind the front the flowing thickness is
+/// h_t (Eq. 51) and ahead of it zero (Eq. 82), so for a sharp front this is its
+/// position. The discrete front is smeared over several cells (upwind diffusion),
+/// but the scheme is conservative, so the smearing does not move this position,
+/// which a threshold on the thickness would (by half the smeared width). It stops
+/// growing once the flow leaves the heap end, at most L − x_0.
+pub fn front_position(model: &model::Model, f: &Fields) -> f64 {
+    let g = &model.grid;
+    let full_of = |i: usize| g.cell_area[i] * model.ht;
+    let mut left: f64 = (0..f.x.len())
+        .map(|i| g.cell_area[i] * (f.h_r[i] + f.h_rs[i] + f.h_s[i]))
+        .sum::<f64>()
+        .max(0.0);
+    let x0 = g.faces[0];
+    for i in 0..f.x.len() {
+        let full = full_of(i);
+        if left < full {
+            let (a, b) = (g.faces[i], g.faces[i + 1]);
+            let frac = left / full;
+            // the plan area grows linearly in x (2D) or in x² (3D) within the cell
+            let x = match model.params.dimension {
+                Dimension::Two => a + frac * (b - a),
+                Dimension::Three => (a * a + frac * (b * b - a * a)).sqrt(),
+            };
+            return x - x0;
+        }
+        left -= full;
+    }
+    g.faces[f.x.len()] - x0
 }

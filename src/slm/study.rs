@@ -614,6 +614,114 @@ fn plot_figure(dir: &Path, fig: &Figure, sols: &[Solution]) -> Result<()> {
     }
 }
 
+/// Coverages at which `slm study` compares the 2D and 3D models of Table 7.
+pub const COVERAGES: [f64; 4] = [0.25, 0.5, 0.75, 0.9];
+
+/// Table 7 in 2D and in 3D, each solved with output where its front covers
+/// [`COVERAGES`] of the heap line (`scheme` on [`study_cells`] of it).
+pub fn coverage_runs(scheme: Scheme) -> Result<Vec<(Dimension, super::coverage::CoverageRun)>> {
+    [Dimension::Two, Dimension::Three]
+        .par_iter()
+        .map(|&d| {
+            let mut p = presets::table7(d);
+            p.numerics.scheme = scheme;
+            let p = p.validated(&format!("fig26 coverage / {}D", d.number()))?;
+            let atol = super::bench::atol_for(scheme, STUDY_RTOL);
+            super::coverage::solve_at_coverage(
+                &p,
+                &COVERAGES,
+                study_cells(scheme),
+                STUDY_RTOL,
+                atol,
+            )
+            .map(|r| (d, r))
+        })
+        .collect()
+}
+
+/// CSV of [`coverage_runs`]: one row per model and coverage (lengths in m from x_0).
+pub fn coverage_csv(runs: &[(Dimension, super::coverage::CoverageRun)]) -> String {
+    let mut s = String::from(
+        "dimension,target,coverage,time_s,front_m,screening_length_m,zone_width_m,peak_m,peak_position_m,segregation_index\n",
+    );
+    for (d, run) in runs {
+        for r in &run.rows {
+            let m = &r.metrics;
+            let _ = writeln!(
+                s,
+                "{},{},{:.6},{:.6e},{:.6e},{},{},{},{},{}",
+                d.number(),
+                r.target,
+                r.coverage,
+                m.time_s,
+                m.front_m,
+                fmt_opt(m.screening_length_m),
+                fmt_opt(m.segregation_zone_width_m),
+                fmt_opt(m.peak_mixing_ratio),
+                fmt_opt(m.peak_position_m),
+                fmt_opt(m.segregation_index)
+            );
+        }
+    }
+    s
+}
+
+fn write_coverage(dir: &Path, runs: &[(Dimension, super::coverage::CoverageRun)]) -> Result<()> {
+    write_atomic(
+        dir.join("fig26-coverage.csv"),
+        coverage_csv(runs).as_bytes(),
+    )?;
+    // one colour per coverage; 2D with points, 3D plain lines
+    let series = |pick: &dyn Fn(&Fields, usize) -> Option<f64>| -> Vec<Series> {
+        let mut out = Vec::new();
+        for (d, run) in runs {
+            for (k, (r, f)) in run.rows.iter().zip(&run.solution.snapshots).enumerate() {
+                let pts: Vec<(f64, f64)> = (0..f.x.len())
+                    .filter_map(|i| {
+                        pick(f, i).map(|v| ((f.x[i] - run.solution.model.grid.faces[0]) / CM, v))
+                    })
+                    .collect();
+                let label = format!(
+                    "{}D, coverage {:.2} (t = {:.2} s)",
+                    d.number(),
+                    r.coverage,
+                    f.t
+                );
+                let s = match d {
+                    Dimension::Two => Series::line_points(label, pts),
+                    Dimension::Three => Series::line(label, pts),
+                };
+                out.push(s.with_color(k));
+            }
+        }
+        out
+    };
+    let ht = presets::table7(Dimension::Two).layer_thickness;
+    let ax = |title: &str, y: &str| Axes {
+        title: title.into(),
+        x_label: "distance from x_0 along the heap line [cm]".into(),
+        y_label: y.into(),
+        x_range: None,
+        y_range: None,
+    };
+    line_plot(
+        dir.join("fig26-coverage-hrs.svg"),
+        &ax(
+            "Fig. 26 at equal front coverage: segregating sub-layer (Table 7; 2D points, 3D lines)",
+            "h_rs / h_t [-]",
+        ),
+        &series(&|f, i| Some(f.h_rs[i] / ht)),
+    )?;
+    line_plot(
+        dir.join("fig26-coverage-m.svg"),
+        &ax(
+            "Mixing ratio at equal front coverage (Table 7; 2D points, 3D lines)",
+            "mixing ratio M [-]",
+        ),
+        &series(&|f, i| f.mixing_ratio[i]),
+    )
+}
+
 /// Run every study into `dir` (CSV + SVG per figure) and return a Markdown summary
 /// with the metrics of each curve and the wall time of the solves.
 pub fn run_all(dir: &Path) -> Result<String> {
@@ -669,6 +777,38 @@ pub fn run_all_with(dir: &Path, scheme: Scheme) -> Result<String> {
                     .unwrap_or_default(),
                 sol.stats.steps,
                 sol.stats.wall_time_s * 1e3
+            );
+        }
+    }
+    // Fig. 26 at equal front coverage instead of equal time (src/slm/coverage.rs)
+    let start = std::time::Instant::now();
+    let runs = coverage_runs(scheme)?;
+    let coverage_time = start.elapsed().as_secs_f64();
+    write_coverage(dir, &runs)?;
+    let _ = writeln!(
+        md,
+        "\nFig. 26 at equal front coverage (Table 7, {} scheme, {} cells; {:.3} s): each model read when its front covers the same fraction of the heap line (fig26-coverage.csv, fig26-coverage-hrs.svg, fig26-coverage-m.svg).\n\n| model | coverage | t [s] | front [cm] | screening length [cm] | zone width [cm] | peak M | peak at [cm] |\n|---|---|---|---|---|---|---|---|",
+        scheme.name(),
+        study_cells(scheme),
+        coverage_time
+    );
+    for (d, run) in runs.iter() {
+        for r in &run.rows {
+            let m = &r.metrics;
+            let cm = |v: Option<f64>| v.map(|v| format!("{:.2}", v / CM)).unwrap_or("—".into());
+            let _ = writeln!(
+                md,
+                "| {}D | {:.3} | {:.3} | {:.2} | {} | {} | {} | {} |",
+                d.number(),
+                r.coverage,
+                m.time_s,
+                m.front_m / CM,
+                cm(m.screening_length_m),
+                cm(m.segregation_zone_width_m),
+                m.peak_mixing_ratio
+                    .map(|v| format!("{v:.3}"))
+                    .unwrap_or("—".into()),
+                cm(m.peak_position_m)
             );
         }
     }
