@@ -281,9 +281,11 @@ fn plateau_and_velocity_beyond_the_screening_length() {
             );
             assert!(n >= 10);
             if scheme == Scheme::Tvd {
-                // Known open deviation: the TVD run is 4.1e-5 off on Table 6 (measured,
-                // not yet explained; see docs/slm-analytic.md). Not asserted at a
-                // tolerance that has no derivation.
+                // TVD has no steady state here: a self-sustained oscillation of period
+                // x_s/(R v_r) (3.2 s on Table 6), in both integrators, 4e-5 on the
+                // plateau at η_e = 1e-3 (docs/slm-analytic.md §5). Its amplitude is set
+                // by the exhaustion switch: it scales as η_e², which is what is asserted
+                // (see tvd_plateau_oscillation_scales_with_the_switch_thickness).
                 continue;
             }
             assert!(
@@ -296,6 +298,49 @@ fn plateau_and_velocity_beyond_the_screening_length() {
             );
         }
     }
+}
+
+/// Largest relative deviation from the plateau M* over the cells past x_s + 3Δx, at any
+/// of 40 outputs over 20.1–24 s (more than one period) of a TVD run of Table 6 with P = 0.
+fn tvd_plateau_deviation(exhaustion: f64) -> f64 {
+    let mut p = presets::table6();
+    p.packing_rate = 0.0;
+    let mut p = at(p, 24.0, Scheme::Tvd);
+    p.numerics.exhaustion_thickness = exhaustion;
+    p.numerics.output_times = (0..40).map(|k| 20.1 + 0.1 * k as f64).collect();
+    let s = solve(&p, 160);
+    let (xs, mstar) = (x_s_closed(&p), plateau(&p));
+    let faces = &s.model.grid.faces;
+    let dx = faces[1] - faces[0];
+    let mut worst = 0.0f64;
+    for f in &s.snapshots {
+        for i in 0..f.x.len() {
+            if faces[i] >= xs + 3.0 * dx {
+                let m = f.mixing_ratio[i].expect("covered");
+                worst = worst.max((m - mstar).abs() / mstar);
+            }
+        }
+    }
+    worst
+}
+
+// Numerics: the TVD plateau is off by up to 4e-5 because TVD never settles there. The
+// profile oscillates with the period x_s/(R v_r) of the separated layer's transit over
+// the screening length, in the BDF and in the SSP integrator alike. The oscillation
+// starts where the segregating layer is exhausted, and its amplitude follows the
+// exhaustion switch σ(η) = η/√(η² + η_e²), whose deficit is η_e²/(2η²). It is not the
+// reconstruction's own η_e² regularisation: setting that to 1e-12 or 1e-3 left the
+// amplitude at 3.78e-5. So a tenth of η_e must cut the deviation by about 100 (measured
+// 90: 3.8e-5 → 4.2e-7), where a deviation from an unsettled transient or from the
+// grid would not move. Asserted: at least 30× smaller, and below the 1e-5 of the upwind
+// plateau test.
+#[test]
+fn tvd_plateau_oscillation_scales_with_the_switch_thickness() {
+    let (coarse, fine) = (tvd_plateau_deviation(1e-3), tvd_plateau_deviation(1e-4));
+    println!("TVD plateau deviation over t = 20.1-24 s: eta_e 1e-3 {coarse:.3e}, 1e-4 {fine:.3e}");
+    assert!(coarse > 1e-5, "the oscillation at eta_e = 1e-3 is gone: {coarse:e}");
+    assert!(fine < coarse / 30.0, "{fine:e} vs {coarse:e}");
+    assert!(fine < 1e-5);
 }
 
 // Physics: Eq. 88. With equal voidages the source of the velocity equation (Eq. 89,
