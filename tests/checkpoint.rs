@@ -844,14 +844,18 @@ duration = 0.01
         err.contains("free fall of up to") && err.contains("pairs (N = 5.000e2 particles)"),
         "{err}"
     );
-    // The reference scenes get no such warning.
+    // The reference scenes get no such warning (bench-pour gets one about its feed,
+    // which runs near the jamming limit of random insertion; src/scene/cost.rs).
     for e in
         std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("reference/scenes")).unwrap()
     {
         let p = e.unwrap().path();
         let s = heapseg::scene::load(&p, &[]).unwrap();
+        let w = heapseg::scene::cost::warnings(&s);
+        let expected = usize::from(p.file_stem().is_some_and(|n| n == "bench-pour"));
+        assert_eq!(w.len(), expected, "{}: {w:?}", p.display());
         assert!(
-            heapseg::scene::cost::warnings(&s).is_empty(),
+            !w.iter().any(|m| m.starts_with("domain:")),
             "{}",
             p.display()
         );

@@ -338,7 +338,10 @@ fn tvd_plateau_deviation(exhaustion: f64) -> f64 {
 fn tvd_plateau_oscillation_scales_with_the_switch_thickness() {
     let (coarse, fine) = (tvd_plateau_deviation(1e-3), tvd_plateau_deviation(1e-4));
     println!("TVD plateau deviation over t = 20.1-24 s: eta_e 1e-3 {coarse:.3e}, 1e-4 {fine:.3e}");
-    assert!(coarse > 1e-5, "the oscillation at eta_e = 1e-3 is gone: {coarse:e}");
+    assert!(
+        coarse > 1e-5,
+        "the oscillation at eta_e = 1e-3 is gone: {coarse:e}"
+    );
     assert!(fine < coarse / 30.0, "{fine:e} vs {coarse:e}");
     assert!(fine < 1e-5);
 }

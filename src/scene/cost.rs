@@ -83,16 +83,92 @@ pub const DOMAIN_WARN_DIAMETERS: f64 = 1000.0;
 /// Neighbour-pair tests per second assumed for the warning's estimate.
 const PAIR_TESTS_PER_S: f64 = 1e8;
 
-/// Warnings about a valid scene that would run, but expensively, with the estimated
-/// cost: so far a domain far larger than its particles (e.g. 1 km for 2 mm grains).
+/// Jamming limit of random sequential insertion of equal spheres in 3D: the solid
+/// fraction at which no further sphere fits (0.3841; Torquato, Uche and Stillinger,
+/// Phys. Rev. E 74, 061308, 2006).
+pub const INSERTION_JAMMING_3D: f64 = 0.3841;
+/// The same for equal discs in a plane (0.5472; Hinrichsen, Feder and Jøssang,
+/// J. Stat. Phys. 44, 793, 1986).
+pub const INSERTION_JAMMING_2D: f64 = 0.5472;
+/// A feed stream above this share of the jamming limit gets a warning.
+pub const FEED_WARN_SHARE: f64 = 0.75;
+
+/// Solid fraction of the feed stream where it leaves the feed region: the solid volume
+/// rate (planar: area rate of the discs) over the region's cross-section across gravity
+/// times the feed velocity's component along gravity. The feed places its particles at
+/// random, without overlap, in the region and they fall out of it, so this is the
+/// fraction that the random placement must reach; near the jamming limit of random
+/// insertion ([`INSERTION_JAMMING_3D`]) the schedule postpones insertions and a
+/// particle that is late or knocked back into the region takes room that later ones
+/// were planned into (measured on `bench-pour`: README, Speed). `None` without a feed,
+/// with gravity off an axis, or with a feed velocity that does not point down.
+pub fn feed_stream_fraction(scene: &Scene) -> Option<f64> {
+    let f = scene.feed.as_ref()?;
+    let g = scene.gravity;
+    let axis = (0..3).find(|&k| g[k] != 0.0)?;
+    if (0..3).any(|k| k != axis && g[k] != 0.0) {
+        return None;
+    }
+    let down = f.velocity[axis] * g[axis].signum();
+    if down.is_nan() || down <= 0.0 {
+        return None;
+    }
+    let planar = scene.dimension == 2;
+    let across: f64 = (0..3)
+        .filter(|&k| k != axis && !(planar && k == 1))
+        .map(|k| f.region.max[k] - f.region.min[k])
+        .product();
+    let rates = f.number_rates(scene)?;
+    let measure = |name: &str| -> Option<f64> {
+        let sp = scene.species_by_name(name)?;
+        let c = sp.class_diameters();
+        let one = |d: f64| {
+            if planar {
+                std::f64::consts::PI * d * d / 4.0
+            } else {
+                std::f64::consts::PI * d * d * d / 6.0
+            }
+        };
+        Some(c.iter().map(|&d| one(d)).sum::<f64>() / c.len() as f64)
+    };
+    let mut solid = rates.coarse * measure(&f.coarse)?;
+    if let Some(fine) = &f.fine {
+        solid += rates.fine * measure(fine)?;
+    }
+    let phi = solid / (across * down);
+    (phi.is_finite() && across > 0.0).then_some(phi)
+}
+
+/// Warnings about a valid scene that would run, but expensively or not as asked: a
+/// domain far larger than its particles (e.g. 1 km for 2 mm grains), and a feed whose
+/// stream is near the jamming limit of random insertion ([`feed_stream_fraction`]).
 pub fn warnings(scene: &Scene) -> Vec<String> {
     let mut out = Vec::new();
+    if let Some(phi) = feed_stream_fraction(scene) {
+        let jam = if scene.dimension == 2 {
+            INSERTION_JAMMING_2D
+        } else {
+            INSERTION_JAMMING_3D
+        };
+        if phi > FEED_WARN_SHARE * jam {
+            out.push(format!(
+                "feed: the stream leaves feed.region at a solid fraction of {phi:.3} (feed rate over the region's cross-section times the feed speed along gravity), {:.0} % of the {jam} at which random insertion jams; insertions will be postponed and wait for room, so the feed lags its schedule (`feed_insert_retries` in metrics.json). Widen feed.region across gravity or raise the feed velocity",
+                100.0 * phi / jam
+            ));
+        }
+    }
+    domain_warning(scene, &mut out);
+    out
+}
+
+/// The warning about a domain far larger than its particles.
+fn domain_warning(scene: &Scene, out: &mut Vec<String>) {
     let d_max = scene.species.iter().map(|s| s.diameter).fold(0.0, f64::max);
     let dom = &scene.domain;
     let edges: Vec<f64> = (0..3).map(|k| dom.max[k] - dom.min[k]).collect();
     let longest = edges.iter().copied().fold(0.0, f64::max);
     if !(d_max > 0.0 && longest.is_finite() && longest > DOMAIN_WARN_DIAMETERS * d_max) {
-        return out;
+        return;
     }
     let g = scene.gravity;
     let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
@@ -124,5 +200,51 @@ pub fn warnings(scene: &Scene) -> Vec<String> {
         "domain: {longest:.3e} m across, {:.1e} diameters of the largest species (more than {DOMAIN_WARN_DIAMETERS}): a particle that escapes the walls is simulated until it leaves the domain{fall}{grid}; the energy check (measured from the domain's lowest corner) also loses its sensitivity. Shrink [domain] to where the particles can go",
         longest / d_max,
     ));
-    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn preset(name: &str) -> Scene {
+        crate::scene::load_any(name, &[]).expect("built-in scene")
+    }
+
+    // Arithmetic: bench-pour feeds 2000 spheres of 2 mm a second (8.3776e-6 m³/s)
+    // downwards at 0.5 m/s out of a 5.6 mm × 7.6 mm footprint: 8.3776e-6 /
+    // (42.56e-6 × 0.5) = 0.3937, above 0.75 of the 0.3841 jamming limit. The report's
+    // slot scenes feed 3.17e-6 m³/s through the same footprint: 0.149, no warning.
+    #[test]
+    fn feed_stream_fraction_flags_the_benchmark_feed_only() {
+        let b = preset("bench-pour");
+        let phi = feed_stream_fraction(&b).expect("a feed");
+        assert!((phi - 0.3937).abs() < 5e-4, "{phi}");
+        let w = warnings(&b);
+        assert!(
+            w.iter()
+                .any(|m| m.starts_with("feed:") && m.contains("0.394")),
+            "{w:?}"
+        );
+        for name in [
+            "repose-slot-ci",
+            "segregation-slot-case3-ci",
+            "conical-hopper-ci",
+        ] {
+            let s = preset(name);
+            let phi = feed_stream_fraction(&s).expect("a feed");
+            assert!(phi < 0.2, "{name}: {phi}");
+            assert!(warnings(&s).is_empty(), "{name}");
+        }
+        let r = preset("repose-slot-ci");
+        let phi = feed_stream_fraction(&r).unwrap();
+        assert!((phi - 3.17e-6 / (42.56e-6 * 0.5)).abs() < 1e-3, "{phi}");
+        // Planar: the discs' area rate over the region's width along x times the speed,
+        // 2000 · π (2 mm)²/4 / (5.6 mm · 0.5 m/s) = 2.244, against the discs' 0.5472.
+        let ov = crate::scene::parse_overrides(&["dimension=2".to_string()]).unwrap();
+        let p = crate::scene::load_any("bench-pour", &ov).unwrap();
+        let phi = feed_stream_fraction(&p).unwrap();
+        let expect = 2000.0 * std::f64::consts::PI * 4e-6 / 4.0 / (5.6e-3 * 0.5);
+        assert!((phi - expect).abs() < 1e-3 * expect, "{phi} vs {expect}");
+        assert!(warnings(&p).iter().any(|m| m.contains("0.5472")));
+    }
 }
