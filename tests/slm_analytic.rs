@@ -331,8 +331,8 @@ fn tvd_plateau_deviation(exhaustion: f64) -> f64 {
 // exhaustion switch σ(η) = η/√(η² + η_e²), whose deficit is η_e²/(2η²). It is not the
 // reconstruction's own η_e² regularisation: setting that to 1e-12 or 1e-3 left the
 // amplitude at 3.78e-5. So a tenth of η_e must cut the deviation by about 100 (measured
-// 90: 3.8e-5 → 4.2e-7), where a deviation from an unsettled transient or from the
-// grid would not move. Asserted: at least 30× smaller, and below the 1e-5 of the upwind
+// 90 over 20–40 s: 3.8e-5 → 4.2e-7; this test's window gives 109: 4.35e-5 → 3.99e-7),
+// where a deviation from an unsettled transient or from the grid would not move. Asserted: at least 30× smaller, and below the 1e-5 of the upwind
 // plateau test.
 #[test]
 fn tvd_plateau_oscillation_scales_with_the_switch_thickness() {

@@ -119,17 +119,19 @@ pub fn feed_stream_fraction(scene: &Scene) -> Option<f64> {
         .map(|k| f.region.max[k] - f.region.min[k])
         .product();
     let rates = f.number_rates(scene)?;
+    // one particle's mean volume (planar: its disc's mean area) over its size classes
     let measure = |name: &str| -> Option<f64> {
         let sp = scene.species_by_name(name)?;
+        if !planar {
+            return Some(sp.volume());
+        }
         let c = sp.class_diameters();
-        let one = |d: f64| {
-            if planar {
-                std::f64::consts::PI * d * d / 4.0
-            } else {
-                std::f64::consts::PI * d * d * d / 6.0
-            }
-        };
-        Some(c.iter().map(|&d| one(d)).sum::<f64>() / c.len() as f64)
+        Some(
+            c.iter()
+                .map(|&d| std::f64::consts::PI * d * d / 4.0)
+                .sum::<f64>()
+                / c.len() as f64,
+        )
     };
     let mut solid = rates.coarse * measure(&f.coarse)?;
     if let Some(fine) = &f.fine {

@@ -61,8 +61,13 @@ pub struct CoverageRun {
 
 /// The fraction of the heap line [x_0, L] that the front of `f` covers.
 pub fn coverage(sol: &Solution, f: &Fields) -> f64 {
+    front_position(&sol.model, f) / line_length(sol)
+}
+
+/// L − x_0 of the solution's grid.
+fn line_length(sol: &Solution) -> f64 {
     let g = &sol.model.grid;
-    front_position(&sol.model, f) / (g.faces[g.len()] - g.faces[0])
+    g.faces[g.len()] - g.faces[0]
 }
 
 fn with_times(params: &SlmParams, times: Vec<f64>) -> SlmParams {
@@ -133,13 +138,18 @@ pub fn solve_at_coverage(
         times.push(t);
     }
     let solution = super::solve_with(&with_times(params, times), cells, rtol, atol)?;
+    let length = line_length(&solution);
     let rows = targets
         .iter()
         .zip(&solution.snapshots)
-        .map(|(&target, f)| CoverageRow {
-            target,
-            coverage: coverage(&solution, f),
-            metrics: metrics(&solution.model, f),
+        .map(|(&target, f)| {
+            // the metrics hold the front already
+            let metrics = metrics(&solution.model, f);
+            CoverageRow {
+                target,
+                coverage: metrics.front_m / length,
+                metrics,
+            }
         })
         .collect();
     Ok(CoverageRun { rows, solution })

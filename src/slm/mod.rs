@@ -227,14 +227,13 @@ pub fn screening_length(model: &model::Model, f: &Fields) -> Option<f64> {
 /// growing once the flow leaves the heap end, at most L − x_0.
 pub fn front_position(model: &model::Model, f: &Fields) -> f64 {
     let g = &model.grid;
-    let full_of = |i: usize| g.cell_area[i] * model.ht;
     let mut left: f64 = (0..f.x.len())
         .map(|i| g.cell_area[i] * (f.h_r[i] + f.h_rs[i] + f.h_s[i]))
         .sum::<f64>()
         .max(0.0);
     let x0 = g.faces[0];
     for i in 0..f.x.len() {
-        let full = full_of(i);
+        let full = g.cell_area[i] * model.ht;
         if left < full {
             let (a, b) = (g.faces[i], g.faces[i + 1]);
             let frac = left / full;
