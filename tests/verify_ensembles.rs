@@ -518,3 +518,78 @@ fn a_stored_seed_is_kept_only_from_the_same_scene_inputs_and_engine_version() {
     let k = keep(&fp, &version, &[1]);
     assert!(k.runs.is_empty() && k.not_kept[0].contains("imported"));
 }
+
+// One pool for several ensembles (`verify` puts every case's live runs in one): the runs
+// start longest first by the cost estimate, whatever the order of the ensembles, each
+// ensemble's results come back in seed order, and a second call reuses every run.
+#[test]
+fn pooled_ensembles_start_the_longest_run_first_and_resume() {
+    use heapseg::verify::ensemble::{Batch, EnsembleOptions, Event, run_batches};
+    let dir = tempfile::tempdir().unwrap();
+    let short = heapseg::scene::load(
+        SCENE,
+        &heapseg::scene::parse_overrides(&["run.duration=0.5".into(), "feed.stop=0.5".into()])
+            .unwrap(),
+    )
+    .unwrap();
+    let full = heapseg::scene::load(SCENE, &[]).unwrap();
+    let (short_seeds, full_seeds) = ([1u64, 2], [1u64]);
+    let (a, b) = (dir.path().join("short"), dir.path().join("full"));
+    let batches = [
+        Batch {
+            engine: heapseg::engines::Engine::Native,
+            scene: &short,
+            seeds: &short_seeds,
+            out: &a,
+        },
+        Batch {
+            engine: heapseg::engines::Engine::Native,
+            scene: &full,
+            seeds: &full_seeds,
+            out: &b,
+        },
+    ];
+    let opts = EnsembleOptions::sequential(Some(1));
+    let run = |events: &mut Vec<(usize, String)>| {
+        run_batches(&batches, &opts, &mut |k, ev| match ev {
+            Event::Finished(r) => events.push((k, format!("finished {}", r.seed))),
+            Event::Reused(r) => events.push((k, format!("reused {}", r.seed))),
+            Event::Failed { seed, error } => panic!("batch {k} seed {seed} failed: {error}"),
+            _ => {}
+        })
+        .unwrap()
+    };
+    let mut first = Vec::new();
+    let runs = run(&mut first);
+    assert_eq!(
+        first,
+        vec![
+            (1, "finished 1".to_string()),
+            (0, "finished 1".to_string()),
+            (0, "finished 2".to_string())
+        ],
+        "the full pour (the larger cost estimate) must start first, then the short one's seeds in order"
+    );
+    let seeds: Vec<Vec<u64>> = runs
+        .iter()
+        .map(|e| e.runs.iter().map(|r| r.seed).collect())
+        .collect();
+    assert_eq!(seeds, vec![vec![1, 2], vec![1]]);
+    assert!(runs[0].runs[0].run.sim_time_s < 0.6 && runs[1].runs[0].run.sim_time_s > 1.0);
+    let mut again = Vec::new();
+    let reran = run(&mut again);
+    assert_eq!(
+        again,
+        vec![
+            (0, "reused 1".to_string()),
+            (0, "reused 2".to_string()),
+            (1, "reused 1".to_string())
+        ]
+    );
+    for (x, y) in runs.iter().zip(&reran) {
+        assert_eq!(y.reused, x.runs.len());
+        for (p, q) in x.runs.iter().zip(&y.runs) {
+            assert_eq!(p.heap.angle_of_repose_deg, q.heap.angle_of_repose_deg);
+        }
+    }
+}

@@ -11,7 +11,7 @@ use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::scene::{self, Override};
 use crate::verify::ensemble::{self, Event};
 use crate::verify::reference::{self, FailedSeed, NewReference};
-use crate::verify::{self, Case, EngineOutcome, Row, Source, Verdict, VerifyOptions};
+use crate::verify::{self, Case, EngineOutcome, Prepared, Row, Source, Verdict, VerifyOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -355,8 +355,10 @@ pub fn run(a: VerifyArgs) -> Result<()> {
             .map(|c| engines.len() * seeds_of(&c.label))
             .sum::<usize>() as u64,
     );
-    let mut all_rows: Vec<Row> = Vec::new();
-    let mut all_outcomes: Vec<(String, Vec<EngineOutcome>)> = Vec::new();
+    // Every case's stored references are loaded and its live ensembles planned first;
+    // then all live runs of every case go into one pool, longest first
+    // (`ensemble::run_batches`), so no core waits at the end of a case.
+    let mut prepared: Vec<Vec<Prepared>> = Vec::with_capacity(cases.len());
     for case in &cases {
         let opts = VerifyOptions {
             seeds: seeds_of(&case.label),
@@ -365,12 +367,67 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         let mut outs = Vec::new();
         for e in &engines {
             pb.set_message(format!("{} on {e}", case.label));
-            outs.push(verify::outcome(case, *e, &opts, &mut |ev| {
+            outs.push(verify::prepare(case, *e, &opts, &mut |ev| {
                 on_event(&pb, &case.label, *e, ev)
             })?);
         }
-        all_rows.extend(verify::compare(&case.label, &outs, &margins));
-        all_outcomes.push((case.label.clone(), outs));
+        prepared.push(outs);
+    }
+    let live: Vec<(usize, usize)> = prepared
+        .iter()
+        .enumerate()
+        .flat_map(|(c, outs)| {
+            outs.iter()
+                .enumerate()
+                .filter(|(_, p)| matches!(p, Prepared::Live(_)))
+                .map(move |(e, _)| (c, e))
+        })
+        .collect();
+    let mut runs: Vec<Result<ensemble::EnsembleRuns>> = Vec::new();
+    {
+        let batches: Vec<ensemble::Batch> = live
+            .iter()
+            .filter_map(|&(c, e)| match &prepared[c][e] {
+                Prepared::Live(l) => Some(l.batch()),
+                Prepared::Done(_) => None,
+            })
+            .collect();
+        pb.set_message("live runs".to_string());
+        let all =
+            ensemble::run_batches(&batches, &verify::ensemble_options(&opts), &mut |b, ev| {
+                let (c, e) = live[b];
+                on_event(&pb, &cases[c].label, engines[e], ev)
+            });
+        match all {
+            Ok(v) => runs.extend(v.into_iter().map(Ok)),
+            // SIGINT/SIGTERM: verify stops (finished runs are kept for the next call)
+            Err(e @ Error::Interrupted(_)) => return Err(e),
+            // nothing could run (an output directory that cannot be made): every live
+            // ensemble reports it
+            Err(e) => {
+                let msg = e.to_string();
+                runs.extend(live.iter().map(|_| Err(Error::Run(msg.clone()))));
+            }
+        }
+    }
+    let mut all_rows: Vec<Row> = Vec::new();
+    let mut all_outcomes: Vec<(String, Vec<EngineOutcome>)> = Vec::new();
+    let mut runs = runs.into_iter();
+    for (case, outs) in cases.iter().zip(prepared) {
+        let mut done = Vec::with_capacity(outs.len());
+        for p in outs {
+            done.push(match p {
+                Prepared::Done(o) => o,
+                Prepared::Live(l) => {
+                    let r = runs.next().unwrap_or_else(|| {
+                        Err(Error::Run("internal: no runs for a live ensemble".into()))
+                    });
+                    verify::finish(l, r)?
+                }
+            });
+        }
+        all_rows.extend(verify::compare(&case.label, &done, &margins));
+        all_outcomes.push((case.label.clone(), done));
     }
     pb.finish_and_clear();
     let plans = verify::plan::plan(&all_rows, &all_outcomes);

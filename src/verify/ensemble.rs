@@ -6,6 +6,8 @@
 //! separate processes; a native run gets 1 thread when `jobs > 1` unless the caller
 //! asked for a thread count). The result is ordered by seed and does not depend on
 //! `jobs`: every run is deterministic given its seed, whatever its thread count.
+//! [`run_batches`] runs several ensembles in one pool, the longest runs first (`verify`
+//! puts every case's live runs in one, so that no core idles at the end of a case).
 //!
 //! # Resumable
 //! Every finished run leaves `out/seed-<k>/` with `final.csv`, `metrics.json`,
@@ -234,49 +236,108 @@ pub fn run_seeds(
     opts: &EnsembleOptions,
     each: &mut dyn FnMut(Event),
 ) -> Result<EnsembleRuns> {
-    crate::output::ensure_dir(out)?;
-    let identity = if opts.reuse {
-        engine_identity(engine)
-    } else {
-        None
+    let batch = Batch {
+        engine,
+        scene,
+        seeds,
+        out,
     };
-    let mut done: Vec<Option<SeedRun>> = Vec::with_capacity(seeds.len());
-    let mut todo: Vec<(usize, u64)> = Vec::new();
-    for (i, &seed) in seeds.iter().enumerate() {
-        let s = seeded(scene, seed);
-        let reused = identity
-            .as_ref()
-            .map(|v| seed_version(engine, v, &s))
-            .and_then(|v| reuse(engine, &s, &seed_dir(out, seed), &v));
-        if reused.is_none() {
-            todo.push((i, seed));
+    let mut all = run_batches(&[batch], opts, &mut |_, ev| each(ev))?;
+    Ok(all.remove(0))
+}
+
+/// One ensemble of a [`run_batches`] call: `scene` with each of `seeds` on `engine`,
+/// written under `out`.
+#[derive(Debug, Clone, Copy)]
+pub struct Batch<'a> {
+    pub engine: Engine,
+    pub scene: &'a Scene,
+    pub seeds: &'a [u64],
+    pub out: &'a Path,
+}
+
+impl Batch<'_> {
+    /// The estimated cost of one of its runs, for the order in which runs start
+    /// ([`crate::verify::live_cost_estimate_s`]; 0 when it cannot be told).
+    fn run_cost(&self) -> f64 {
+        crate::verify::live_cost_estimate_s(self.engine, self.scene, 1).unwrap_or(0.0)
+    }
+}
+
+/// Several ensembles in one pool of `opts.jobs` runs at a time, as [`run_seeds`] runs
+/// one: each batch's finished runs are reused, the rest run, and a failed run is
+/// reported while the others go on. `each` hears of every event with its batch's index.
+/// The results are per batch, in `batches` order, each in seed order.
+///
+/// The runs start in order of their estimated cost, largest first (stable: a batch's
+/// own runs in seed order, equal costs in batch order), so that no core waits at the
+/// end of one ensemble for its last long run while short runs of the next one could
+/// fill it: run one after the other with a barrier between ensembles, the default
+/// `verify`'s 60 native runs (run times of 2026-12-25) would take 966 s on 2 jobs, in
+/// one pool in case order 957 s, longest first 912 s, the sum over 2. Which run starts
+/// when changes no result: every run is deterministic given its seed.
+pub fn run_batches(
+    batches: &[Batch],
+    opts: &EnsembleOptions,
+    each: &mut dyn FnMut(usize, Event),
+) -> Result<Vec<EnsembleRuns>> {
+    let mut done: Vec<Vec<Option<SeedRun>>> = Vec::with_capacity(batches.len());
+    // (batch, index in its seeds, seed, version key)
+    let mut todo: Vec<(usize, usize, u64, String)> = Vec::new();
+    let mut reused_of = Vec::with_capacity(batches.len());
+    for (b, batch) in batches.iter().enumerate() {
+        crate::output::ensure_dir(batch.out)?;
+        let identity = if opts.reuse {
+            engine_identity(batch.engine)
+        } else {
+            None
+        };
+        let mut d: Vec<Option<SeedRun>> = Vec::with_capacity(batch.seeds.len());
+        let mut to_run = 0usize;
+        for (i, &seed) in batch.seeds.iter().enumerate() {
+            let s = seeded(batch.scene, seed);
+            let version = identity.as_ref().map(|v| seed_version(batch.engine, v, &s));
+            let reused = version
+                .as_ref()
+                .and_then(|v| reuse(batch.engine, &s, &seed_dir(batch.out, seed), v));
+            if reused.is_none() {
+                todo.push((b, i, seed, version.unwrap_or_default()));
+                to_run += 1;
+            }
+            d.push(reused);
         }
-        done.push(reused);
+        let reused = d.iter().flatten().count();
+        each(
+            b,
+            Event::Plan {
+                reused,
+                to_run,
+                jobs: opts.jobs.max(1).min(to_run.max(1)),
+            },
+        );
+        for r in d.iter().flatten() {
+            each(b, Event::Reused(r));
+        }
+        reused_of.push(reused);
+        done.push(d);
     }
-    let reused = done.iter().flatten().count();
+    let costs: Vec<f64> = batches.iter().map(Batch::run_cost).collect();
+    // stable: equal costs keep batch and seed order
+    todo.sort_by(|a, b| costs[b.0].total_cmp(&costs[a.0]));
     let jobs = opts.jobs.max(1).min(todo.len().max(1));
-    each(Event::Plan {
-        reused,
-        to_run: todo.len(),
-        jobs,
-    });
-    for r in done.iter().flatten() {
-        each(Event::Reused(r));
-    }
     let threads = match (opts.threads, opts.jobs > 1) {
         (Some(t), _) => Some(t),
         (None, true) => Some(1),
         (None, false) => None,
     };
-    let key_version = identity.unwrap_or_default();
-    let mut failed: Vec<FailedRun> = Vec::new();
-    let mut interrupted = 0usize;
+    let mut failed: Vec<Vec<FailedRun>> = batches.iter().map(|_| Vec::new()).collect();
+    let mut interrupted = vec![0usize; batches.len()];
     let next = AtomicUsize::new(0);
-    let (tx, rx) = std::sync::mpsc::channel::<(usize, u64, Result<SeedRun>)>();
+    let (tx, rx) = std::sync::mpsc::channel::<(usize, usize, u64, Result<SeedRun>)>();
     std::thread::scope(|sc| {
         for _ in 0..jobs {
             let tx = tx.clone();
-            let (todo, next, key_version) = (&todo, &next, &key_version);
+            let (todo, next) = (&todo, &next);
             sc.spawn(move || {
                 loop {
                     // after SIGINT/SIGTERM no further run starts
@@ -284,79 +345,111 @@ pub fn run_seeds(
                         break;
                     }
                     let k = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(&(i, seed)) = todo.get(k) else { break };
-                    let kv = if key_version.is_empty() {
-                        String::new()
-                    } else {
-                        seed_version(engine, key_version, &seeded(scene, seed))
+                    let Some((b, i, seed, kv)) = todo.get(k) else {
+                        break;
                     };
-                    let r = run_one(engine, scene, seed, out, threads, &kv);
-                    if tx.send((i, seed, r)).is_err() {
+                    let batch = &batches[*b];
+                    let r = run_one(batch.engine, batch.scene, *seed, batch.out, threads, kv);
+                    if tx.send((*b, *i, *seed, r)).is_err() {
                         break;
                     }
                 }
             });
         }
         drop(tx);
-        for (i, seed, r) in rx {
+        for (b, i, seed, r) in rx {
             match r {
                 Ok(run) => {
-                    each(Event::Finished(&run));
-                    done[i] = Some(run);
+                    each(b, Event::Finished(&run));
+                    done[b][i] = Some(run);
                 }
-                Err(Error::Interrupted(_)) => interrupted += 1,
+                Err(Error::Interrupted(_)) => interrupted[b] += 1,
                 Err(error) => {
-                    each(Event::Failed {
-                        seed,
-                        error: &error,
-                    });
-                    failed.push(FailedRun { seed, error });
+                    each(
+                        b,
+                        Event::Failed {
+                            seed,
+                            error: &error,
+                        },
+                    );
+                    failed[b].push(FailedRun { seed, error });
                 }
             }
         }
     });
-    failed.sort_by_key(|f| f.seed);
+    for f in &mut failed {
+        f.sort_by_key(|f| f.seed);
+    }
     let sig = crate::engines::stop_signal();
     if sig != 0 {
-        let finished = done.iter().flatten().count();
-        return Err(Error::Interrupted(format!(
-            "the {} ensemble was stopped by {}: {finished} of {} runs finished and kept under {}{}{}; run the same command again to continue",
-            engine,
-            crate::engines::signal_name(sig),
-            seeds.len(),
-            out.display(),
-            match (engine, interrupted) {
-                (_, 0) => String::new(),
-                (Engine::Native, k) =>
-                    format!(", {k} stopped with a checkpoint (they continue from it)"),
-                (_, k) => format!(", {k} terminated (they start again)"),
-            },
-            // a run that failed before the stop is named here, not only in the progress
-            // output (it would fail the same way again: the runs are deterministic)
-            if failed.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    ", {} failed ({})",
-                    failed.len(),
-                    failed
-                        .iter()
-                        .map(|f| format!(
-                            "seed {}: {}",
-                            f.seed,
-                            f.error.to_string().lines().next().unwrap_or_default()
-                        ))
-                        .collect::<Vec<_>>()
-                        .join("; ")
-                )
-            }
-        )));
+        let stopped = |b: usize| {
+            let batch = &batches[b];
+            let finished = done[b].iter().flatten().count();
+            stopped_message(batch, sig, finished, interrupted[b], &failed[b])
+        };
+        let unfinished: Vec<String> = (0..batches.len())
+            .filter(|&b| done[b].iter().flatten().count() < batches[b].seeds.len())
+            .map(stopped)
+            .collect();
+        let msg = if unfinished.is_empty() {
+            stopped(0)
+        } else {
+            unfinished.join("; ")
+        };
+        return Err(Error::Interrupted(msg));
     }
-    Ok(EnsembleRuns {
-        runs: done.into_iter().flatten().collect(),
-        failed,
-        reused,
-    })
+    Ok(done
+        .into_iter()
+        .zip(failed)
+        .zip(reused_of)
+        .map(|((d, failed), reused)| EnsembleRuns {
+            runs: d.into_iter().flatten().collect(),
+            failed,
+            reused,
+        })
+        .collect())
+}
+
+/// What [`run_batches`] says of one batch when a signal stopped it.
+fn stopped_message(
+    batch: &Batch,
+    sig: usize,
+    finished: usize,
+    interrupted: usize,
+    failed: &[FailedRun],
+) -> String {
+    format!(
+        "the {} ensemble was stopped by {}: {finished} of {} runs finished and kept under {}{}{}; run the same command again to continue",
+        batch.engine,
+        crate::engines::signal_name(sig),
+        batch.seeds.len(),
+        batch.out.display(),
+        match (batch.engine, interrupted) {
+            (_, 0) => String::new(),
+            (Engine::Native, k) =>
+                format!(", {k} stopped with a checkpoint (they continue from it)"),
+            (_, k) => format!(", {k} terminated (they start again)"),
+        },
+        // a run that failed before the stop is named here, not only in the progress
+        // output (it would fail the same way again: the runs are deterministic)
+        if failed.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", {} failed ({})",
+                failed.len(),
+                failed
+                    .iter()
+                    .map(|f| format!(
+                        "seed {}: {}",
+                        f.seed,
+                        f.error.to_string().lines().next().unwrap_or_default()
+                    ))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            )
+        }
+    )
 }
 
 /// One run: the engine's outputs, the analysis, and the result file last.

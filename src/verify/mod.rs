@@ -38,7 +38,10 @@
 //! # Ensembles
 //! Live ensembles run in parallel (`jobs`), reuse the finished runs of an earlier,
 //! interrupted verification under the output directory, and go on past a failed run
-//! (which fails the verification): [`ensemble`].
+//! (which fails the verification): [`ensemble`]. `heapseg verify` first [`prepare`]s
+//! every (case, engine) pair (stored references loaded, live runs planned), then runs
+//! all live runs of all cases in one pool, longest first ([`ensemble::run_batches`]),
+//! and [`finish`]es each ensemble from its runs; [`outcome`] does the three for one.
 
 pub mod compare;
 pub mod emit;
@@ -266,6 +269,117 @@ pub fn outcome(
     o: &VerifyOptions,
     each: &mut dyn FnMut(ensemble::Event),
 ) -> Result<EngineOutcome> {
+    match prepare(case, engine, o, each)? {
+        Prepared::Done(out) => Ok(out),
+        Prepared::Live(live) => {
+            let r = ensemble::run_seeds(
+                live.engine,
+                &live.scene,
+                &live.seeds,
+                &live.dir,
+                &ensemble_options(o),
+                each,
+            );
+            finish(live, r)
+        }
+    }
+}
+
+/// One engine's ensemble for one case as [`prepare`] leaves it: decided without
+/// running anything (stored, unavailable, refused), or runs to make.
+// one per (case, engine) of a verification: their size does not matter
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+pub enum Prepared {
+    Done(EngineOutcome),
+    Live(LiveEnsemble),
+}
+
+/// An ensemble [`prepare`] found to need live runs: the scene (with any perturbation),
+/// the seeds, where they go, and the notes so far.
+#[derive(Debug)]
+pub struct LiveEnsemble {
+    pub engine: Engine,
+    pub scene: Scene,
+    pub seeds: Vec<u64>,
+    pub dir: PathBuf,
+    notes: Vec<String>,
+}
+
+impl LiveEnsemble {
+    /// Its runs as one batch of [`ensemble::run_batches`].
+    pub fn batch(&self) -> ensemble::Batch<'_> {
+        ensemble::Batch {
+            engine: self.engine,
+            scene: &self.scene,
+            seeds: &self.seeds,
+            out: &self.dir,
+        }
+    }
+}
+
+/// How verify runs its ensembles: `jobs` at a time, reusing finished runs.
+pub fn ensemble_options(o: &VerifyOptions) -> ensemble::EnsembleOptions {
+    ensemble::EnsembleOptions {
+        jobs: o.jobs.max(1),
+        threads: o.threads,
+        reuse: true,
+    }
+}
+
+/// The outcome of a [`LiveEnsemble`] from its runs (or from the error that kept them
+/// from running).
+pub fn finish(live: LiveEnsemble, runs: Result<ensemble::EnsembleRuns>) -> Result<EngineOutcome> {
+    let LiveEnsemble {
+        engine,
+        scene,
+        notes,
+        ..
+    } = live;
+    match runs {
+        Ok(ens) => {
+            let failed: Vec<String> = ens
+                .failed
+                .iter()
+                .map(|f| {
+                    // the first line: the log tail went to the progress output
+                    let e = f.error.to_string();
+                    format!(
+                        "seed {}: failed run, excluded: {}",
+                        f.seed,
+                        e.lines().next().unwrap_or_default()
+                    )
+                })
+                .collect();
+            let reused = ens.reused;
+            let mut out = from_runs(engine, &scene, ens.runs, failed, notes, Source::Live);
+            out.reused = reused;
+            Ok(out)
+        }
+        // SIGINT/SIGTERM: verify stops (finished runs are kept for the next call)
+        Err(e @ Error::Interrupted(_)) => Err(e),
+        Err(e) => Ok(EngineOutcome {
+            failed: true,
+            ..unavailable(engine, notes, format!("run failed: {e}"))
+        }),
+    }
+}
+
+fn done(out: EngineOutcome) -> Result<Prepared> {
+    Ok(Prepared::Done(out))
+}
+
+/// Load one engine's ensemble for one case, or say what it needs: a stored reference
+/// (re-analysed) or an unavailable or refused engine is [`Prepared::Done`]; otherwise
+/// the live runs to make ([`Prepared::Live`], run by [`outcome`] alone or by
+/// [`ensemble::run_batches`] with the other cases' runs). Errors only for a stored
+/// reference that cannot be read.
+pub fn prepare(
+    case: &Case,
+    engine: Engine,
+    o: &VerifyOptions,
+    each: &mut dyn FnMut(ensemble::Event),
+) -> Result<Prepared> {
     let mut scene = case.scene.clone();
     let pert: Vec<Override> = o
         .perturb
@@ -286,7 +400,7 @@ pub fn outcome(
                 ));
                 scene = s;
             }
-            Err(e) => return Ok(unavailable(engine, notes, format!("bad --perturb: {e}"))),
+            Err(e) => return done(unavailable(engine, notes, format!("bad --perturb: {e}"))),
         }
     }
     let hash = scene.content_hash();
@@ -353,7 +467,7 @@ pub fn outcome(
                     from_runs(engine, &scene, runs, Vec::new(), notes, Source::Stored)
                 };
                 out.version = provenance.engine_version;
-                return Ok(out);
+                return done(out);
             }
             Some(reference::Stored::Legacy(r)) if r.scene_hash == hash => {
                 each(ensemble::Event::Stored { seeds: o.seeds });
@@ -372,7 +486,7 @@ pub fn outcome(
                             .into(),
                     );
                 }
-                return Ok(EngineOutcome {
+                return done(EngineOutcome {
                     engine,
                     version: r.engine_version,
                     source: Source::StoredLegacy,
@@ -391,14 +505,14 @@ pub fn outcome(
     // A scene this engine refuses is a limit of the engine, not a failed run: the row
     // says "not compared" and why, and verify's exit code does not count it as a failure.
     if let Some(why) = engine.refuses(&scene) {
-        return Ok(unavailable(
+        return done(unavailable(
             engine,
             notes,
             format!("not compared: {engine} cannot run this scene: {why}"),
         ));
     }
     if !engine.available() {
-        return Ok(unavailable(
+        return done(unavailable(
             engine,
             notes,
             format!("{engine} is not installed and no matching stored reference exists"),
@@ -411,7 +525,7 @@ pub fn outcome(
         )
         && est > budget
     {
-        return Ok(unavailable(
+        return done(unavailable(
             engine,
             notes,
             format!(
@@ -424,39 +538,14 @@ pub fn outcome(
         ));
     }
     let dir = o.out.join(&case.label).join(engine.name());
-    let eo = ensemble::EnsembleOptions {
-        jobs: o.jobs.max(1),
-        threads: o.threads,
-        reuse: true,
-    };
     let seeds = ensemble::seeds_of(&scene, o.seeds);
-    match ensemble::run_seeds(engine, &scene, &seeds, &dir, &eo, each) {
-        Ok(ens) => {
-            let failed: Vec<String> = ens
-                .failed
-                .iter()
-                .map(|f| {
-                    // the first line: the log tail went to the progress output
-                    let e = f.error.to_string();
-                    format!(
-                        "seed {}: failed run, excluded: {}",
-                        f.seed,
-                        e.lines().next().unwrap_or_default()
-                    )
-                })
-                .collect();
-            let reused = ens.reused;
-            let mut out = from_runs(engine, &scene, ens.runs, failed, notes, Source::Live);
-            out.reused = reused;
-            Ok(out)
-        }
-        // SIGINT/SIGTERM: verify stops (finished runs are kept for the next call)
-        Err(e @ Error::Interrupted(_)) => Err(e),
-        Err(e) => Ok(EngineOutcome {
-            failed: true,
-            ..unavailable(engine, notes, format!("run failed: {e}"))
-        }),
-    }
+    Ok(Prepared::Live(LiveEnsemble {
+        engine,
+        scene,
+        seeds,
+        dir,
+        notes,
+    }))
 }
 
 /// Read every stored reference verify would look at for `cases` (each frame checked
