@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::{ensure_dir, write_atomic};
 use crate::scene::{self, Scene};
-use crate::studies::calibrate::{CurvePoint, TABLE3, against_table3, angle_at, table3};
+use crate::studies::calibrate::{CurvePoint, TABLE3, against_table3, angle_at, angles_at, table3};
 use crate::verify::ensemble::EnsembleOptions;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -104,20 +104,32 @@ fn ens_of(a: &ReposeArgs) -> Result<EnsembleOptions> {
 
 fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
     let pb = bar((a.mu_r.len() * a.seeds) as u64, "calibrate repose");
-    let mut pts = Vec::new();
-    for &mu in &a.mu_r {
-        pb.set_message(format!("μr = {mu}"));
-        let p = angle_at(base, mu, a.seeds, &a.out, &ens_of(a)?, &mut || pb.inc(1))?;
-        // Without a terminal, one line per finished setting: a report-scale sweep runs
-        // for hours and must not be silent until the end.
+    // every μr's runs in one pool, the longest first
+    pb.set_message(format!("μr = {:?}", a.mu_r));
+    let mut left: Vec<usize> = vec![a.seeds; a.mu_r.len()];
+    let mut done: Vec<Vec<crate::analysis::ensemble::SeedRun>> = vec![Vec::new(); a.mu_r.len()];
+    let pts = angles_at(base, &a.mu_r, a.seeds, &a.out, &ens_of(a)?, &mut |k, r| {
+        pb.inc(1);
+        left[k] = left[k].saturating_sub(1);
+        done[k].push(r.clone());
+        // Without a terminal, one line per run and one per finished setting: a
+        // report-scale sweep runs for hours and must not be silent until the end.
         if pb.is_hidden() {
             eprintln!(
-                "finished: μr = {mu}: angle {:.2} ± {:.2}° (95 %, {} runs, {:.0} s of runs)",
-                p.angle_deg, p.ci95_deg, p.runs, p.wall_time_s
+                "finished: μr = {} seed {} in {:.1} s: angle {:.2}°",
+                a.mu_r[k], r.seed, r.run.wall_time_s, r.heap.angle_of_repose_deg
             );
+            if left[k] == 0 {
+                // the same summary as the table below (one run: its own fit's error)
+                done[k].sort_by_key(|r| r.seed);
+                let m = crate::analysis::ensemble::summarize(&done[k]).angle_deg;
+                eprintln!(
+                    "finished: μr = {}: angle {:.2} ± {:.2}° (95 %, {} runs)",
+                    a.mu_r[k], m.mean, m.ci95, m.n
+                );
+            }
         }
-        pts.push(p);
-    }
+    })?;
     pb.finish_and_clear();
     let mut csv = String::from(
         "mu_r,angle_deg,ci95_deg,runs,table3_deg,difference_deg,wall_time_s,difference_ci90_lo,difference_ci90_hi,margin_deg,verdict,seeds_to_decide\n",
@@ -151,7 +163,8 @@ fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
                 "{:+.2} [{:+.2}, {:+.2}]",
                 c.difference, c.ci90[0], c.ci90[1]
             ),
-            Some(c) => format!("{:+.2}", c.difference),
+            // one seed: no interval, the plain difference
+            Some(_) => t3.map_or_else(|| "—".into(), |t| format!("{:+.2}", p.angle_deg - t)),
             None => "—".into(),
         };
         println!(

@@ -7,7 +7,7 @@ use crate::analysis::stats::MeanCi;
 use crate::engines::Engine;
 use crate::error::{Error, Result};
 use crate::scene::{self, Scene};
-use crate::verify::ensemble::{EnsembleOptions, run_ensemble_with};
+use crate::verify::ensemble::{Batch, EnsembleOptions, Event, run_batches, seeds_of};
 use std::path::Path;
 
 /// Table 3 of the report: (μr, angle of repose in degrees).
@@ -61,19 +61,62 @@ pub fn angle_at(
     ens: &EnsembleOptions,
     each: &mut dyn FnMut(),
 ) -> Result<CurvePoint> {
-    let ov = ensemble::rolling_override(base, mu_r)
-        .ok_or_else(|| Error::Input(format!("scene {}: no species to calibrate", base.name)))?;
-    let s = scene::load_str(&base.to_toml(), &base.name, &[ov])?;
-    let dir = out.join(format!("mu_r-{mu_r}"));
-    let runs: Vec<SeedRun> =
-        run_ensemble_with(Engine::Native, &s, seeds, &dir, ens, &mut |_| each())?;
-    let sum = ensemble::summarize(&runs);
-    Ok(CurvePoint {
-        mu_r,
-        angle_deg: sum.angle_deg.mean,
-        ci95_deg: sum.angle_deg.ci95,
-        runs: runs.len(),
-        wall_time_s: sum.wall_time_s,
-        angles_deg: runs.iter().map(|r| r.heap.angle_of_repose_deg).collect(),
-    })
+    let mut pts = angles_at(base, &[mu_r], seeds, out, ens, &mut |_, _| each())?;
+    Ok(pts.remove(0))
+}
+
+/// The native ensembles of `base` at every rolling friction of `mus`, all runs in one
+/// pool of `ens.jobs`, the longest first ([`run_batches`]), so that a core that
+/// finishes one μr's last seed takes the next μr's first instead of waiting: 5 μr of 3
+/// seeds on 2 jobs take 8 rounds of runs instead of 10. `each(k, seed run)` after every
+/// run of `mus[k]` (reused or run). The points in `mus` order; the first failed run is
+/// the error, once every run has ended.
+pub fn angles_at(
+    base: &Scene,
+    mus: &[f64],
+    seeds: usize,
+    out: &Path,
+    ens: &EnsembleOptions,
+    each: &mut dyn FnMut(usize, &SeedRun),
+) -> Result<Vec<CurvePoint>> {
+    let mut scenes = Vec::with_capacity(mus.len());
+    for &mu_r in mus {
+        let ov = ensemble::rolling_override(base, mu_r)
+            .ok_or_else(|| Error::Input(format!("scene {}: no species to calibrate", base.name)))?;
+        scenes.push(scene::load_str(&base.to_toml(), &base.name, &[ov])?);
+    }
+    let dirs: Vec<_> = mus
+        .iter()
+        .map(|mu_r| out.join(format!("mu_r-{mu_r}")))
+        .collect();
+    let seed_lists: Vec<Vec<u64>> = scenes.iter().map(|s| seeds_of(s, seeds)).collect();
+    let batches: Vec<Batch> = scenes
+        .iter()
+        .zip(&dirs)
+        .zip(&seed_lists)
+        .map(|((scene, out), seeds)| Batch {
+            engine: Engine::Native,
+            scene,
+            seeds,
+            out,
+        })
+        .collect();
+    let all = run_batches(&batches, ens, &mut |k, e| match e {
+        Event::Reused(r) | Event::Finished(r) => each(k, r),
+        _ => {}
+    })?;
+    let mut pts = Vec::with_capacity(mus.len());
+    for (&mu_r, ens) in mus.iter().zip(all) {
+        let runs: Vec<SeedRun> = ens.into_result()?;
+        let sum = ensemble::summarize(&runs);
+        pts.push(CurvePoint {
+            mu_r,
+            angle_deg: sum.angle_deg.mean,
+            ci95_deg: sum.angle_deg.ci95,
+            runs: runs.len(),
+            wall_time_s: sum.wall_time_s,
+            angles_deg: runs.iter().map(|r| r.heap.angle_of_repose_deg).collect(),
+        });
+    }
+    Ok(pts)
 }

@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::write_atomic;
 use crate::scene::{self, Override};
-use crate::verify::ensemble::EnsembleOptions;
+use crate::verify::ensemble::{Batch, EnsembleOptions, Event, run_batches, seeds_of};
 use std::path::Path;
 
 /// One Table 1 case: its scene's mixing ratio and every seed's heap.
@@ -49,8 +49,8 @@ pub fn case_scene(c: u32, full: bool) -> String {
 }
 
 /// Run the Table 1 `cases` with `seeds` seeds each into `out/<scene>/seed-<k>/` (runs
-/// at a time, threads and the reuse of finished runs from `ens`); `each` is called after
-/// every run.
+/// at a time, threads and the reuse of finished runs from `ens`; all cases' runs in one
+/// pool, the longest first); `each` is called after every run.
 pub fn run_cases(
     cases: &[u32],
     full: bool,
@@ -68,23 +68,40 @@ pub fn run_cases(
     if seeds == 0 {
         return Err(Error::Input("--seeds must be at least 1".into()));
     }
-    let mut results = Vec::with_capacity(cases.len());
+    let mut names = Vec::with_capacity(cases.len());
+    let mut scenes = Vec::with_capacity(cases.len());
     for &c in cases {
         let name = case_scene(c, full);
-        let s = scene::load_any(&name, overrides)?;
+        scenes.push(scene::load_any(&name, overrides)?);
+        names.push(name);
+    }
+    // every case's runs in one pool, the longest (case 3's) first
+    let dirs: Vec<_> = names.iter().map(|n| out.join(n)).collect();
+    let seed_lists: Vec<Vec<u64>> = scenes.iter().map(|s| seeds_of(s, seeds)).collect();
+    let batches: Vec<Batch> = scenes
+        .iter()
+        .zip(&dirs)
+        .zip(&seed_lists)
+        .map(|((scene, out), seeds)| Batch {
+            engine: Engine::Native,
+            scene,
+            seeds,
+            out,
+        })
+        .collect();
+    let all = run_batches(&batches, ens, &mut |k, e| {
+        if let Event::Reused(_) | Event::Finished(_) = e {
+            each(&names[k]);
+        }
+    })?;
+    let mut results = Vec::with_capacity(cases.len());
+    for ((&c, s), ens) in cases.iter().zip(&scenes).zip(all) {
         let mixing_ratio = s
             .feed
             .as_ref()
             .and_then(|f| f.mixing_ratio)
             .unwrap_or(f64::NAN);
-        let runs = crate::verify::ensemble::run_ensemble_with(
-            Engine::Native,
-            &s,
-            seeds,
-            &out.join(&name),
-            ens,
-            &mut |_| each(&name),
-        )?;
+        let runs = ens.into_result()?;
         let heaps: Vec<HeapMetrics> = runs.into_iter().map(|r| r.heap).collect();
         let is: Vec<f64> = heaps.iter().filter_map(|h| h.segregation_index).collect();
         results.push(CaseResult {
