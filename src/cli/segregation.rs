@@ -73,21 +73,27 @@ pub fn run(a: SegregationArgs) -> Result<()> {
                 String::new()
             }
         );
-        if let (Some(h), Some((centre, toe))) = (r.heaps.first(), r.centre_and_toe()) {
+        if let Some(h) = r.heaps.first() {
             let prof: Vec<String> = h
                 .fine_fraction_profile
                 .iter()
                 .map(|v| v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into()))
                 .collect();
             println!("  fine fraction, heap top first: {}", prof.join(" "));
-            println!(
+        }
+        match r.centre_and_toe() {
+            Some((centre, toe)) => println!(
                 "  near the centre {centre:.3}, near the toe {toe:.3}: fines {} the heap centre",
                 if centre > toe {
                     "concentrate near"
                 } else {
                     "do NOT concentrate near"
                 }
-            );
+            ),
+            None if !r.heaps.is_empty() => println!(
+                "  centre against toe: not compared (the first or last third of the boxes holds no particles)"
+            ),
+            None => {}
         }
     }
     ensure_dir(&a.out)?;

@@ -775,7 +775,11 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
         .iter()
         .map(|e| (!a.fresh).then(|| e.installed_version()).flatten())
         .collect();
-    for case in &cases {
+    // Every (case, engine) is planned first (stored seeds kept, the rest to run); then
+    // all runs go into one pool, the longest first (`ensemble::run_batches`), and each
+    // reference is written from its runs.
+    let mut plans: Vec<RegenPlan> = Vec::new();
+    for (c, case) in cases.iter().enumerate() {
         for (e, version) in a.engines.iter().zip(&versions) {
             pb.set_message(format!("{} on {e}", case.label));
             if !e.available() {
@@ -822,104 +826,136 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
                 .copied()
                 .filter(|s| !from_ref.runs.iter().any(|r| r.0 == *s))
                 .collect();
-            let eo = ensemble::EnsembleOptions {
-                jobs,
-                threads: a.threads,
-                reuse: true,
-            };
-            let ens = ensemble::run_seeds(*e, &case.scene, &todo, &dir, &eo, &mut |ev| {
-                on_event(&pb, &case.label, *e, ev)
-            })?;
-            let mut failed: Vec<FailedSeed> = ens
-                .failed
-                .iter()
-                .map(|f| FailedSeed {
-                    seed: f.seed,
-                    reason: f.error.to_string(),
-                })
-                .collect();
-            let (kept, lost) = verify::account_particles(&case.scene, ens.runs);
-            failed.extend(
-                lost.into_iter()
-                    .map(|(seed, reason)| FailedSeed { seed, reason }),
-            );
-            failed.sort_by_key(|f| f.seed);
-            for f in &failed {
-                failures.push(format!("{} / {e} seed {}", case.label, f.seed));
-                // why, on one line (a run's log tail went to the progress output already)
-                say(
-                    &pb,
-                    format!(
-                        "{} / {e}: {}",
-                        case.label,
-                        f.reason.lines().next().unwrap_or_default()
-                    ),
-                );
-            }
-            if kept.is_empty() && from_ref.runs.is_empty() {
-                say(
-                    &pb,
-                    format!(
-                        "{} / {e}: not stored: no run finished with all its particles",
-                        case.label
-                    ),
-                );
-                continue;
-            }
-            let mut runs: Vec<(u64, RunMetrics, Frame)> = from_ref.runs;
-            for r in kept {
-                let f = Frame::read_csv(ensemble::seed_dir(&dir, r.seed).join("final.csv"))?;
-                runs.push((r.seed, r.run, f));
-            }
-            runs.sort_by_key(|r| r.0);
-            let version = runs
-                .first()
-                .map(|r| r.1.engine_version.clone())
-                .unwrap_or_default();
-            let nr = NewReference {
-                case: case.label.clone(),
+            plans.push(RegenPlan {
+                case: c,
                 engine: *e,
-                engine_version: version,
+                dir,
+                todo,
+                from_ref,
                 scene_hash,
-                input_fingerprint: fingerprint,
-                command: command.clone(),
-                date: date.clone(),
-                failed,
-                notes: from_ref.notes,
-                imported: false,
-            };
-            let p = reference::write(&a.reference, &nr, &case.scene, &runs)?;
-            let bytes: u64 = p
-                .runs
-                .iter()
-                .filter_map(|r| {
-                    std::fs::metadata(
-                        verify::reference_dir(&a.reference, &case.label, *e).join(&r.frame),
-                    )
-                    .ok()
-                })
-                .map(|m| m.len())
-                .sum();
+                fingerprint,
+            });
+        }
+    }
+    let eo = ensemble::EnsembleOptions {
+        jobs,
+        threads: a.threads,
+        reuse: true,
+    };
+    let batches: Vec<ensemble::Batch> = plans
+        .iter()
+        .map(|p| ensemble::Batch {
+            engine: p.engine,
+            scene: &cases[p.case].scene,
+            seeds: &p.todo,
+            out: &p.dir,
+        })
+        .collect();
+    let all = ensemble::run_batches(&batches, &eo, &mut |k, ev| {
+        let p = &plans[k];
+        on_event(&pb, &cases[p.case].label, p.engine, ev)
+    })?;
+    drop(batches);
+    for (p, ens) in plans.into_iter().zip(all) {
+        let RegenPlan {
+            case,
+            engine,
+            dir,
+            from_ref,
+            scene_hash,
+            fingerprint,
+            ..
+        } = p;
+        let (case, e) = (&cases[case], &engine);
+        let mut failed: Vec<FailedSeed> = ens
+            .failed
+            .iter()
+            .map(|f| FailedSeed {
+                seed: f.seed,
+                reason: f.error.to_string(),
+            })
+            .collect();
+        let (kept, lost) = verify::account_particles(&case.scene, ens.runs);
+        failed.extend(
+            lost.into_iter()
+                .map(|(seed, reason)| FailedSeed { seed, reason }),
+        );
+        failed.sort_by_key(|f| f.seed);
+        for f in &failed {
+            failures.push(format!("{} / {e} seed {}", case.label, f.seed));
+            // why, on one line (a run's log tail went to the progress output already)
             say(
                 &pb,
                 format!(
-                    "{} / {e}: stored {} seed(s) as frames in {} ({:.0} kB){}",
+                    "{} / {e}: {}",
                     case.label,
-                    p.runs.len(),
-                    verify::reference_dir(&a.reference, &case.label, *e).display(),
-                    bytes as f64 / 1e3,
-                    if p.failed.is_empty() {
-                        String::new()
-                    } else {
-                        format!(
-                            "; {} seed(s) failed and are not stored: {:?}",
-                            p.failed.len(),
-                            p.failed.iter().map(|f| f.seed).collect::<Vec<_>>()
-                        )
-                    }
+                    f.reason.lines().next().unwrap_or_default()
                 ),
             );
         }
+        if kept.is_empty() && from_ref.runs.is_empty() {
+            say(
+                &pb,
+                format!(
+                    "{} / {e}: not stored: no run finished with all its particles",
+                    case.label
+                ),
+            );
+            continue;
+        }
+        let mut runs: Vec<(u64, RunMetrics, Frame)> = from_ref.runs;
+        for r in kept {
+            let f = Frame::read_csv(ensemble::seed_dir(&dir, r.seed).join("final.csv"))?;
+            runs.push((r.seed, r.run, f));
+        }
+        runs.sort_by_key(|r| r.0);
+        let version = runs
+            .first()
+            .map(|r| r.1.engine_version.clone())
+            .unwrap_or_default();
+        let nr = NewReference {
+            case: case.label.clone(),
+            engine: *e,
+            engine_version: version,
+            scene_hash,
+            input_fingerprint: fingerprint,
+            command: command.clone(),
+            date: date.clone(),
+            failed,
+            notes: from_ref.notes,
+            imported: false,
+        };
+        let p = reference::write(&a.reference, &nr, &case.scene, &runs)?;
+        let bytes: u64 = p
+            .runs
+            .iter()
+            .filter_map(|r| {
+                std::fs::metadata(
+                    verify::reference_dir(&a.reference, &case.label, *e).join(&r.frame),
+                )
+                .ok()
+            })
+            .map(|m| m.len())
+            .sum();
+        say(
+            &pb,
+            format!(
+                "{} / {e}: stored {} seed(s) as frames in {} ({:.0} kB){}",
+                case.label,
+                p.runs.len(),
+                verify::reference_dir(&a.reference, &case.label, *e).display(),
+                bytes as f64 / 1e3,
+                if p.failed.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        "; {} seed(s) failed and are not stored: {:?}",
+                        p.failed.len(),
+                        p.failed.iter().map(|f| f.seed).collect::<Vec<_>>()
+                    )
+                }
+            ),
+        );
     }
     pb.finish_and_clear();
     if !failures.is_empty() {
@@ -930,6 +966,18 @@ pub fn regenerate(cmd: ReferenceCmd) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// One (case, engine) of `reference regenerate`: where its runs go, the seeds to run and
+/// the stored seeds kept.
+struct RegenPlan {
+    case: usize,
+    engine: Engine,
+    dir: PathBuf,
+    todo: Vec<u64>,
+    from_ref: reference::Kept,
+    scene_hash: String,
+    fingerprint: Option<String>,
 }
 
 /// The command line as typed, for the provenance (`heapseg` for the program).

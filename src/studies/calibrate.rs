@@ -4,10 +4,9 @@
 use crate::analysis::ensemble::{self, SeedRun};
 use crate::analysis::equivalence::{Comparison, comparison_of, one_sample};
 use crate::analysis::stats::MeanCi;
-use crate::engines::Engine;
 use crate::error::{Error, Result};
 use crate::scene::{self, Scene};
-use crate::verify::ensemble::{Batch, EnsembleOptions, Event, run_batches, seeds_of};
+use crate::verify::ensemble::{EnsembleOptions, run_native_pool};
 use std::path::Path;
 
 /// Table 3 of the report: (μr, angle of repose in degrees).
@@ -89,25 +88,9 @@ pub fn angles_at(
         .iter()
         .map(|mu_r| out.join(format!("mu_r-{mu_r}")))
         .collect();
-    let seed_lists: Vec<Vec<u64>> = scenes.iter().map(|s| seeds_of(s, seeds)).collect();
-    let batches: Vec<Batch> = scenes
-        .iter()
-        .zip(&dirs)
-        .zip(&seed_lists)
-        .map(|((scene, out), seeds)| Batch {
-            engine: Engine::Native,
-            scene,
-            seeds,
-            out,
-        })
-        .collect();
-    let all = run_batches(&batches, ens, &mut |k, e| match e {
-        Event::Reused(r) | Event::Finished(r) => each(k, r),
-        _ => {}
-    })?;
+    let all = run_native_pool(&scenes, &dirs, seeds, ens, each)?;
     let mut pts = Vec::with_capacity(mus.len());
-    for (&mu_r, ens) in mus.iter().zip(all) {
-        let runs: Vec<SeedRun> = ens.into_result()?;
+    for (&mu_r, runs) in mus.iter().zip(all) {
         let sum = ensemble::summarize(&runs);
         pts.push(CurvePoint {
             mu_r,

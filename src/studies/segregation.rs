@@ -9,12 +9,11 @@
 use crate::analysis::heap::HeapMetrics;
 use crate::analysis::report::plot_profiles;
 use crate::analysis::stats::MeanCi;
-use crate::engines::Engine;
 use crate::error::{Error, Result};
 use crate::output::plot::{Axes, Series, line_plot};
 use crate::output::write_atomic;
 use crate::scene::{self, Override};
-use crate::verify::ensemble::{Batch, EnsembleOptions, Event, run_batches, seeds_of};
+use crate::verify::ensemble::{EnsembleOptions, run_native_pool};
 use std::path::Path;
 
 /// One Table 1 case: its scene's mixing ratio and every seed's heap.
@@ -31,15 +30,17 @@ pub struct CaseResult {
 impl CaseResult {
     /// Mean fine fraction over the first and the last third of the boxes of the first
     /// seed's profile (heap centre first): fines "concentrate near the centre" (Fig. 13)
-    /// when the first exceeds the second. `None` without a heap.
+    /// when the first exceeds the second. `None` without a heap, or when either third
+    /// has no box with particles (a short heap that does not reach the toe boxes: there
+    /// is nothing to compare; an empty third used to read as 0, printed "-0.000").
     pub fn centre_and_toe(&self) -> Option<(f64, f64)> {
         let p = &self.heaps.first()?.fine_fraction_profile;
         let n = p.len();
         let mean = |r: std::ops::Range<usize>| {
             let v: Vec<f64> = p[r].iter().flatten().copied().collect();
-            v.iter().sum::<f64>() / v.len().max(1) as f64
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
-        Some((mean(0..n / 3), mean(n - n / 3..n)))
+        Some((mean(0..n / 3)?, mean(n - n / 3..n)?))
     }
 }
 
@@ -77,31 +78,14 @@ pub fn run_cases(
     }
     // every case's runs in one pool, the longest (case 3's) first
     let dirs: Vec<_> = names.iter().map(|n| out.join(n)).collect();
-    let seed_lists: Vec<Vec<u64>> = scenes.iter().map(|s| seeds_of(s, seeds)).collect();
-    let batches: Vec<Batch> = scenes
-        .iter()
-        .zip(&dirs)
-        .zip(&seed_lists)
-        .map(|((scene, out), seeds)| Batch {
-            engine: Engine::Native,
-            scene,
-            seeds,
-            out,
-        })
-        .collect();
-    let all = run_batches(&batches, ens, &mut |k, e| {
-        if let Event::Reused(_) | Event::Finished(_) = e {
-            each(&names[k]);
-        }
-    })?;
+    let all = run_native_pool(&scenes, &dirs, seeds, ens, &mut |k, _| each(&names[k]))?;
     let mut results = Vec::with_capacity(cases.len());
-    for ((&c, s), ens) in cases.iter().zip(&scenes).zip(all) {
+    for ((&c, s), runs) in cases.iter().zip(&scenes).zip(all) {
         let mixing_ratio = s
             .feed
             .as_ref()
             .and_then(|f| f.mixing_ratio)
             .unwrap_or(f64::NAN);
-        let runs = ens.into_result()?;
         let heaps: Vec<HeapMetrics> = runs.into_iter().map(|r| r.heap).collect();
         let is: Vec<f64> = heaps.iter().filter_map(|h| h.segregation_index).collect();
         results.push(CaseResult {

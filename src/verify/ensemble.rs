@@ -264,6 +264,36 @@ impl Batch<'_> {
     }
 }
 
+/// Native ensembles of each of `scenes` with `n` seeds (`run.seed`, `run.seed + 1`, …)
+/// into the matching `dirs`, all in one pool ([`run_batches`]); `each(k, run)` after
+/// every run of `scenes[k]` (reused or run). The runs per scene in seed order, or the
+/// first failed run's error once every run has ended.
+pub fn run_native_pool(
+    scenes: &[Scene],
+    dirs: &[PathBuf],
+    n: usize,
+    opts: &EnsembleOptions,
+    each: &mut dyn FnMut(usize, &SeedRun),
+) -> Result<Vec<Vec<SeedRun>>> {
+    let seed_lists: Vec<Vec<u64>> = scenes.iter().map(|s| seeds_of(s, n)).collect();
+    let batches: Vec<Batch> = scenes
+        .iter()
+        .zip(dirs)
+        .zip(&seed_lists)
+        .map(|((scene, out), seeds)| Batch {
+            engine: Engine::Native,
+            scene,
+            seeds,
+            out,
+        })
+        .collect();
+    let all = run_batches(&batches, opts, &mut |k, e| match e {
+        Event::Reused(r) | Event::Finished(r) => each(k, r),
+        _ => {}
+    })?;
+    all.into_iter().map(EnsembleRuns::into_result).collect()
+}
+
 /// Several ensembles in one pool of `opts.jobs` runs at a time, as [`run_seeds`] runs
 /// one: each batch's finished runs are reused, the rest run, and a failed run is
 /// reported while the others go on. `each` hears of every event with its batch's index.
