@@ -106,11 +106,9 @@ fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
     let pb = bar((a.mu_r.len() * a.seeds) as u64, "calibrate repose");
     // every μr's runs in one pool, the longest first
     pb.set_message(format!("μr = {:?}", a.mu_r));
-    let mut left: Vec<usize> = vec![a.seeds; a.mu_r.len()];
     let mut done: Vec<Vec<crate::analysis::ensemble::SeedRun>> = vec![Vec::new(); a.mu_r.len()];
     let pts = angles_at(base, &a.mu_r, a.seeds, &a.out, &ens_of(a)?, &mut |k, r| {
         pb.inc(1);
-        left[k] = left[k].saturating_sub(1);
         done[k].push(r.clone());
         // Without a terminal, one line per run and one per finished setting: a
         // report-scale sweep runs for hours and must not be silent until the end.
@@ -119,7 +117,7 @@ fn sweep(a: &ReposeArgs, base: &Scene) -> Result<()> {
                 "finished: μr = {} seed {} in {:.1} s: angle {:.2}°",
                 a.mu_r[k], r.seed, r.run.wall_time_s, r.heap.angle_of_repose_deg
             );
-            if left[k] == 0 {
+            if done[k].len() == a.seeds {
                 // the same summary as the table below (one run: its own fit's error)
                 done[k].sort_by_key(|r| r.seed);
                 let m = crate::analysis::ensemble::summarize(&done[k]).angle_deg;

@@ -373,43 +373,38 @@ pub fn run(a: VerifyArgs) -> Result<()> {
         }
         prepared.push(outs);
     }
-    let live: Vec<(usize, usize)> = prepared
-        .iter()
-        .enumerate()
-        .flat_map(|(c, outs)| {
-            outs.iter()
-                .enumerate()
-                .filter(|(_, p)| matches!(p, Prepared::Live(_)))
-                .map(move |(e, _)| (c, e))
-        })
-        .collect();
-    let mut runs: Vec<Result<ensemble::EnsembleRuns>> = Vec::new();
-    {
-        let batches: Vec<ensemble::Batch> = live
+    let runs: Vec<Result<ensemble::EnsembleRuns>> = {
+        // the live ensembles in (case, engine) order, with the labels of their events
+        let (labels, batches): (Vec<(&str, Engine)>, Vec<ensemble::Batch>) = cases
             .iter()
-            .filter_map(|&(c, e)| match &prepared[c][e] {
-                Prepared::Live(l) => Some(l.batch()),
-                Prepared::Done(_) => None,
+            .zip(&prepared)
+            .flat_map(|(case, outs)| {
+                outs.iter().filter_map(move |p| match p {
+                    Prepared::Live(l) => Some(((case.label.as_str(), l.engine), l.batch())),
+                    Prepared::Done(_) => None,
+                })
             })
-            .collect();
+            .unzip();
         pb.set_message("live runs".to_string());
         let all =
             ensemble::run_batches(&batches, &verify::ensemble_options(&opts), &mut |b, ev| {
-                let (c, e) = live[b];
-                on_event(&pb, &cases[c].label, engines[e], ev)
+                on_event(&pb, labels[b].0, labels[b].1, ev)
             });
         match all {
-            Ok(v) => runs.extend(v.into_iter().map(Ok)),
+            Ok(v) => v.into_iter().map(Ok).collect(),
             // SIGINT/SIGTERM: verify stops (finished runs are kept for the next call)
             Err(e @ Error::Interrupted(_)) => return Err(e),
             // nothing could run (an output directory that cannot be made): every live
             // ensemble reports it
             Err(e) => {
                 let msg = e.to_string();
-                runs.extend(live.iter().map(|_| Err(Error::Run(msg.clone()))));
+                batches
+                    .iter()
+                    .map(|_| Err(Error::Run(msg.clone())))
+                    .collect()
             }
         }
-    }
+    };
     let mut all_rows: Vec<Row> = Vec::new();
     let mut all_outcomes: Vec<(String, Vec<EngineOutcome>)> = Vec::new();
     let mut runs = runs.into_iter();

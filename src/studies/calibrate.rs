@@ -65,7 +65,7 @@ pub fn angle_at(
 }
 
 /// The native ensembles of `base` at every rolling friction of `mus`, all runs in one
-/// pool of `ens.jobs`, the longest first ([`run_batches`]), so that a core that
+/// pool of `ens.jobs`, the longest first ([`crate::verify::ensemble::run_batches`]), so that a core that
 /// finishes one μr's last seed takes the next μr's first instead of waiting: 5 μr of 3
 /// seeds on 2 jobs take 8 rounds of runs instead of 10. `each(k, seed run)` after every
 /// run of `mus[k]` (reused or run). The points in `mus` order; the first failed run is

@@ -411,14 +411,13 @@ pub fn run_batches(
         f.sort_by_key(|f| f.seed);
     }
     let sig = crate::engines::stop_signal();
-    if sig != 0 {
-        let stopped = |b: usize| {
-            let batch = &batches[b];
-            let finished = done[b].iter().flatten().count();
-            stopped_message(batch, sig, finished, interrupted[b], &failed[b])
-        };
+    // With no batch there was no run to stop.
+    if sig != 0 && !batches.is_empty() {
+        let finished: Vec<usize> = done.iter().map(|d| d.iter().flatten().count()).collect();
+        let stopped =
+            |b: usize| stopped_message(&batches[b], sig, finished[b], interrupted[b], &failed[b]);
         let unfinished: Vec<String> = (0..batches.len())
-            .filter(|&b| done[b].iter().flatten().count() < batches[b].seeds.len())
+            .filter(|&b| finished[b] < batches[b].seeds.len())
             .map(stopped)
             .collect();
         let msg = if unfinished.is_empty() {
